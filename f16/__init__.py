@@ -1,0 +1,1 @@
+"""Nonlinear longitudinal F-16 model and the paper reproduction (section IV)."""

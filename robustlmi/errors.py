@@ -1,0 +1,23 @@
+"""Exception types of robustlmi.
+
+Every error raised at the API boundary is one of these, so a caller can catch
+the library's own complaints without catching unrelated NumPy or CVXPY errors.
+"""
+
+from __future__ import annotations
+
+
+class RobustLMIError(Exception):
+    """Base class of every exception raised by robustlmi."""
+
+
+class InputError(RobustLMIError, ValueError):
+    """An argument has the wrong type, shape or value; the message names it."""
+
+
+class NotAffineError(InputError):
+    """A block is not affine in the variables, or the uncertainty enters it non-affinely."""
+
+
+class SolverError(RobustLMIError, RuntimeError):
+    """A solver failed in a way that is not a mathematical status (infeasible, unbounded)."""
