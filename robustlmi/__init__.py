@@ -1,6 +1,61 @@
-"""robustlmi: probabilistic and deterministic robust LMIs on CVXPY."""
+"""robustlmi: probabilistic and deterministic robust LMIs on CVXPY.
+
+State a robust LMI symbolically with CVXPY (uncertain ``cp.Parameter``s carry
+distributions), then solve it deterministically with Clarabel (nominal,
+vertices, grid, scenario) or randomly with the ellipsoid algorithm of Oishi's
+stopping rule, and measure the probability of feasibility by Monte Carlo.
+"""
 
 from . import lpv
+from .affine import AffineLMI, EigenResult
+from .ellipsoid import (
+    EllipsoidResult,
+    ellipsoid,
+    kappa,
+    log_ellipsoid_volume,
+    log_unit_ball_volume,
+    log_volume_ratio,
+    max_updates,
+)
 from .errors import InputError, NotAffineError, RobustLMIError, SolverError
+from .probability import (
+    ProbabilityResult,
+    clopper_pearson,
+    probability_of_feasibility,
+    scenario_sample_size,
+)
+from .problem import DEFAULT_MARGIN, InaccurateSolutionWarning, RobustLMI, SDPResult
+from .svec import smat, svec
+from .uncertainty import Derived, Distribution, TruncatedNormal, UncertaintySet, Uniform
 
-__all__ = ["InputError", "NotAffineError", "RobustLMIError", "SolverError", "lpv"]
+__all__ = [
+    "DEFAULT_MARGIN",
+    "AffineLMI",
+    "Derived",
+    "Distribution",
+    "EigenResult",
+    "EllipsoidResult",
+    "InaccurateSolutionWarning",
+    "InputError",
+    "NotAffineError",
+    "ProbabilityResult",
+    "RobustLMI",
+    "RobustLMIError",
+    "SDPResult",
+    "SolverError",
+    "TruncatedNormal",
+    "UncertaintySet",
+    "Uniform",
+    "clopper_pearson",
+    "ellipsoid",
+    "kappa",
+    "log_ellipsoid_volume",
+    "log_unit_ball_volume",
+    "log_volume_ratio",
+    "lpv",
+    "max_updates",
+    "probability_of_feasibility",
+    "scenario_sample_size",
+    "smat",
+    "svec",
+]

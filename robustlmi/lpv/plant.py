@@ -267,3 +267,31 @@ class GriddedPlant:
     def nominal(self) -> list[GeneralizedPlant]:
         """The plants at Δ = 0, one per grid point."""
         return [p.nominal for p in self.plants]
+
+
+def check_regular(plant: GeneralizedPlant, *, where: str = "plant", rtol: float = 1e-10) -> None:
+    """Raise unless ``D12`` has full column rank and ``D21`` full row rank.
+
+    These are the rank conditions of the regular induced-L2 problem: the
+    controller formulas (16)-(18) invert ``D12ᵀ D12`` and ``D21 D21ᵀ``.
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        The plant to check.
+    where : str
+        How to name the plant in the message (e.g. ``"plants[3]"``).
+    rtol : float
+        Singular values below ``rtol`` times the largest one count as zero.
+    """
+    for name, mat, full, kind in (
+        ("D12", plant.D12, plant.n_u, "column"),
+        ("D21", plant.D21, plant.n_y, "row"),
+    ):
+        sv = np.linalg.svd(mat, compute_uv=False) if mat.size else np.zeros(0)
+        scale = sv[0] if sv.size and sv[0] > 0 else 1.0
+        rank = int(np.sum(sv > rtol * scale)) if sv.size and sv[0] > 0 else 0
+        if rank < full:
+            raise InputError(
+                f"{where}.{name} must have full {kind} rank ({full}); got rank {rank}"
+            )

@@ -1,0 +1,272 @@
+"""Compiled affine data of a robust LMI: F(x, Δ) = Σ_k φ_k(Δ) (F_k0 + Σ_i x_i F_ki).
+
+:class:`AffineLMI` is what :meth:`robustlmi.RobustLMI.compile` returns.  It holds,
+for every block b, an array ``coeffs[b]`` of shape ``(n_phi, n + 1, m_b, m_b)``
+with ``coeffs[b][k, 0] = F_k0`` and ``coeffs[b][k, i] = F_ki`` (i = 1..n), where
+φ(Δ) = (1, Δ_1, ..., Δ_p, derived(Δ)).  Every block is stated as "≺ 0".
+
+Evaluation follows Remarks 1-2 of the paper: the maximum eigenvalue is taken
+block by block (never on the assembled block-diagonal matrix), and the
+subgradient (9) uses the block where the maximum occurs only.  Everything is
+batched over many Δ at once: for a fixed x the blocks collapse to
+``H_bk(x) = F_k0 + Σ_i x_i F_ki`` (computed once per x), after which each sample
+costs one small matrix product and a batched ``eigvalsh`` per block size.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+from ._checks import as_real_array
+from .errors import InputError
+from .svec import smat, svec
+from .uncertainty import UncertaintySet
+
+_CHUNK = 4096  # samples per batched eigenvalue call; bounds memory to ~ CHUNK * Σ m_b² floats
+
+
+@dataclass(frozen=True)
+class VariableSlot:
+    """Where one CVXPY variable sits in the packed vector x."""
+
+    variable: cp.Variable
+    start: int
+    stop: int
+    symmetric: bool
+
+    @property
+    def name(self) -> str:
+        return self.variable.name()
+
+
+def variable_slots(variables: list[cp.Variable]) -> list[VariableSlot]:
+    """Lay out ``variables`` in x: svec for symmetric ones, C-order entries otherwise."""
+    slots, start = [], 0
+    for var in variables:
+        symmetric = bool(var.attributes.get("symmetric"))
+        if symmetric:
+            m = var.shape[0]
+            size = m * (m + 1) // 2
+        else:
+            size = var.size
+        slots.append(VariableSlot(var, start, start + size, symmetric))
+        start += size
+    return slots
+
+
+def pack_values(slots: list[VariableSlot], values: Mapping) -> np.ndarray:
+    """Pack ``{Variable: value}`` into x following ``slots``."""
+    x = np.zeros(slots[-1].stop if slots else 0)
+    for slot in slots:
+        if slot.variable not in values:
+            raise InputError(f"values has no entry for variable {slot.name!r}")
+        val = as_real_array(f"values[{slot.name!r}]", values[slot.variable])
+        if val.shape != slot.variable.shape and val.size == slot.variable.size:
+            val = val.reshape(slot.variable.shape)
+        if val.shape != slot.variable.shape:
+            raise InputError(
+                f"values[{slot.name!r}] must have shape {slot.variable.shape}; got {val.shape}"
+            )
+        x[slot.start : slot.stop] = svec(0.5 * (val + val.T)) if slot.symmetric else val.ravel()
+    return x
+
+
+def unpack_values(slots: list[VariableSlot], x: np.ndarray) -> dict[cp.Variable, np.ndarray]:
+    """Inverse of :func:`pack_values`."""
+    out = {}
+    for slot in slots:
+        part = x[slot.start : slot.stop]
+        out[slot.variable] = smat(part) if slot.symmetric else part.reshape(slot.variable.shape)
+    return out
+
+
+@dataclass
+class EigenResult:
+    """Maximum eigenvalue of F(x, Δ) over the blocks, for a batch of Δ.
+
+    Attributes
+    ----------
+    lam : ndarray, shape (S,)
+        λ̄[F(x, Δ_s)].
+    block : ndarray of int, shape (S,)
+        Index of the block where the maximum occurs.
+    vectors : list of ndarray or None
+        Unit eigenvector of that block for each sample (lengths differ by block).
+    """
+
+    lam: np.ndarray
+    block: np.ndarray
+    vectors: list[np.ndarray] | None = None
+
+
+class AffineLMI:
+    """NumPy affine data of a robust LMI (see the module docstring).
+
+    Not built directly: use :meth:`robustlmi.RobustLMI.compile`.
+    """
+
+    def __init__(
+        self,
+        coeffs: list[np.ndarray],
+        slots: list[VariableSlot],
+        uncertainty: UncertaintySet,
+        names: list[str],
+    ) -> None:
+        self.coeffs = coeffs
+        self.slots = slots
+        self.uncertainty = uncertainty
+        self.names = names
+        self.n = slots[-1].stop if slots else 0
+        self.sizes = [c.shape[-1] for c in coeffs]
+        # flat views (n_phi, n + 1, m*m) for matrix products
+        self._flat = [c.reshape(c.shape[0], c.shape[1], -1) for c in coeffs]
+        self._groups: dict[int, list[int]] = {}
+        for b, m in enumerate(self.sizes):
+            self._groups.setdefault(m, []).append(b)
+        self._cache_x: np.ndarray | None = None
+        self._cache_H: list[np.ndarray] = []
+
+    # ------------------------------------------------------------------ packing
+    @property
+    def variables(self) -> list[cp.Variable]:
+        """The decision variables, in x order."""
+        return [s.variable for s in self.slots]
+
+    def pack(self, values: Mapping) -> np.ndarray:
+        """Pack ``{Variable: value}`` into x (svec for symmetric variables)."""
+        return pack_values(self.slots, values)
+
+    def unpack(self, x) -> dict[cp.Variable, np.ndarray]:
+        """Unpack x into ``{Variable: value}``."""
+        return unpack_values(self.slots, self.check_x(x))
+
+    def check_x(self, x, name: str = "x") -> np.ndarray:
+        """Return x as a finite vector of length n, or raise naming ``name``."""
+        if isinstance(x, Mapping):
+            return self.pack(x)
+        try:
+            arr = np.asarray(x, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{name} must be a vector of length {self.n}") from exc
+        if arr.ndim != 1 or arr.size != self.n:
+            raise InputError(f"{name} must be a vector of length {self.n}; got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"{name} must be finite; got NaN or inf entries")
+        return arr
+
+    def with_uncertainty(self, mapping: Mapping) -> AffineLMI:
+        """The same LMI with some parameters' distributions replaced (shares the data)."""
+        return AffineLMI(self.coeffs, self.slots, self.uncertainty.with_distributions(mapping),
+                         self.names)
+
+    # --------------------------------------------------------------- evaluation
+    def _fixed_x(self, x: np.ndarray) -> list[np.ndarray]:
+        """H_b(x) of shape (n_phi, m_b*m_b): the blocks' φ-coefficients at this x."""
+        if self._cache_x is None or not np.array_equal(self._cache_x, x):
+            self._cache_H = [f[:, 0, :] + np.tensordot(f[:, 1:, :], x, axes=([1], [0]))
+                             for f in self._flat]
+            self._cache_x = x.copy()
+        return self._cache_H
+
+    def evaluate(self, x, deltas) -> list[np.ndarray]:
+        """F_b(x, Δ_s) for every block, each of shape (S, m_b, m_b)."""
+        x = self.check_x(x)
+        deltas = self.uncertainty.check_deltas(deltas)
+        phi = self.uncertainty.phi(deltas)
+        H = self._fixed_x(x)
+        return [(phi @ h).reshape(-1, m, m) for h, m in zip(H, self.sizes, strict=True)]
+
+    def block_max_eigenvalues(self, x, deltas) -> np.ndarray:
+        """Largest eigenvalue of every block for every sample, shape (S, n_blocks)."""
+        x = self.check_x(x)
+        deltas = self.uncertainty.check_deltas(deltas)
+        S = deltas.shape[0]
+        out = np.empty((S, len(self.coeffs)))
+        H = self._fixed_x(x)
+        for lo in range(0, S, _CHUNK):
+            phi = self.uncertainty.phi(deltas[lo : lo + _CHUNK])
+            for m, blocks in self._groups.items():
+                stacked = np.stack([H[b] for b in blocks], axis=1)  # (n_phi, G, m*m)
+                mats = np.tensordot(phi, stacked, axes=([1], [0])).reshape(-1, len(blocks), m, m)
+                out[lo : lo + _CHUNK, blocks] = np.linalg.eigvalsh(mats)[..., -1]
+        return out
+
+    def max_eigenvalue(self, x, deltas, *, vectors: bool = False) -> EigenResult:
+        """λ̄[F(x, Δ)] over the blocks for a batch of Δ (Remark 1).
+
+        Parameters
+        ----------
+        x : array_like, shape (n,)
+            Decision vector.
+        deltas : array_like, shape (S, p)
+            Uncertainty samples.
+        vectors : bool
+            Also return a unit eigenvector of the maximising block per sample.
+        """
+        lam_blocks = self.block_max_eigenvalues(x, deltas)
+        block = np.argmax(lam_blocks, axis=1)
+        lam = lam_blocks[np.arange(block.size), block]
+        vecs = None
+        if vectors:
+            deltas = self.uncertainty.check_deltas(deltas)
+            vecs = [self.block_eigvec(x, d, b) for d, b in zip(deltas, block, strict=True)]
+        return EigenResult(lam=lam, block=block, vectors=vecs)
+
+    def block_eigvec(self, x, delta, block: int) -> np.ndarray:
+        """Unit eigenvector of the largest eigenvalue of one block at one Δ."""
+        x = self.check_x(x)
+        phi = self.uncertainty.phi(self.uncertainty.check_deltas(delta))[0]
+        m = self.sizes[block]
+        F = (phi @ self._fixed_x(x)[block]).reshape(m, m)
+        _, V = np.linalg.eigh(F)
+        return V[:, -1]
+
+    def first_violated(self, x, delta) -> tuple[float, int, np.ndarray | None]:
+        """Scan blocks in order; stop at the first with λ̄ ≥ 0 (Remark 1's early variant).
+
+        Returns ``(lam, block, v)``: the first violated block's λ̄ and unit
+        eigenvector, or, if no block is violated, the largest λ̄ (< 0), its block
+        and ``None``.
+        """
+        x = self.check_x(x)
+        phi = self.uncertainty.phi(self.uncertainty.check_deltas(delta))[0]
+        H = self._fixed_x(x)
+        best, best_b = -np.inf, -1
+        for b, (h, m) in enumerate(zip(H, self.sizes, strict=True)):
+            w, V = np.linalg.eigh((phi @ h).reshape(m, m))
+            if w[-1] >= 0:
+                return float(w[-1]), b, V[:, -1]
+            if w[-1] > best:
+                best, best_b = float(w[-1]), b
+        return best, best_b, None
+
+    def subgradient(self, delta, block: int, v) -> np.ndarray:
+        """Subgradient (9) of λ̄ at Δ: g_i = vᵀ F_i(Δ) v for the maximising block only.
+
+        Parameters
+        ----------
+        delta : array_like, shape (p,)
+            The uncertainty sample.
+        block : int
+            Index of the block where λ̄ occurs.
+        v : array_like, shape (m_block,)
+            Unit eigenvector of that block for λ̄.
+        """
+        phi = self.uncertainty.phi(self.uncertainty.check_deltas(delta))[0]
+        v = np.asarray(v, dtype=float)
+        vv = np.outer(v, v).ravel()
+        return phi @ (self._flat[block][:, 1:, :] @ vv)
+
+    def worst_vertex(self, x) -> float:
+        """Largest λ̄ over the vertices of the uncertainty box (inf-norm worst case)."""
+        return float(np.max(self.max_eigenvalue(x, self.uncertainty.vertices()).lam))
+
+    def dense(self, x, delta) -> np.ndarray:
+        """The assembled block-diagonal F(x, Δ) (for checks and small problems only)."""
+        from scipy.linalg import block_diag
+
+        return block_diag(*[F[0] for F in self.evaluate(x, np.atleast_2d(delta))])

@@ -1,0 +1,459 @@
+"""Robust LMIs stated symbolically in CVXPY, and their deterministic SDP baselines.
+
+A :class:`RobustLMI` is a list of CVXPY PSD constraints (``expr << 0``,
+``expr >> 0``, ``A << B``) that are affine in the decision variables and affine
+in uncertain ``cvxpy.Parameter``s carrying distributions.  Each block is
+normalised to "F ≺ 0".  A parameter that appears in the blocks without a
+distribution is a fixed design constant (its current ``.value`` is used), which
+is how a fixed performance level γ is stated.
+
+The deterministic baselines impose every block at a finite set of Δ's (the
+nominal point, the 2^p vertices, a k^p grid or a random scenario sample) and
+solve one SDP with Clarabel.  Strict inequalities are imposed with a margin,
+``F(x, Δ) ≼ -margin·I``; an optional feasibility radius bounds ``‖x‖₂ ≤ r`` like
+MATLAB LMI Lab's (the paper used r = 10⁴).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+
+from ._checks import as_generator, positive_float, positive_int
+from .affine import AffineLMI, VariableSlot, pack_values, unpack_values, variable_slots
+from .errors import InputError, NotAffineError
+from .uncertainty import UncertaintySet
+
+DEFAULT_MARGIN = 1e-6
+_SUCCESS = ("optimal", "optimal_inaccurate")
+
+
+class InaccurateSolutionWarning(UserWarning):
+    """The solver returned ``optimal_inaccurate``: the numbers may be off."""
+
+
+@dataclass
+class SDPResult:
+    """Result of a deterministic SDP (nominal, vertices, grid or scenario).
+
+    Attributes
+    ----------
+    method : str
+        ``"nominal"``, ``"vertices"``, ``"grid"`` or ``"scenario"``.
+    status : str
+        CVXPY's status word (``optimal``, ``optimal_inaccurate``, ``infeasible``,
+        ``unbounded``, ...) or ``"solver_error"``.
+    success : bool
+        True for ``optimal`` and ``optimal_inaccurate``.
+    message : str
+        What happened, and what to try where the solver failed.
+    value : float or None
+        Objective value (0 for a feasibility problem).
+    variables : dict
+        ``{Variable: ndarray}`` at the solution (empty when not solved).
+    x : ndarray or None
+        The packed decision vector (see :meth:`AffineLMI.pack`).
+    n_scenarios : int
+        Number of Δ values imposed.
+    n_blocks : int
+        Number of LMI blocks in the SDP (n_scenarios × blocks per Δ).
+    compile_time, solve_time : float
+        Seconds to build the CVXPY problem and to solve it (CVXPY + Clarabel).
+    iterations : int or None
+        Clarabel's iteration count.
+    seed : int or None
+        Seed of the scenario sample.
+    """
+
+    method: str
+    status: str
+    success: bool
+    message: str
+    value: float | None
+    variables: dict = field(default_factory=dict)
+    x: np.ndarray | None = None
+    n_scenarios: int = 0
+    n_blocks: int = 0
+    compile_time: float = 0.0
+    solve_time: float = 0.0
+    iterations: int | None = None
+    seed: int | None = None
+
+
+def _blocks_list(blocks) -> list:
+    if isinstance(blocks, cp.constraints.constraint.Constraint):
+        return [blocks]
+    try:
+        out = list(blocks)
+    except TypeError as exc:
+        raise InputError(
+            f"blocks must be a CVXPY constraint or a list of them; got {type(blocks).__name__}"
+        ) from exc
+    if not out:
+        raise InputError("blocks must contain at least one LMI constraint; got none")
+    return out
+
+
+class RobustLMI:
+    """A robust LMI F(x, Δ) ≺ 0 for all Δ in the uncertainty box (eq. 1).
+
+    Parameters
+    ----------
+    blocks : cvxpy constraint or list of them
+        PSD constraints ``expr << 0``, ``expr >> 0`` or ``A << B``; each is one
+        diagonal block of F, normalised to ``F_b ≺ 0``.
+    uncertainty : mapping of cvxpy.Parameter to Distribution or Derived, optional
+        The uncertain parameters and their distributions.
+    names : list of str, optional
+        Labels of the blocks (for messages and reports).
+    """
+
+    def __init__(self, blocks, uncertainty: Mapping | None = None, *, names=None) -> None:
+        self.blocks = _blocks_list(blocks)
+        self.uncertainty = (
+            uncertainty if isinstance(uncertainty, UncertaintySet) else UncertaintySet(uncertainty)
+        )
+        if names is None:
+            names = [f"block {b}" for b in range(len(self.blocks))]
+        if len(names) != len(self.blocks):
+            raise InputError(f"names must have {len(self.blocks)} entries; got {len(names)}")
+        self.names = list(names)
+        self._exprs = [self._normalised(b, c) for b, c in enumerate(self.blocks)]
+        variables: list[cp.Variable] = []
+        params: list[cp.Parameter] = []
+        for expr in self._exprs:
+            for v in expr.variables():
+                if v not in variables:
+                    variables.append(v)
+            for p in expr.parameters():
+                if p not in params:
+                    params.append(p)
+        for var in variables:
+            self._check_variable(var)
+        uncertain = set(self.uncertainty.parameters)
+        self.fixed_parameters = [p for p in params if p not in uncertain]
+        for p in self.fixed_parameters:
+            if p.value is None:
+                raise InputError(
+                    f"parameter {p.name()!r} appears in the blocks but has no distribution in "
+                    "uncertainty and no value; give it a distribution (uncertain) or a value "
+                    "(fixed constant)"
+                )
+        self.slots: list[VariableSlot] = variable_slots(variables)
+        self._compiled: AffineLMI | None = None
+        self._compiled_fixed: list | None = None
+
+    # -------------------------------------------------------------- validation
+    def _normalised(self, b: int, con) -> cp.Expression:
+        """Return F_b with the block stated as F_b ≺ 0."""
+        if not isinstance(con, cp.constraints.PSD):
+            raise InputError(
+                f"blocks[{b}] must be a PSD constraint (expr << 0, expr >> 0 or A << B); "
+                f"got {type(con).__name__}"
+            )
+        expr = con.args[0]  # the constraint is expr ⪰ 0
+        if len(expr.shape) != 2 or expr.shape[0] != expr.shape[1]:
+            raise InputError(f"blocks[{b}] must be square; got shape {expr.shape}")
+        if not expr.is_affine():
+            raise NotAffineError(
+                f"blocks[{b}] is not affine in the variables; an LMI block must be affine "
+                "(products of variables, or nonlinear functions of them, are not allowed)"
+            )
+        if not expr.is_dpp():
+            raise NotAffineError(
+                f"blocks[{b}] is not affine in its parameters (a product of parameters, or a "
+                "nonlinear function of one, multiplies a variable). State each nonlinear "
+                "function of the uncertainty as its own cvxpy Parameter with a Derived entry, "
+                "e.g. uncertainty={d: Uniform(-1, 1), d2: Derived(lambda v: v**2, of=(d,))}"
+            )
+        return -expr
+
+    @staticmethod
+    def _check_variable(var: cp.Variable) -> None:
+        extra = [k for k, v in var.attributes.items() if v and k not in ("symmetric",)]
+        extra = [k for k in extra if not (k == "integer" and var.attributes[k] is False)]
+        if extra:
+            raise InputError(
+                f"variable {var.name()!r} has attribute(s) {extra}; only plain or "
+                "symmetric=True variables are supported (state P >> 0 as a block instead)"
+            )
+
+    # ---------------------------------------------------------------- compile
+    @property
+    def n(self) -> int:
+        """Length of the packed decision vector x."""
+        return self.slots[-1].stop if self.slots else 0
+
+    @property
+    def variables(self) -> list[cp.Variable]:
+        """The decision variables in x order."""
+        return [s.variable for s in self.slots]
+
+    def pack(self, values: Mapping) -> np.ndarray:
+        """Pack ``{Variable: value}`` into x."""
+        return pack_values(self.slots, values)
+
+    def unpack(self, x) -> dict[cp.Variable, np.ndarray]:
+        """Unpack x into ``{Variable: value}``."""
+        return unpack_values(self.slots, np.asarray(x, dtype=float))
+
+    def compile(self) -> AffineLMI:
+        """Compile to NumPy affine data (see :mod:`robustlmi.affine`).
+
+        The coefficients are read off CVXPY's own evaluation of each block at
+        unit values of x and of the parameters (every block is affine in each,
+        so this is exact), then checked at a random point.  The result is
+        cached until a fixed parameter's value changes.
+        """
+        fixed = [np.array(p.value, dtype=float) for p in self.fixed_parameters]
+        if self._compiled is not None and all(
+            np.array_equal(a, b) for a, b in zip(fixed, self._compiled_fixed, strict=True)
+        ):
+            return self._compiled
+        unc = self.uncertainty
+        params = unc.parameters
+        saved_params = {p: p.value for p in params}
+        saved_vars = {v: v.value for v in self.variables}
+        try:
+            coeffs = [self._extract(b, expr, params) for b, expr in enumerate(self._exprs)]
+        finally:
+            for p, val in saved_params.items():
+                p.value = val
+            for v, val in saved_vars.items():
+                v.value = val
+        self._compiled = AffineLMI(coeffs, self.slots, unc, self.names)
+        self._compiled_fixed = fixed
+        self._verify(self._compiled)
+        return self._compiled
+
+    def _set_theta(self, params, theta: np.ndarray) -> None:
+        pos = 0
+        for p in params:
+            p.value = theta[pos : pos + p.size].reshape(p.shape) if p.shape else theta[pos]
+            pos += p.size
+
+    def _set_x(self, x: np.ndarray) -> None:
+        for var, val in unpack_values(self.slots, x).items():
+            var.value = val
+
+    def _extract(self, b: int, expr: cp.Expression, params) -> np.ndarray:
+        n, q = self.n, sum(p.size for p in params)
+        m = expr.shape[0]
+        table = np.empty((q + 1, n + 1, m, m))
+        eye_x, eye_t = np.eye(n), np.eye(q)
+        for t in range(q + 1):
+            self._set_theta(params, np.zeros(q) if t == 0 else eye_t[t - 1])
+            for i in range(n + 1):
+                self._set_x(np.zeros(n) if i == 0 else eye_x[i - 1])
+                table[t, i] = expr.value
+        # F = Σ_k φ_k (C_k0 + Σ_i x_i C_ki) with φ = (1, θ): undo the evaluation grid
+        coeffs = table.copy()
+        coeffs[:, 1:] -= table[:, :1]
+        coeffs[1:] -= coeffs[:1]
+        scale = max(1.0, float(np.max(np.abs(coeffs))))
+        if not np.allclose(coeffs, np.swapaxes(coeffs, -1, -2), rtol=0, atol=1e-9 * scale):
+            raise InputError(
+                f"blocks[{b}] ({self.names[b]}) is not symmetric; write the full symmetric "
+                "expression, e.g. A.T @ P + P @ A rather than A.T @ P"
+            )
+        return 0.5 * (coeffs + np.swapaxes(coeffs, -1, -2))
+
+    def _verify(self, aff: AffineLMI) -> None:
+        """Check compiled data against CVXPY at a random (x, θ): catches non-affine Δ."""
+        rng = np.random.default_rng(0)
+        params = self.uncertainty.parameters
+        q = sum(p.size for p in params)
+        theta = rng.uniform(-1, 1, q)
+        x = rng.uniform(-1, 1, self.n)
+        phi = np.concatenate([[1.0], theta])
+        saved = {p: p.value for p in params} | {v: v.value for v in self.variables}
+        try:
+            self._set_theta(params, theta)
+            self._set_x(x)
+            for b, expr in enumerate(self._exprs):
+                direct = expr.value
+                c = aff.coeffs[b]
+                compiled = np.tensordot(phi, c[:, 0] + np.tensordot(x, c[:, 1:], (0, 1)), (0, 0))
+                scale = max(1.0, float(np.max(np.abs(c))))
+                if not np.allclose(direct, compiled, rtol=1e-8, atol=1e-8 * scale):
+                    raise NotAffineError(
+                        f"blocks[{b}] ({self.names[b]}) is not affine in the uncertain "
+                        "parameters. State each nonlinear function of the uncertainty as its "
+                        "own Parameter with a Derived entry in uncertainty"
+                    )
+        finally:
+            for obj, val in saved.items():
+                obj.value = val
+
+    # ---------------------------------------------------------- deterministic
+    def solve_nominal(self, objective=None, **options) -> SDPResult:
+        """Solve at the nominal Δ with Clarabel (options: see :meth:`solve_at`)."""
+        deltas = self.uncertainty.nominal().reshape(1, -1)
+        return self.solve_at(deltas, objective, method="nominal", **options)
+
+    def solve_vertices(self, objective=None, **options) -> SDPResult:
+        """Impose every block at all 2^p vertices of the box (exact for Δ-affine LMIs)."""
+        return self.solve_at(self.uncertainty.vertices(), objective, method="vertices", **options)
+
+    def solve_grid(self, k: int, objective=None, **options) -> SDPResult:
+        """Impose every block on a grid of ``k`` points per uncertain entry (k^p points)."""
+        return self.solve_at(self.uncertainty.grid(k), objective, method="grid", **options)
+
+    def solve_scenario(self, n_samples: int, objective=None, rng=None, **options) -> SDPResult:
+        """Impose every block at ``n_samples`` random Δ (scenario approach).
+
+        See :func:`robustlmi.scenario_sample_size` for the N that gives a
+        Campi-Garatti guarantee.
+        """
+        n_samples = positive_int("n_samples", n_samples)
+        gen, seed = as_generator(rng)
+        deltas = self.uncertainty.sample(n_samples, gen)
+        result = self.solve_at(deltas, objective, method="scenario", **options)
+        result.seed = seed
+        return result
+
+    def solve_at(
+        self,
+        deltas,
+        objective=None,
+        *,
+        method: str = "custom",
+        margin: float = DEFAULT_MARGIN,
+        radius: float | None = None,
+        solver_options: Mapping | None = None,
+    ) -> SDPResult:
+        """Solve one SDP imposing every block at each Δ in ``deltas``.
+
+        Parameters
+        ----------
+        deltas : array_like, shape (S, p)
+            The Δ values.
+        objective : cvxpy.Minimize, cvxpy.Maximize, scalar Expression or None
+            What to optimise (an Expression is minimised); None = feasibility.
+        margin : float
+            Strictness margin: ``F ≼ -margin·I``.
+        radius : float or None
+            Feasibility radius: ``‖x‖₂ ≤ radius``.
+        solver_options : mapping, optional
+            Passed to Clarabel (e.g. ``tol_gap_rel``, ``tol_feas``, ``max_iter``).
+        """
+        t0 = time.perf_counter()
+        deltas = self.uncertainty.check_deltas(deltas)
+        margin = float(margin)
+        if not np.isfinite(margin) or margin < 0:
+            raise InputError(f"margin must be a number >= 0; got {margin!r}")
+        if radius is not None:
+            radius = positive_float("radius", radius)
+        objective = self._objective(objective)
+        aff = self.compile()
+        xexpr = self._pack_expression()
+        constraints = []
+        phis = self.uncertainty.phi(deltas)
+        for phi in phis:
+            for c, m in zip(aff._flat, aff.sizes, strict=True):
+                H = np.tensordot(phi, c, axes=([0], [0]))  # (n + 1, m*m)
+                flat = H[0] + (H[1:].T @ xexpr if self.n else 0)
+                F = cp.reshape(flat, (m, m), order="C")
+                constraints.append(0.5 * (F + F.T) << -margin * np.eye(m))
+        if radius is not None and self.n:
+            constraints.append(cp.norm(xexpr, 2) <= radius)
+        prob = cp.Problem(objective, constraints)
+        t1 = time.perf_counter()
+        options = {"solver": cp.CLARABEL, **dict(solver_options or {})}
+        result = SDPResult(
+            method=method,
+            status="",
+            success=False,
+            message="",
+            value=None,
+            n_scenarios=len(phis),
+            n_blocks=len(constraints) - (radius is not None and self.n > 0),
+            compile_time=t1 - t0,
+        )
+        try:
+            prob.solve(**options)
+        except cp.error.SolverError as exc:
+            result.status = "solver_error"
+            result.solve_time = time.perf_counter() - t1
+            result.message = (
+                f"Clarabel failed ({exc}). Try: a feasibility radius (radius=1e4), a smaller "
+                "margin, rescaling the data so entries are O(1), or looser solver_options "
+                "(tol_gap_rel, tol_feas)."
+            )
+            return result
+        result.solve_time = time.perf_counter() - t1
+        result.status = str(prob.status)
+        stats = prob.solver_stats
+        result.iterations = getattr(stats, "num_iters", None) if stats else None
+        result.success = result.status in _SUCCESS
+        if result.success:
+            result.value = float(prob.value)
+            result.variables = {v: np.array(v.value) for v in prob.variables()}
+            result.x = pack_values(self.slots, result.variables) if self.n else np.zeros(0)
+            result.message = f"{method}: {result.status}, {result.n_blocks} LMI blocks"
+            if result.status == "optimal_inaccurate":
+                warnings.warn(
+                    f"{method} SDP solved only to reduced accuracy (optimal_inaccurate); "
+                    "check the certificate by eigenvalues before trusting it",
+                    InaccurateSolutionWarning,
+                    stacklevel=2,
+                )
+        else:
+            result.message = f"{method}: {result.status}; no solution returned"
+        return result
+
+    def _objective(self, objective):
+        if objective is None:
+            return cp.Minimize(0)
+        if isinstance(objective, cp.Minimize | cp.Maximize):
+            obj = objective
+        elif isinstance(objective, cp.Expression):
+            obj = cp.Minimize(objective)
+        else:
+            raise InputError(
+                "objective must be cvxpy.Minimize, cvxpy.Maximize or a scalar Expression; got "
+                f"{type(objective).__name__}"
+            )
+        uncertain = set(self.uncertainty.parameters)
+        if any(p in uncertain for p in obj.parameters()):
+            raise InputError("objective must not depend on uncertain parameters")
+        return obj
+
+    def _pack_expression(self) -> cp.Expression:
+        """x as a CVXPY expression of the original variables (svec for symmetric ones)."""
+        parts = []
+        for slot in self.slots:
+            var = slot.variable
+            if slot.symmetric:
+                m = var.shape[0]
+                rows, cols = np.triu_indices(m)
+                # column-major position of (i, j) in vec(var)
+                select = sp.csr_matrix(
+                    (np.ones(rows.size), (np.arange(rows.size), cols * m + rows)),
+                    shape=(rows.size, m * m),
+                )
+                parts.append(select @ cp.vec(var, order="F"))
+            else:
+                parts.append(cp.vec(var, order="C"))
+        return cp.hstack(parts) if len(parts) > 1 else parts[0]
+
+    def with_uncertainty(self, mapping: Mapping) -> AffineLMI:
+        """The compiled LMI with some parameters' distributions replaced."""
+        return self.compile().with_uncertainty(mapping)
+
+
+def as_affine(problem) -> AffineLMI:
+    """Return the :class:`AffineLMI` of a RobustLMI (compiling it) or the AffineLMI itself."""
+    if isinstance(problem, AffineLMI):
+        return problem
+    if isinstance(problem, RobustLMI):
+        return problem.compile()
+    raise InputError(f"problem must be a RobustLMI or AffineLMI; got {type(problem).__name__}")
+
+
