@@ -331,7 +331,7 @@ class UncertaintySet:
         for param, dist in dict(mapping).items():
             if param not in self._dist:
                 raise InputError(
-                    f"with_distributions: {getattr(param, 'name', lambda: param)()!r} is not "
+                    f"with_distributions: {param!r} is not "
                     "an uncertain base parameter of this problem"
                 )
             if not isinstance(dist, Distribution):
