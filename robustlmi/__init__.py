@@ -8,6 +8,8 @@ stopping rule, and measure the probability of feasibility by Monte Carlo.
 
 from . import lpv
 from .affine import AffineLMI, EigenResult
+from .bisection import BisectionResult, BisectionStep, bisect
+from .compare import Comparison, ComparisonRow, compare
 from .ellipsoid import (
     EllipsoidResult,
     ellipsoid,
@@ -31,6 +33,10 @@ from .uncertainty import Derived, Distribution, TruncatedNormal, UncertaintySet,
 __all__ = [
     "DEFAULT_MARGIN",
     "AffineLMI",
+    "BisectionResult",
+    "BisectionStep",
+    "Comparison",
+    "ComparisonRow",
     "Derived",
     "Distribution",
     "EigenResult",
@@ -46,7 +52,9 @@ __all__ = [
     "TruncatedNormal",
     "UncertaintySet",
     "Uniform",
+    "bisect",
     "clopper_pearson",
+    "compare",
     "ellipsoid",
     "kappa",
     "log_ellipsoid_volume",

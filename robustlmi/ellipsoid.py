@@ -60,6 +60,37 @@ def log_volume_ratio(n: int) -> float:
     return math.log(n / (n + 1)) + 0.5 * (n - 1) * math.log(n * n / (n * n - 1.0))
 
 
+def central_cut(x: np.ndarray, Q: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One update (7)-(8): the minimum-volume ellipsoid containing E ∩ {z : gᵀ(z − x) ≤ 0}.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        Centre of E.
+    Q : ndarray, shape (n, n)
+        Shape matrix of E (positive definite).
+    g : ndarray, shape (n,)
+        Cut direction (the subgradient); gᵀQg must be > 0.
+
+    Returns
+    -------
+    (x_new, Q_new)
+
+    Raises
+    ------
+    FloatingPointError
+        If gᵀQg ≤ 0 or is not finite (numerical breakdown).
+    """
+    n = x.size
+    Qg = Q @ g
+    gQg = float(g @ Qg)
+    if not np.isfinite(gQg) or gQg <= 0:
+        raise FloatingPointError(f"gᵀQg = {gQg:.3g}")
+    x_new = x - Qg / ((n + 1) * math.sqrt(gQg))
+    Q_new = (n * n / (n * n - 1.0)) * (Q - (2.0 / ((n + 1) * gQg)) * np.outer(Qg, Qg))
+    return x_new, 0.5 * (Q_new + Q_new.T)  # symmetrise: rounding must not skew Q
+
+
 def max_updates(n: int, log_volume0: float, mu: float) -> int:
     """Maximum number of updates l̄ = ⌈2(n+1) ln(vol E(0) / μ)⌉, eq. (5).
 
@@ -267,9 +298,6 @@ def ellipsoid(
     l_bar = max_updates(n, log_vol0, mu)
     log_ratio = log_volume_ratio(n)
     Q = radius**2 * np.eye(n)
-    c1 = 1.0 / (n + 1)
-    c2 = n * n / (n * n - 1.0)
-    c3 = 2.0 / (n + 1)
 
     lam_hist: list[float] = []
     upd_hist: list[bool] = []
@@ -293,21 +321,16 @@ def ellipsoid(
                 v = aff.block_eigvec(x, d, blk) if lam >= 0 else None
             updated = lam >= 0
             if updated:
-                g = aff.subgradient(d, blk, v)
-                Qg = Q @ g
-                gQg = float(g @ Qg)
-                if not np.isfinite(gQg) or gQg <= 0:
+                try:
+                    x, Q = central_cut(x, Q, aff.subgradient(d, blk, v))
+                except FloatingPointError as exc:
                     status = "numerical_error"
                     message = (
-                        f"gᵀQg = {gQg:.3g} ≤ 0 at iteration {k} (block {aff.names[blk]}): "
-                        "the subgradient vanishes or Q lost positive definiteness; the last "
-                        "centre is kept"
+                        f"{exc} ≤ 0 at iteration {k + 1} ({aff.names[blk]}): the subgradient "
+                        "vanishes or Q lost positive definiteness; the last centre is kept"
                     )
                     _record(lam_hist, upd_hist, blk_hist, lam, False, blk)
                     break
-                x = x - c1 * Qg / math.sqrt(gQg)
-                Q = c2 * (Q - (c3 / gQg) * np.outer(Qg, Qg))
-                Q = 0.5 * (Q + Q.T)
                 l += 1
                 run = 0
                 kap = kappa(l, eps, delta)

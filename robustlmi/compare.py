@@ -1,0 +1,185 @@
+"""Side-by-side comparison of randomized and deterministic robust LMI methods.
+
+:func:`compare` runs chosen methods on one :class:`~robustlmi.RobustLMI` and
+reports, for each, the status, the objective, the wall time, how many LMI
+blocks it had to handle, the Monte Carlo probability of feasibility of its
+solution on one common Δ sample, and the worst λ̄ over the box's vertices.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import cvxpy as cp
+import numpy as np
+
+from ._checks import as_generator, positive_int
+from .ellipsoid import ellipsoid
+from .errors import InputError
+from .probability import ProbabilityResult, probability_of_feasibility, scenario_sample_size
+from .problem import RobustLMI
+
+METHODS = ("nominal", "vertices", "grid", "scenario", "ellipsoid")
+
+
+@dataclass
+class ComparisonRow:
+    """One method's line in a :class:`Comparison`."""
+
+    method: str
+    status: str
+    success: bool
+    value: float | None
+    seconds: float
+    n_blocks: int
+    probability: ProbabilityResult | None
+    worst_vertex: float | None
+    detail: str = ""
+
+
+@dataclass
+class Comparison:
+    """Table of :class:`ComparisonRow`, one per method, on one common sample."""
+
+    rows: list[ComparisonRow] = field(default_factory=list)
+    n_samples: int = 0
+    seed: int | None = None
+
+    def to_markdown(self) -> str:
+        """The table as GitHub-flavoured Markdown."""
+        head = (
+            "| method | status | objective | time [s] | LMI blocks | P(feasible) "
+            "[95 % CI] | worst vertex λ̄ |\n|---|---|---|---|---|---|---|\n"
+        )
+        lines = []
+        for r in self.rows:
+            prob = (
+                f"{100 * r.probability.p:.2f} % [{100 * r.probability.low:.2f}, "
+                f"{100 * r.probability.high:.2f}]"
+                if r.probability is not None
+                else "–"
+            )
+            value = "–" if r.value is None else f"{r.value:.6g}"
+            worst = "–" if r.worst_vertex is None else f"{r.worst_vertex:.3g}"
+            lines.append(
+                f"| {r.method} | {r.status} | {value} | {r.seconds:.3g} | {r.n_blocks} | "
+                f"{prob} | {worst} |"
+            )
+        return head + "\n".join(lines) + "\n"
+
+    def row(self, method: str) -> ComparisonRow:
+        """The row of ``method``."""
+        for r in self.rows:
+            if r.method == method:
+                return r
+        raise KeyError(method)
+
+
+def compare(
+    problem: RobustLMI,
+    methods: Sequence[str] = ("nominal", "vertices", "scenario", "ellipsoid"),
+    *,
+    objective=None,
+    rng=None,
+    n_samples: int = 10_000,
+    grid_k: int = 5,
+    scenario_eps: float = 0.1,
+    scenario_beta: float = 1e-3,
+    ellipsoid_options: Mapping | None = None,
+    sdp_options: Mapping | None = None,
+) -> Comparison:
+    """Run several methods on one robust LMI and tabulate them.
+
+    Parameters
+    ----------
+    problem : RobustLMI
+        The robust LMI.
+    methods : sequence of str
+        Any of ``"nominal"``, ``"vertices"``, ``"grid"``, ``"scenario"``,
+        ``"ellipsoid"``.  The ellipsoid starts from the nominal solution.
+    objective : cvxpy objective, optional
+        For the SDP methods; the ellipsoid reports its value at its solution.
+    rng : numpy.random.Generator, int or None
+        Source of the scenario sample, the ellipsoid's samples and the common
+        Monte Carlo sample.
+    n_samples : int
+        Size of the common Monte Carlo sample.
+    grid_k : int
+        Points per uncertain entry for ``"grid"``.
+    scenario_eps, scenario_beta : float
+        Scenario sample size ``scenario_sample_size(eps, beta, n)``.
+    ellipsoid_options : mapping
+        ``radius`` (default 1), ``eps`` (0.9), ``delta`` (0.1), ``mu`` (1e-6 of
+        vol E0 is not meaningful in general; default 1e-3) and others of
+        :func:`robustlmi.ellipsoid`.
+    sdp_options : mapping
+        Options of :meth:`RobustLMI.solve_at` (margin, radius, solver_options).
+    """
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise InputError(f"methods must be among {METHODS}; got {unknown}")
+    n_samples = positive_int("n_samples", n_samples)
+    gen, seed = as_generator(rng)
+    aff = problem.compile()
+    common = aff.uncertainty.sample(n_samples, gen)
+    sdp_options = dict(sdp_options or {})
+    table = Comparison(n_samples=n_samples, seed=seed)
+    nominal = None
+    n_blocks = len(aff.coeffs)
+
+    def add(method, status, success, value, seconds, blocks, x, detail=""):
+        prob = worst = None
+        if success and x is not None:
+            prob = probability_of_feasibility(aff, x, n_samples, samples=common)
+            worst = aff.worst_vertex(x)
+        table.rows.append(
+            ComparisonRow(method, status, success, value, seconds, blocks, prob, worst, detail)
+        )
+
+    for method in methods:
+        t0 = time.perf_counter()
+        if method == "ellipsoid":
+            if nominal is None:
+                nominal = problem.solve_nominal(objective, **sdp_options)
+            if not nominal.success:
+                add(method, "not_run", False, None, 0.0, 0, None,
+                    f"needs a nominal solution; nominal was {nominal.status}")
+                continue
+            opts = {"radius": 1.0, "eps": 0.9, "delta": 0.1, "mu": 1e-3}
+            opts.update(ellipsoid_options or {})
+            res = ellipsoid(aff, nominal.x, rng=gen, **opts)
+            value = _objective_value(problem, objective, res.x)
+            add(method, res.status, res.success, value, time.perf_counter() - t0,
+                res.iterations * n_blocks, res.x,
+                f"{res.iterations} iterations, {res.updates} updates")
+            continue
+        if method == "nominal":
+            res = problem.solve_nominal(objective, **sdp_options)
+            nominal = res
+        elif method == "vertices":
+            res = problem.solve_vertices(objective, **sdp_options)
+        elif method == "grid":
+            res = problem.solve_grid(grid_k, objective, **sdp_options)
+        else:
+            N = scenario_sample_size(scenario_eps, scenario_beta, max(aff.n, 1))
+            res = problem.solve_scenario(N, objective, rng=gen, **sdp_options)
+        add(method, res.status, res.success, res.value, time.perf_counter() - t0,
+            res.n_blocks, res.x, res.message)
+    return table
+
+
+def _objective_value(problem: RobustLMI, objective, x) -> float | None:
+    if objective is None:
+        return 0.0
+    expr = objective.args[0] if isinstance(objective, cp.Minimize | cp.Maximize) else objective
+    saved = {v: v.value for v in problem.variables}
+    try:
+        for var, val in problem.unpack(x).items():
+            var.value = val
+        value = expr.value
+        return None if value is None else float(np.asarray(value))
+    finally:
+        for var, val in saved.items():
+            var.value = val
