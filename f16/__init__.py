@@ -8,16 +8,35 @@ model-following generalized plant (:func:`generalized_plant`) and Figure 1
 
 from .aero import COEFFICIENTS, MODELS, coefficients
 from .dynamics import INPUT_NAMES, STATE_NAMES, state_derivative
+from .linearize import Linearization, linearize
+from .lpv_model import (
+    DESIGN_POINT,
+    DESIGN_POINTS,
+    XCG_STUDY,
+    LPVModel,
+    TrimRow,
+    lpv_model,
+    trim_table,
+)
 from .trim import TrimError, TrimResult, trim
 
 __all__ = [
     "COEFFICIENTS",
+    "DESIGN_POINT",
+    "DESIGN_POINTS",
     "INPUT_NAMES",
     "MODELS",
     "STATE_NAMES",
+    "XCG_STUDY",
+    "LPVModel",
+    "Linearization",
     "TrimError",
     "TrimResult",
+    "TrimRow",
     "coefficients",
+    "linearize",
+    "lpv_model",
     "state_derivative",
     "trim",
+    "trim_table",
 ]
