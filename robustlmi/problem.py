@@ -125,15 +125,10 @@ class RobustLMI:
             raise InputError(f"names must have {len(self.blocks)} entries; got {len(names)}")
         self.names = list(names)
         self._exprs = [self._normalised(b, c) for b, c in enumerate(self.blocks)]
-        variables: list[cp.Variable] = []
-        params: list[cp.Parameter] = []
-        for expr in self._exprs:
-            for v in expr.variables():
-                if v not in variables:
-                    variables.append(v)
-            for p in expr.parameters():
-                if p not in params:
-                    params.append(p)
+        # dicts keyed by the leaves keep first-appearance order; `in` on a list would
+        # call cvxpy's == (which builds a constraint) instead of comparing identity
+        variables = list(dict.fromkeys(v for e in self._exprs for v in e.variables()))
+        params = list(dict.fromkeys(p for e in self._exprs for p in e.parameters()))
         for var in variables:
             self._check_variable(var)
         uncertain = set(self.uncertainty.parameters)

@@ -294,8 +294,8 @@ class UncertaintySet:
     def check_deltas(self, deltas, name: str = "deltas") -> np.ndarray:
         """Return ``deltas`` as an (S, p) array, or raise naming ``name``."""
         arr = as_real_array(name, deltas)
-        if arr.ndim == 1 and self.p > 0 and arr.size == self.p:
-            arr = arr.reshape(1, -1)
+        if arr.ndim <= 1 and arr.size == self.p:  # one Δ given as a vector
+            arr = arr.reshape(1, self.p)
         if arr.ndim != 2 or arr.shape[1] != self.p:
             raise InputError(f"{name} must have shape (S, {self.p}); got {arr.shape}")
         return arr

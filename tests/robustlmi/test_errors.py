@@ -1,0 +1,76 @@
+"""Bad input gets a clear error naming the argument."""
+
+import cvxpy as cp
+import numpy as np
+import pytest
+
+import robustlmi as rl
+
+
+def test_non_square_block_is_refused_by_cvxpy_or_us():
+    X = cp.Variable((2, 3), name="X")
+    with pytest.raises(ValueError, match="(?i)square"):
+        rl.RobustLMI([X >> 0])
+
+
+def test_non_symmetric_block():
+    P = cp.Variable((2, 2), symmetric=True, name="P")
+    A = np.array([[0.0, 1.0], [-1.0, -1.0]])
+    problem = rl.RobustLMI([A.T @ P << 0])
+    with pytest.raises(rl.InputError, match=r"blocks\[0\].*not symmetric"):
+        problem.compile()
+
+
+def test_block_not_affine_in_variables():
+    x = cp.Variable(name="x")
+    with pytest.raises(rl.NotAffineError, match=r"blocks\[0\] is not affine in the variables"):
+        rl.RobustLMI([cp.reshape(cp.square(x), (1, 1), order="C") << 0])
+
+
+def test_non_affine_uncertainty_suggests_derived():
+    P = cp.Variable((2, 2), symmetric=True, name="P")
+    d = cp.Parameter(name="d")
+    with pytest.raises(rl.NotAffineError, match="Derived"):
+        rl.RobustLMI([d * d * P << 0], {d: rl.Uniform(-1, 1)})
+
+
+def test_parameter_without_distribution_or_value():
+    P = cp.Variable((2, 2), symmetric=True, name="P")
+    d = cp.Parameter(name="delta")
+    with pytest.raises(rl.InputError, match="'delta'.*no distribution"):
+        rl.RobustLMI([d * P << 0])
+
+
+def test_wrong_blocks_and_uncertainty_types():
+    with pytest.raises(rl.InputError, match="blocks"):
+        rl.RobustLMI([])
+    P = cp.Variable((2, 2), symmetric=True, name="P")
+    with pytest.raises(rl.InputError, match="PSD constraint"):
+        rl.RobustLMI([P == 0])
+    with pytest.raises(rl.InputError, match="Distribution"):
+        rl.RobustLMI([P << 0], {cp.Parameter(name="d"): (0, 1)})
+
+
+def test_variable_attributes_other_than_symmetric():
+    P = cp.Variable((2, 2), PSD=True, name="P")
+    with pytest.raises(rl.InputError, match="'P'.*attribute"):
+        rl.RobustLMI([P << np.eye(2)])
+
+
+def test_deltas_shape_and_pack_errors():
+    P = cp.Variable((2, 2), symmetric=True, name="P")
+    d = cp.Parameter(name="d")
+    problem = rl.RobustLMI([P + d * np.eye(2) << 0], {d: rl.Uniform(-1, 1)})
+    aff = problem.compile()
+    with pytest.raises(rl.InputError, match=r"deltas must have shape \(S, 1\)"):
+        aff.evaluate(np.zeros(3), np.zeros((4, 2)))
+    with pytest.raises(rl.InputError, match=r"values\['P'\] must have shape"):
+        aff.pack({P: np.zeros((3, 3))})
+    with pytest.raises(rl.InputError, match="no entry for variable 'P'"):
+        aff.pack({})
+    with pytest.raises(rl.InputError, match="n_samples"):
+        rl.probability_of_feasibility(problem, np.zeros(3), 0)
+    with pytest.raises(rl.InputError, match="rng"):
+        rl.probability_of_feasibility(problem, np.zeros(3), 10, rng="seed")
+    with pytest.raises(rl.InputError, match="margin"):
+        problem.solve_nominal(margin=-1.0)
