@@ -79,8 +79,11 @@ def _oracle(problem, parameter, method: str, options: dict) -> Callable[[float],
     from .problem import RobustLMI
 
     if not isinstance(problem, RobustLMI):
-        raise InputError(f"problem must be a RobustLMI or a callable; got {type(problem).__name__}")
-    if not isinstance(parameter, cp.Parameter) or not any(parameter is p for p in problem.fixed_parameters):
+        raise InputError(
+            f"problem must be a RobustLMI or a callable; got {type(problem).__name__}"
+        )
+    fixed = problem.fixed_parameters
+    if not isinstance(parameter, cp.Parameter) or not any(parameter is p for p in fixed):
         raise InputError(
             "parameter must be a fixed (non-uncertain) cvxpy Parameter of the problem's blocks"
         )

@@ -35,7 +35,7 @@ def test_compiled_data_equals_cvxpy_value(make_random_problem, seed):
 
 def test_block_formula_matches_eq1_coefficients(make_lyapunov):
     """F(x, Δ) = Σ_k φ_k (F_k0 + Σ_i x_i F_ki) with the stored coefficient arrays."""
-    problem, P, d = make_lyapunov()
+    problem, _, _ = make_lyapunov()
     aff = problem.compile()
     rng = np.random.default_rng(3)
     x, dv = rng.standard_normal(aff.n), 0.37

@@ -73,7 +73,7 @@ def test_volume_along_a_run_follows_the_closed_form(make_lyapunov):
 
 
 def test_robustly_stable_problem_stops_feasible_with_probability_above_eps(make_lyapunov):
-    problem, P, _ = make_lyapunov()
+    problem, _, _ = make_lyapunov()
     nominal = problem.solve_nominal()
     res = rl.ellipsoid(problem, nominal.variables, 10.0, eps=0.9, delta=0.1, mu=1e-6, rng=0)
     assert res.status == "feasible" and res.success

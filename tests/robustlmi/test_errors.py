@@ -9,7 +9,7 @@ import robustlmi as rl
 
 def test_non_square_block_is_refused_by_cvxpy_or_us():
     X = cp.Variable((2, 3), name="X")
-    with pytest.raises(ValueError, match="(?i)square"):
+    with pytest.raises(ValueError, match=r"(?i)square"):
         rl.RobustLMI([X >> 0])
 
 
@@ -37,7 +37,7 @@ def test_non_affine_uncertainty_suggests_derived():
 def test_parameter_without_distribution_or_value():
     P = cp.Variable((2, 2), symmetric=True, name="P")
     d = cp.Parameter(name="delta")
-    with pytest.raises(rl.InputError, match="'delta'.*no distribution"):
+    with pytest.raises(rl.InputError, match=r"'delta'.*no distribution"):
         rl.RobustLMI([d * P << 0])
 
 
@@ -53,7 +53,7 @@ def test_wrong_blocks_and_uncertainty_types():
 
 def test_variable_attributes_other_than_symmetric():
     P = cp.Variable((2, 2), PSD=True, name="P")
-    with pytest.raises(rl.InputError, match="'P'.*attribute"):
+    with pytest.raises(rl.InputError, match=r"'P'.*attribute"):
         rl.RobustLMI([P << np.eye(2)])
 
 
