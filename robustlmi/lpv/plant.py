@@ -292,6 +292,4 @@ def check_regular(plant: GeneralizedPlant, *, where: str = "plant", rtol: float 
         scale = sv[0] if sv.size and sv[0] > 0 else 1.0
         rank = int(np.sum(sv > rtol * scale)) if sv.size and sv[0] > 0 else 0
         if rank < full:
-            raise InputError(
-                f"{where}.{name} must have full {kind} rank ({full}); got rank {rank}"
-            )
+            raise InputError(f"{where}.{name} must have full {kind} rank ({full}); got rank {rank}")
