@@ -1,13 +1,15 @@
 """Nonlinear longitudinal F-16 model and the paper reproduction (section IV).
 
 Public names: the batched dynamics (:func:`state_derivative`), trim (:func:`trim`),
-linearisation (:func:`linearize`), the uncertain LPV model (:func:`lpv_model`), the weighted
-model-following generalized plant (:func:`generalized_plant`) and Figure 1
+linearisation (:func:`linearize`), the uncertain LPV model (:func:`lpv_model`,
+:func:`trim_table`), the weighted model-following generalized plant (:func:`generalized_plant`,
+:func:`weighted_lpv_plant`, :class:`Weights`, :func:`ideal_model`) and Figure 1
 (:func:`plot_frequency_responses`).
 """
 
 from .aero import COEFFICIENTS, MODELS, coefficients
 from .dynamics import INPUT_NAMES, STATE_NAMES, state_derivative
+from .interconnection import Weights, generalized_plant, ideal_model, weighted_lpv_plant
 from .linearize import Linearization, linearize
 from .lpv_model import (
     DESIGN_POINT,
@@ -18,6 +20,7 @@ from .lpv_model import (
     lpv_model,
     trim_table,
 )
+from .plots import frequency_response_samples, plot_frequency_responses
 from .trim import TrimError, TrimResult, trim
 
 __all__ = [
@@ -33,10 +36,16 @@ __all__ = [
     "TrimError",
     "TrimResult",
     "TrimRow",
+    "Weights",
     "coefficients",
+    "frequency_response_samples",
+    "generalized_plant",
+    "ideal_model",
     "linearize",
     "lpv_model",
+    "plot_frequency_responses",
     "state_derivative",
     "trim",
     "trim_table",
+    "weighted_lpv_plant",
 ]

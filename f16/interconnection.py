@@ -1,0 +1,259 @@
+r"""Weighted model-following interconnection for flight-path-angle command tracking.
+
+The paper's reference [21] (the block diagram) is not available, so the interconnection is
+designed here. All signals are perturbations about the trim; units are ft/s, rad, rad/s,
+percent, throttle [-] and elevator [deg].
+
+Block diagram
+-------------
+::
+
+    d1 ──w_cmd──► γ_cmd ──► T_id(s) ──► γ_id ──(−)──┐
+                     │                               ▼
+                     │        u2 ─► act(s) ─► δe ─► G(ρ,Δ) ─► [V, q, γ] ── γ ─(+)► W_e(s) ─► e1
+                     │        u1 (throttle) ──────►   │        V ──► W_V(s) ─► e2
+                     │                                 │        w_th u1 ─► e3,  w_de u2 ─► e4
+                     └──────────────────────────────► y4 = γ_cmd
+    y1 = V + n_V d2,  y2 = q + n_q d3,  y3 = γ + n_γ d4
+
+States (order 10): aircraft ``[V, α, q, θ, pow]`` (5), elevator actuator (1), ideal model
+``[γ_id, γ_id']`` (2), tracking weight (1), airspeed weight (1).
+Disturbances ``d = [γ command, V noise, q noise, γ noise]`` (normalised, unit size).
+Controls ``u = [throttle, elevator command deg]``.
+Errors ``e = [W_e (γ − γ_id), W_V V, w_th u1, w_de u2]``.
+Measurements ``y = [V + noise, q + noise, γ + noise, γ_cmd]``.
+
+Weights (:class:`Weights`, defaults) and why
+--------------------------------------------
+``actuator_bandwidth = 20.2`` rad/s
+    First-order elevator servo 20.2/(s + 20.2), the standard F-16 elevator actuator
+    (Stevens & Lewis). It makes the plant see a realistic roll-off of elevator authority.
+``command_scale = 0.1745`` rad (10°)
+    d1 = 1 is a 10° flight-path command, the amplitude of the paper's doublet.
+``model_frequency = 1.0`` rad/s, ``model_damping = 0.8``
+    Ideal response T_id = ω²/(s² + 2ζωs + ω²): well damped (≈ 2 % overshoot), settling in about
+    5 s. The open-loop short period at (180 ft/s, 30°) is ≈ 0.64 rad/s, the phugoid ≈ 0.2 rad/s,
+    so 1 rad/s asks the loop for a moderate speed-up of the flight path, reachable with a
+    20 rad/s actuator without large gains.
+``tracking_gain = 1/0.1745`` per rad, ``tracking_zero = 2.0``, ``tracking_pole = 0.02`` rad/s
+    W_e = k (s + z)/(s + p): a high low-frequency gain k z/p (model-following error of about 1 %
+    of a 10° command at steady state, i.e. near-integral action), a crossover near 2 rad/s,
+    and a flat high-frequency gain k (10° of error per unit) so that tracking is not asked for
+    above the ideal model's bandwidth. The pole 0.02 rad/s keeps the weight stable (the LMIs
+    need stabilisable, detectable weights).
+``airspeed_gain = 0.1`` per ft/s, ``airspeed_bandwidth = 0.2`` rad/s
+    W_V = k p/(s + p): airspeed deviations of ≈ 10 ft/s per 10° command are acceptable at low
+    frequency (phugoid band and below), none is required above 0.2 rad/s, where the flight path
+    is controlled by the elevator and the engine (1 s lag) cannot act anyway.
+``throttle_weight = 1.0`` (per unit throttle), ``elevator_weight = 0.05`` per deg
+    Constant control penalties (D12 full column rank): a full-range throttle move and 20° of
+    elevator command each cost as much as the tolerated tracking error.
+``noise_V = 1.0`` ft/s, ``noise_q = 0.0017`` rad/s (0.1 °/s), ``noise_gamma = 0.0017`` rad (0.1°)
+    Sensor noise levels (D21 full row rank), typical air-data / rate-gyro / INS accuracies.
+    They keep the controller from differentiating the measurements without bound.
+
+Only A depends on Δ (the Cmq factor enters A_f(3,3)); B1, B2, C1, C2 and all D are constant
+in Δ. D11 = 0 and D22 = 0 by construction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from robustlmi.errors import InputError
+from robustlmi.lpv import GeneralizedPlant, GriddedPlant, UncertainPlant
+
+from .linearize import Linearization
+from .lpv_model import LPVModel, lpv_model
+
+STATE_NAMES: tuple[str, ...] = (
+    "V", "alpha", "q", "theta", "pow", "elevator", "gamma_id", "gamma_id_dot", "x_We", "x_WV",
+)
+"""States of the weighted plant."""
+DISTURBANCE_NAMES: tuple[str, ...] = ("gamma_cmd", "noise_V", "noise_q", "noise_gamma")
+"""Normalised disturbance inputs d."""
+CONTROL_NAMES: tuple[str, ...] = ("throttle", "elevator_cmd")
+"""Control inputs u (throttle [-], elevator command [deg])."""
+ERROR_NAMES: tuple[str, ...] = ("e_tracking", "e_airspeed", "e_throttle", "e_elevator")
+"""Controlled outputs e."""
+MEASUREMENT_NAMES: tuple[str, ...] = ("V_meas", "q_meas", "gamma_meas", "gamma_cmd")
+"""Measurements y (ft/s, rad/s, rad, rad)."""
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Weights of the model-following interconnection (see the module docstring for why).
+
+    Attributes
+    ----------
+    actuator_bandwidth : float
+        Elevator servo bandwidth [rad/s].
+    command_scale : float
+        γ command per unit d1 [rad].
+    model_frequency : float
+        Ideal-model natural frequency ω [rad/s].
+    model_damping : float
+        Ideal-model damping ratio ζ [-].
+    tracking_gain : float
+        High-frequency gain k of W_e = k (s + z)/(s + p) [1/rad].
+    tracking_zero : float
+        Zero z of W_e [rad/s].
+    tracking_pole : float
+        Pole p of W_e [rad/s].
+    airspeed_gain : float
+        Low-frequency gain of W_V = k p/(s + p) [1/(ft/s)].
+    airspeed_bandwidth : float
+        Pole p of W_V [rad/s].
+    throttle_weight : float
+        Penalty on the throttle [1/unit throttle].
+    elevator_weight : float
+        Penalty on the elevator command [1/deg].
+    noise_V : float
+        V sensor noise per unit d2 [ft/s].
+    noise_q : float
+        q sensor noise per unit d3 [rad/s].
+    noise_gamma : float
+        γ sensor noise per unit d4 [rad].
+    """
+
+    actuator_bandwidth: float = 20.2
+    command_scale: float = float(np.radians(10.0))
+    model_frequency: float = 1.0
+    model_damping: float = 0.8
+    tracking_gain: float = float(1.0 / np.radians(10.0))
+    tracking_zero: float = 2.0
+    tracking_pole: float = 0.02
+    airspeed_gain: float = 0.1
+    airspeed_bandwidth: float = 0.2
+    throttle_weight: float = 1.0
+    elevator_weight: float = 0.05
+    noise_V: float = 1.0
+    noise_q: float = float(np.radians(0.1))
+    noise_gamma: float = float(np.radians(0.1))
+
+    def __post_init__(self) -> None:
+        for name, value in asdict(self).items():
+            if not np.isfinite(value) or value <= 0:
+                raise InputError(f"Weights.{name} must be a positive number; got {value!r}")
+
+
+def ideal_model(weights: Weights | None = None):
+    """Ideal flight-path response ``γ_id / γ_cmd = ω²/(s² + 2ζωs + ω²)``.
+
+    Returns
+    -------
+    control.StateSpace
+        Input γ_cmd [rad]; outputs ``[γ_id, γ_id']`` [rad, rad/s]; states ``[γ_id, γ_id']``
+        (the same realisation as inside :func:`generalized_plant`).
+    """
+    import control
+
+    w = weights or Weights()
+    wn, z = w.model_frequency, w.model_damping
+    A = np.array([[0.0, 1.0], [-(wn**2), -2 * z * wn]])
+    B = np.array([[0.0], [wn**2]])
+    return control.ss(
+        A, B, np.eye(2), np.zeros((2, 1)), inputs=["gamma_cmd"],
+        outputs=["gamma_id", "gamma_id_dot"], states=["gamma_id", "gamma_id_dot"],
+    )
+
+
+def _matrices(A_f: np.ndarray, B_f: np.ndarray, w: Weights) -> dict[str, np.ndarray]:
+    n = 10
+    A = np.zeros((n, n))
+    B1 = np.zeros((n, 4))
+    B2 = np.zeros((n, 2))
+    a = w.actuator_bandwidth
+    wn, z = w.model_frequency, w.model_damping
+    c_gamma = np.array([0.0, -1.0, 0.0, 1.0, 0.0])
+    # aircraft, elevator from the actuator state, throttle direct
+    A[:5, :5] = A_f
+    A[:5, 5] = B_f[:, 1]
+    B2[:5, 0] = B_f[:, 0]
+    # actuator
+    A[5, 5] = -a
+    B2[5, 1] = a
+    # ideal model
+    A[6, 7] = 1.0
+    A[7, 6] = -(wn**2)
+    A[7, 7] = -2 * z * wn
+    B1[7, 0] = wn**2 * w.command_scale
+    # tracking weight on r = gamma - gamma_id
+    A[8, :5] = c_gamma
+    A[8, 6] = -1.0
+    A[8, 8] = -w.tracking_pole
+    # airspeed weight on V
+    A[9, 0] = 1.0
+    A[9, 9] = -w.airspeed_bandwidth
+    C1 = np.zeros((4, n))
+    k = w.tracking_gain
+    C1[0, :5] = k * c_gamma
+    C1[0, 6] = -k
+    C1[0, 8] = k * (w.tracking_zero - w.tracking_pole)
+    C1[1, 9] = w.airspeed_gain * w.airspeed_bandwidth
+    D12 = np.zeros((4, 2))
+    D12[2, 0] = w.throttle_weight
+    D12[3, 1] = w.elevator_weight
+    C2 = np.zeros((4, n))
+    C2[0, 0] = 1.0
+    C2[1, 2] = 1.0
+    C2[2, :5] = c_gamma
+    D21 = np.zeros((4, 4))
+    D21[0, 1] = w.noise_V
+    D21[1, 2] = w.noise_q
+    D21[2, 3] = w.noise_gamma
+    D21[3, 0] = w.command_scale
+    return {
+        "A": A, "B1": B1, "B2": B2, "C1": C1, "C2": C2,
+        "D11": np.zeros((4, 4)), "D12": D12, "D21": D21, "D22": np.zeros((4, 2)),
+    }
+
+
+def generalized_plant(lin: Linearization, weights: Weights | None = None) -> UncertainPlant:
+    """Weighted open-loop plant at one trim, affine in the Cmq factor Δ.
+
+    Parameters
+    ----------
+    lin : Linearization
+        Aircraft model at the point (from :func:`f16.linearize`).
+    weights : Weights, optional
+        Interconnection weights (defaults: :class:`Weights`).
+
+    Returns
+    -------
+    robustlmi.lpv.UncertainPlant
+        ``nominal`` of order 10 with 4 disturbances, 2 controls, 4 errors, 4 measurements;
+        ``deltas = ({"A": A1},)`` with A1 the Cmq part (zero outside the aircraft block).
+    """
+    if not isinstance(lin, Linearization):
+        raise InputError(f"lin must be an f16.Linearization; got {type(lin).__name__}")
+    w = weights or Weights()
+    if not isinstance(w, Weights):
+        raise InputError(f"weights must be an f16.interconnection.Weights; got {type(w).__name__}")
+    mats = _matrices(lin.A, lin.B, w)
+    A1 = np.zeros((10, 10))
+    A1[:5, :5] = lin.A_cmq
+    return UncertainPlant(nominal=GeneralizedPlant(**mats), deltas=({"A": A1},))
+
+
+def weighted_lpv_plant(
+    model: LPVModel | None = None, weights: Weights | None = None
+) -> GriddedPlant:
+    """The gridded weighted plant over the LPV grid (points as (V ft/s, α deg)).
+
+    Parameters
+    ----------
+    model : LPVModel, optional
+        Default: :func:`f16.lpv_model` (10 points, x_cg = 0.30, tables).
+    weights : Weights, optional
+        Interconnection weights.
+
+    Returns
+    -------
+    robustlmi.lpv.GriddedPlant
+    """
+    m = model if model is not None else lpv_model()
+    plants = [generalized_plant(lin, weights) for lin in m.linearizations]
+    return GriddedPlant(points=m.points, plants=plants, names=("V_ft_s", "alpha_deg"))
