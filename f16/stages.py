@@ -15,14 +15,22 @@ from typing import Any
 import numpy as np
 
 
-def _split(data: dict[str, Any]) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    arrays, scalars = {}, {}
-    for key, value in data.items():
-        if isinstance(value, np.ndarray):
-            arrays[key] = value
-        else:
-            scalars[key] = value
-    return arrays, scalars
+def _split(data: Any, arrays: dict[str, np.ndarray], prefix: str = "") -> Any:
+    """Move every array of a nested dict into ``arrays`` and leave a marker in its place."""
+    if isinstance(data, np.ndarray):
+        arrays[prefix] = data
+        return {"__array__": prefix}
+    if isinstance(data, dict):
+        return {k: _split(v, arrays, f"{prefix}.{k}" if prefix else k) for k, v in data.items()}
+    return data
+
+
+def _join(meta: Any, arrays) -> Any:
+    if isinstance(meta, dict):
+        if set(meta) == {"__array__"}:
+            return np.array(arrays[meta["__array__"]])
+        return {k: _join(v, arrays) for k, v in meta.items()}
+    return meta
 
 
 class StageStore:
@@ -56,16 +64,14 @@ class StageStore:
             return None
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["__meta__"]))
-            if meta.get("__config__") != self.key:
+            if meta.pop("__config__", None) != self.key:
                 return None
-            out = {k: np.array(data[k]) for k in data.files if k != "__meta__"}
-        meta.pop("__config__")
-        out.update(meta)
-        return out
+            return _join(meta, data)
 
     def save(self, name: str, data: dict[str, Any]) -> None:
         """Write stage ``name`` atomically."""
-        arrays, scalars = _split(data)
+        arrays: dict[str, np.ndarray] = {}
+        scalars = _split(data, arrays)
         scalars["__config__"] = self.key
         tmp = self.dir / f".{name}.tmp.npz"
         np.savez_compressed(tmp, __meta__=np.array(json.dumps(scalars, default=float)), **arrays)

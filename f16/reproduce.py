@@ -1,0 +1,368 @@
+"""The paper's section IV end to end: ``f16-robust reproduce``.
+
+Stages (each saved atomically under ``<out>/stages`` and reused by ``--resume``):
+
+1. ``model`` — trim the 10 grid points, linearise, build the weighted
+   model-following plant (order 10, only A uncertain through Cmq).
+2. ``nominal`` — minimum γ* of LMIs (13)-(15) at Δ = 0 with Clarabel, radius 10⁴.
+3. ``ellipsoid`` — Algorithm 1 at the design γ (default 60/48.47·γ*) from the
+   nominal (R, S): ball of radius 30, ε = 0.9, δ = 0.1, μ = 52.832, uniform
+   Cmq; if it stops with no solution, bisection upward for the smallest γ at
+   which it succeeds.  A second run with truncated-normal Cmq gives the
+   paper's "normal case".
+4. ``probability`` — Monte Carlo probability of (13)-(15) for the nominal and
+   robust solutions (10,000 samples, uniform and normal).
+5. ``closed_loop`` — controllers (16)-(18) and the probability of (20).
+6. ``simulation`` — nonlinear doublet campaign for both controllers.
+7. figures and ``report.md`` / ``report.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import robustlmi as rl
+
+from .report import render_markdown
+from .stages import StageStore, write_text_atomic
+
+PAPER = {
+    "gamma_nominal": 48.47,
+    "gamma_design": 60.0,
+    "n": 110,
+    "volume_initial": 5.2832e116,
+    "mu": 52.832,
+    "max_updates": 58_785,
+    "iterations": 8074,
+    "updates": 7605,
+    "volume_final": 7.79e101,
+    "p_nominal": 0.1527,
+    "p_robust": 0.9997,
+    "p_robust_normal": 0.9905,
+    "p_closed_loop": 0.8531,
+}
+"""The numbers of the paper's section IV."""
+
+
+@dataclass(frozen=True)
+class ReproduceConfig:
+    """Settings of one reproduction run (all saved with every stage).
+
+    Attributes
+    ----------
+    gamma_factor : float
+        Design γ as a multiple of the nominal γ* (paper: 60 / 48.47).
+    radius : float
+        Radius of the initial ball E(0) (paper: 30).
+    eps, delta, mu : float
+        Algorithm 1's parameters (paper: 0.9, 0.1, 52.832).
+    nominal_radius : float
+        Feasibility radius of the nominal SDP (paper: 10⁴).
+    normal_std : float
+        Standard deviation of the truncated-normal Cmq factor on [-1, 1].
+    n_mc : int
+        Monte Carlo samples for each probability (paper: 10,000).
+    n_sim : int
+        Cmq samples per controller in the doublet campaign (paper: 100).
+    sim_duration : float
+        Simulated time [s].
+    max_iter : int
+        Cap on ellipsoid iterations per run.
+    seed : int
+        Master seed; every stage derives its own stream from it.
+    quick : bool
+        Smaller samples for a fast check.
+    """
+
+    gamma_factor: float = 60.0 / 48.47
+    radius: float = 30.0
+    eps: float = 0.9
+    delta: float = 0.1
+    mu: float = 52.832
+    nominal_radius: float = 1e4
+    normal_std: float = 1.0 / 3.0
+    n_mc: int = 10_000
+    n_sim: int = 100
+    sim_duration: float = 20.0
+    max_iter: int = 200_000
+    seed: int = 2011
+    quick: bool = False
+
+    @classmethod
+    def make(cls, *, quick: bool = False, seed: int = 2011,
+             gamma_factor: float | None = None) -> ReproduceConfig:
+        """The default (paper) settings, or the ``--quick`` ones."""
+        kwargs: dict[str, Any] = {"seed": seed, "quick": quick}
+        if gamma_factor is not None:
+            kwargs["gamma_factor"] = float(gamma_factor)
+        if quick:
+            kwargs.update(n_mc=2000, n_sim=20, sim_duration=12.0)
+        return cls(**kwargs)
+
+    def rng(self, stage: str) -> np.random.Generator:
+        """Independent random stream of a stage (same seed → same numbers)."""
+        key = sum(ord(c) * 31**i for i, c in enumerate(stage)) % 2**32
+        return np.random.default_rng([self.seed, key])
+
+
+@dataclass
+class Context:
+    """What every stage needs: settings, storage, timings, progress flag."""
+
+    config: ReproduceConfig
+    store: StageStore
+    out: Path
+    progress: bool = True
+    timings: dict[str, float] = field(default_factory=dict)
+
+    def cached(self, name: str, compute) -> dict:
+        """Load stage ``name`` from the store, or compute, time and save it."""
+        data = self.store.load(name)
+        if data is not None:
+            self.timings.setdefault(name, 0.0)
+            return data
+        t0 = time.perf_counter()
+        data = compute()
+        self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t0
+        self.store.save(name, data)
+        return data
+
+
+def reproduce(config: ReproduceConfig | None = None, *, out="out", resume: bool = False,
+              progress: bool = True) -> dict:
+    """Run the whole pipeline and write ``report.md``, ``report.json`` and figures.
+
+    Parameters
+    ----------
+    config : ReproduceConfig, optional
+        Settings (default: the paper's).
+    out : path
+        Output directory.
+    resume : bool
+        Reuse stages finished by an earlier (interrupted) run with the same config.
+    progress : bool
+        Show progress bars.
+
+    Returns
+    -------
+    dict
+        The content of ``report.json``.
+    """
+    config = config or ReproduceConfig()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ctx = Context(config, StageStore(out, asdict(config), resume=resume), out, progress)
+    t0 = time.perf_counter()
+    report = run_stages(ctx)
+    ctx.timings["total"] = time.perf_counter() - t0
+    report["timings"] = dict(ctx.timings)
+    report["paths"] = {"report_md": str(out / "report.md"), "report_json": str(out / "report.json")}
+    write_text_atomic(out / "report.json", json.dumps(report, indent=2, default=_json_default))
+    write_text_atomic(out / "report.md", render_markdown(report))
+    return report
+
+
+def _json_default(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+# --------------------------------------------------------------------------- stages
+def _nominal_stage(gp, cfg: ReproduceConfig, margin: float) -> dict:
+    res = rl.lpv.nominal_hinf(gp, radius=cfg.nominal_radius, margin=margin)
+    if res.gamma is None:
+        raise RuntimeError(f"the nominal H∞ SDP failed: {res.status}: {res.message}")
+    return {
+        "gamma": float(res.gamma), "R": res.R, "S": res.S, "status": res.status,
+        "success": bool(res.success), "verified": res.verified, "message": res.message,
+        "controller_pole_max": res.controller_pole_max,
+        "closed_loop_norms": np.asarray(res.closed_loop_norms, dtype=float),
+    }
+
+
+def _ellipsoid_data(res: rl.EllipsoidResult, gamma: float) -> dict:
+    data = res.summary()
+    data.update(gamma=gamma, x=res.x, history_lambda=res.history_lambda,
+                history_update=res.history_update)
+    return data
+
+
+def _run_ellipsoid(ctx: Context, rob, x0, gamma: float, stage: str) -> rl.EllipsoidResult:
+    cfg = ctx.config
+    rob.gamma.value = gamma
+    return rl.ellipsoid(rob.problem, x0, cfg.radius, eps=cfg.eps, delta=cfg.delta, mu=cfg.mu,
+                        rng=cfg.rng(f"{stage}:{gamma:.12g}"), max_iter=cfg.max_iter,
+                        progress=ctx.progress)
+
+
+def _ellipsoid_stage(ctx: Context, rob, x0, gamma_design: float, stage: str) -> dict:
+    """Algorithm 1 at the design γ; if it finds no solution, bisect upward (every step kept)."""
+    res = _run_ellipsoid(ctx, rob, x0, gamma_design, stage)
+    if res.success:
+        return _ellipsoid_data(res, gamma_design) | {"bisection": "[]"}
+    found: dict[float, rl.EllipsoidResult] = {}
+
+    def feasible(gamma: float) -> bool:
+        found[gamma] = _run_ellipsoid(ctx, rob, x0, gamma, stage)
+        return found[gamma].success
+
+    search = rl.bisect(feasible, gamma_design, 2.0 * gamma_design, rtol=0.01, max_steps=12)
+    steps = json.dumps([asdict(s) for s in search.steps])
+    if search.value is None:
+        return _ellipsoid_data(res, gamma_design) | {"bisection": steps}
+    return _ellipsoid_data(found[search.value], search.value) | {"bisection": steps}
+
+
+def _vertex_stage(gp, rob, gamma_design: float, cfg: ReproduceConfig, margin: float) -> dict:
+    """Deterministic robust design: every grid point at both Cmq vertices (exact here)."""
+    from robustlmi.lpv import GriddedPlant
+
+    t0 = time.perf_counter()
+    corners = [p.at([s]) for p in gp.plants for s in (-1.0, 1.0)]
+    vp = GriddedPlant(np.repeat(gp.points, 2, axis=0), corners, gp.names)
+    vmin = rl.lpv.nominal_hinf(vp, radius=cfg.nominal_radius, margin=margin)
+    t1 = time.perf_counter()
+    rob.gamma.value = gamma_design
+    feas = rob.problem.solve_vertices(margin=margin, radius=cfg.nominal_radius)
+    t2 = time.perf_counter()
+    out = {
+        "gamma_min": None if vmin.gamma is None else float(vmin.gamma),
+        "gamma_min_status": vmin.status, "gamma_min_verified": vmin.verified,
+        "gamma_min_seconds": t1 - t0,
+        "status": feas.status, "success": bool(feas.success), "seconds": t2 - t1,
+        "n_blocks": feas.n_blocks,
+    }
+    if feas.success:
+        out["x"] = feas.x
+    return out
+
+
+def _probability_stage(ctx: Context, aff, x_nominal, robust: dict, robust_normal: dict) -> dict:
+    cfg = ctx.config
+    normal = rl.TruncatedNormal(0.0, cfg.normal_std, -1.0, 1.0)
+    delta = aff.uncertainty.base[0]
+    rng = cfg.rng("probability")
+    common_u = aff.uncertainty.sample(cfg.n_mc, rng)
+    common_n = aff.with_uncertainty({delta: normal}).uncertainty.sample(cfg.n_mc, rng)
+
+    def mc(x, samples) -> dict:
+        return rl.probability_of_feasibility(aff, x, 0, samples=samples).as_dict()
+
+    return {
+        "nominal": mc(x_nominal, common_u),
+        "robust": mc(robust["x"], common_u),
+        "robust_normal": mc(robust_normal["x"], common_n),
+        "robust_uniform_design_normal_test": mc(robust["x"], common_n),
+        "robust_normal_design_uniform_test": mc(robust_normal["x"], common_u),
+        "nominal_normal": mc(x_nominal, common_n),
+    }
+
+
+def _closed_loop_stage(ctx: Context, gp, designs: dict[str, tuple]) -> dict:
+    """Controllers (16)-(18) for each design and the Monte Carlo probability of (20)."""
+    cfg = ctx.config
+    uniform = rl.Uniform(-1.0, 1.0)
+    samples = rl.UncertaintySet({_delta_parameter(): uniform}).sample(
+        cfg.n_mc, cfg.rng("closed_loop"))
+    out = {}
+    for name, (R, S, gamma) in designs.items():
+        ctrl = rl.lpv.synthesize_controller(gp, R, S, gamma)
+        prob = rl.lpv.probability_lmi20(gp, ctrl, R, S, uniform, 0, samples=samples, gamma=gamma)
+        out[name] = {
+            "gamma": gamma,
+            "pole_max": ctrl.pole_magnitude_max(),
+            "probability": prob.as_dict(),
+            "A": ctrl.A, "B": ctrl.B, "C": ctrl.C,
+        }
+    return out
+
+
+def _delta_parameter():
+    import cvxpy as cp
+
+    return cp.Parameter(1, name="delta")
+
+
+NOMINAL_MARGIN = 1e-6
+"""Strictness margin of the nominal SDPs: with 10⁻⁹ the coupling LMI (15) of the optimum is
+violated by ~10⁻⁸ after undoing the state scaling, so the nominal (R, S) would fail every
+sample for a numerical reason; 10⁻⁶ keeps it strictly feasible at a cost of 10⁻⁵ in γ*."""
+
+
+def _model_summary(model) -> dict:
+    rows = []
+    for (V, a), op, lin in zip(model.points, model.trims, model.linearizations, strict=True):
+        rows.append({"V": float(V), "alpha_deg": float(a), "h": op.h, "throttle": op.throttle,
+                     "elevator": op.elevator, "residual": op.residual,
+                     "a33_cmq_percent": lin.a33_cmq_percent})
+    return {"xcg": model.xcg, "aero_model": model.model, "points": rows}
+
+
+def run_stages(ctx: Context) -> dict:
+    """Run every stage (reusing stored ones) and return the report dictionary."""
+    from .interconnection import weighted_lpv_plant
+    from .lpv_model import lpv_model
+
+    cfg = ctx.config
+    t0 = time.perf_counter()
+    model = lpv_model()
+    gp = weighted_lpv_plant(model)
+    ctx.timings["model"] = time.perf_counter() - t0
+
+    nominal = ctx.cached("nominal", lambda: _nominal_stage(gp, cfg, NOMINAL_MARGIN))
+    gamma_star = nominal["gamma"]
+    gamma_design = cfg.gamma_factor * gamma_star
+    uniform = rl.Uniform(-1.0, 1.0)
+    rob = rl.lpv.robust_hinf_problem(gp, gamma_design, uniform)
+    x_nominal = rob.x0((nominal["R"], nominal["S"]))
+    ell = ctx.cached("ellipsoid",
+                     lambda: _ellipsoid_stage(ctx, rob, x_nominal, gamma_design, "ellipsoid"))
+    gamma_used = float(ell["gamma"])
+    normal = rl.TruncatedNormal(0.0, cfg.normal_std, -1.0, 1.0)
+    rob_n = rl.lpv.robust_hinf_problem(gp, gamma_used, normal)
+    ell_n = ctx.cached("ellipsoid_normal", lambda: _ellipsoid_data(
+        _run_ellipsoid(ctx, rob_n, x_nominal, gamma_used, "ellipsoid_normal"), gamma_used))
+    rob.gamma.value = gamma_used
+    aff = rob.problem.compile()
+    vertex = ctx.cached("vertex_baseline",
+                        lambda: _vertex_stage(gp, rob, gamma_used, cfg, NOMINAL_MARGIN))
+    rob.gamma.value = gamma_used
+    prob = ctx.cached("probability", lambda: _probability_stage(ctx, aff, x_nominal, ell, ell_n))
+    if "x" in vertex:
+        prob["vertex"] = rl.probability_of_feasibility(
+            aff, vertex["x"], cfg.n_mc, rng=cfg.rng("probability:vertex")).as_dict()
+
+    R_rob, S_rob = rob.unpack(ell["x"])
+    designs = {"nominal": (nominal["R"], nominal["S"], gamma_used),
+               "robust": (R_rob, S_rob, gamma_used)}
+    if "x" in vertex:
+        designs["vertex"] = (*rob.unpack(vertex["x"]), gamma_used)
+    closed = ctx.cached("closed_loop", lambda: _closed_loop_stage(ctx, gp, designs))
+    report = {
+        "paper": PAPER, "config": asdict(cfg), "seed": cfg.seed,
+        "model": _model_summary(model),
+        "gamma_nominal": gamma_star, "gamma_design": gamma_design, "gamma_used": gamma_used,
+        "nominal": {k: nominal[k] for k in ("status", "success", "verified", "message",
+                                             "controller_pole_max")},
+        "n": aff.n,
+        "ellipsoid": {k: ell[k] for k in (
+            "status", "iterations", "updates", "max_updates", "log10_volume_initial",
+            "log10_volume_final", "kappa", "seed", "elapsed", "message")},
+        "bisection": json.loads(ell.get("bisection", "[]")),
+        "ellipsoid_normal": {k: ell_n[k] for k in ("status", "iterations", "updates",
+                                                    "log10_volume_final", "elapsed")},
+        "probability": prob,
+        "vertex_baseline": {k: v for k, v in vertex.items() if k != "x"},
+        "controllers": {name: {k: c[k] for k in ("gamma", "pole_max", "probability")}
+                        for name, c in closed.items()},
+    }
+    return report
