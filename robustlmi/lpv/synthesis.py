@@ -374,6 +374,9 @@ class NominalHinfResult:
     verified : bool or None
         True if every closed loop is stable with norm ≤ γ·(1 + verify_rtol);
         None when not checked (``verify=False`` or D11 ≠ 0).
+    gamma_verified : float or None
+        The level whose (R, S) gave the checked controller: γ itself, or
+        γ·(1 + back-off) when the controller at the optimum was unreliable.
     controller_pole_max : float or None
         Largest controller pole magnitude over the grid [rad/s] (stiffness).
     margin, radius : float, float or None
@@ -395,6 +398,7 @@ class NominalHinfResult:
     closed_loop_norms: np.ndarray | None = None
     verified: bool | None = None
     controller_pole_max: float | None = None
+    gamma_verified: float | None = None
     margin: float = 0.0
     radius: float | None = None
     scaling: np.ndarray = field(default_factory=lambda: np.ones(0))
@@ -410,7 +414,7 @@ def nominal_hinf(
     scale: bool = True,
     solver_options: Mapping | None = None,
     verify: bool = True,
-    verify_rtol: float = 1e-4,
+    verify_rtol: float = 1e-3,
 ) -> NominalHinfResult:
     """Minimum γ subject to LMIs (13)-(15) at Δ = 0 (Clarabel), with an independent check.
 
@@ -431,7 +435,9 @@ def nominal_hinf(
         Rebuild the controller (16)-(18) at every grid point and compute the
         closed-loop H∞ norms (needs D11 = 0).
     verify_rtol : float
-        Relative slack of the check ``norm ≤ γ (1 + verify_rtol)``.
+        Relative slack of the check ``norm ≤ γ (1 + verify_rtol)``; also the
+        largest back-off tried (1e-5, 1e-4, 1e-3, ...) when the controller at the
+        optimum is numerically unreliable.
 
     Returns
     -------
@@ -506,23 +512,31 @@ def nominal_hinf(
     elif verify:
 
         def check(Rv, Sv, gv):
-            ctrl = synthesize_controller(gp, Rv, Sv, gv)
+            try:
+                ctrl = synthesize_controller(gp, Rv, Sv, gv)
+            except InputError:
+                # I - RS numerically singular: no controller of full order here.
+                return None, np.full(gp.n_points, np.inf)
             norms = np.empty(gp.n_points)
             for j, plant in enumerate(nominal):
                 cl = closed_loop(plant, ctrl.A[j], ctrl.B[j], ctrl.C[j])
                 norms[j] = hinf_norm(cl.A, cl.B, cl.C, cl.D)
             return ctrl, norms
 
-        ctrl, norms = check(R, S, gamma)
         limit = gamma * (1.0 + verify_rtol)
-        if not np.all(norms <= limit):
-            # At the optimum I - RS is nearly singular and the controller has poles
-            # near 1e8 rad/s, so the closed loop is computed poorly. A feasibility
-            # solve at a level just above γ returns an interior (analytic-centre
-            # like) point whose controller is well conditioned, and shows that γ
-            # is achievable to within the back-off.
-            gv = gamma * (1.0 + verify_rtol / 2)
-            feas = hinf_lmis(gp, gv, uncertain=False, scaling=t)
+        ctrl, norms = check(R, S, gamma)
+        level = gamma
+        # At the optimum I - RS is nearly singular and the controller has poles
+        # near 1e6-1e9 rad/s, so its closed loop is computed poorly (or, from an
+        # inaccurate solution, is not stabilising). A feasibility solve at a level
+        # slightly above γ returns an interior (analytic-centre like) point whose
+        # controller is well conditioned, and shows that γ is achievable to within
+        # the back-off. Back-offs grow until a controller meets its level.
+        for backoff in (1e-5, 1e-4, 1e-3, 1e-2):
+            if np.all(norms <= level * (1.0 + 1e-6)) or backoff > verify_rtol:
+                break
+            level = gamma * (1.0 + backoff)
+            feas = hinf_lmis(gp, level, uncertain=False, scaling=t)
             fblocks = list(feas.blocks)
             if radius is not None:
                 fblocks.append(_radius_block(feas, radius))
@@ -534,13 +548,15 @@ def nominal_hinf(
                     fsdp = RobustLMI(fblocks).solve_nominal(margin=margin)
             if fsdp.success:
                 Rv, Sv = feas.unscale(fsdp.variables[feas.R], fsdp.variables[feas.S])
-                ctrl, norms = check(Rv, Sv, gv)
-                notes.append(
-                    f"the controller at the optimum was numerically unreliable; checked the "
-                    f"one from a feasible (R, S) at γ·(1 + {verify_rtol / 2:.1e}) instead"
-                )
+                ctrl, norms = check(Rv, Sv, level)
+        if level > gamma:
+            notes.append(
+                "the controller from the optimum (R, S) was numerically unreliable; checked "
+                f"the one from a feasible (R, S) at γ·(1 + {level / gamma - 1:.0e}) instead"
+            )
+        result.gamma_verified = level
         result.closed_loop_norms = norms
-        result.controller_pole_max = ctrl.pole_magnitude_max()
+        result.controller_pole_max = None if ctrl is None else ctrl.pole_magnitude_max()
         result.verified = bool(np.all(norms <= limit))
         worst = float(np.max(norms))
         if result.verified:

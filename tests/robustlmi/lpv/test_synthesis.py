@@ -1,0 +1,217 @@
+"""nominal_hinf against python-control's hinfsyn, and the LMI builders."""
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+from lpv_helpers import gridded_family, hinfsyn_closed_loop, random_plant
+
+import robustlmi as rl
+from robustlmi.lpv import (
+    GeneralizedPlant,
+    GriddedPlant,
+    UncertainPlant,
+    hinf_lmis,
+    hinf_norm,
+    nominal_hinf,
+    null_space_bases,
+    robust_hinf_problem,
+)
+
+DIMS = [(3, 2, 1, 2, 1), (4, 3, 2, 3, 2), (2, 2, 1, 2, 1)]
+
+
+@given(seed=st.integers(0, 10_000), dims=st.sampled_from(DIMS), unstable=st.booleans())
+@settings(
+    max_examples=10,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.filter_too_much],
+)
+def test_gamma_matches_hinfsyn_closed_loop(seed, dims, unstable):
+    plant = random_plant(seed, *dims, unstable=unstable)
+    (A, B, C, D), claimed = hinfsyn_closed_loop(plant)
+    achieved = hinf_norm(A, B, C, D)
+    # hinfsyn's central controller at its near-optimal γ is sometimes numerically
+    # destabilising (we build its loop ourselves and see an unstable A): no reference.
+    assume(np.isfinite(achieved))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", rl.InaccurateSolutionWarning)
+        res = nominal_hinf(plant, radius=None)
+    assert res.status in ("optimal", "optimal_inaccurate")
+    # Our own controller achieves our γ (independent check inside nominal_hinf) ...
+    assert res.closed_loop_norms is not None
+    assert np.all(res.closed_loop_norms <= res.gamma * (1 + 1e-3))
+    # ... and no controller beats the LMI optimum, hinfsyn's included.
+    assert res.gamma <= achieved * (1 + 1e-3)
+    if achieved <= claimed * (1 + 1e-4):
+        # hinfsyn is self-consistent (its controller achieves the γ it returns), so
+        # its controller is near-optimal and both methods must agree.
+        assert res.gamma == pytest.approx(achieved, rel=1e-3)
+
+
+def test_hinfsyn_agreement_on_fixed_plants():
+    # Plants where hinfsyn's loop is stable and self-consistent (checked here).
+    rels = []
+    for seed, dims in [
+        (0, (4, 3, 2, 3, 2)),
+        (4, (4, 3, 2, 3, 2)),
+        (1, (3, 2, 1, 2, 1)),
+        (3, (3, 2, 1, 2, 1)),
+    ]:
+        plant = random_plant(seed, *dims)
+        (A, B, C, D), claimed = hinfsyn_closed_loop(plant)
+        achieved = hinf_norm(A, B, C, D)
+        assert achieved <= claimed * (1 + 1e-4)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", rl.InaccurateSolutionWarning)
+            res = nominal_hinf(plant, radius=None)
+        rels.append(abs(res.gamma - achieved) / achieved)
+    assert max(rels) < 1e-3
+
+
+def test_d11_nonzero_gamma_matches_hinfsyn():
+    base = random_plant(7, 3, 2, 1, 2, 1, unstable=True)
+    plant = GeneralizedPlant(**{**base.__dict__, "D11": [[0.3, -0.2], [0.1, 0.4]]})
+    (A, B, C, D), _ = hinfsyn_closed_loop(plant)
+    achieved = hinf_norm(A, B, C, D)
+    assert np.isfinite(achieved)
+    res = nominal_hinf(plant, radius=None)
+    assert res.verified is None  # (16)-(18) need D11 = 0: no rebuilt controller
+    assert res.gamma == pytest.approx(achieved, rel=1e-3)
+
+
+def test_scaling_does_not_change_gamma_on_badly_scaled_states():
+    plant = random_plant(3, 3, 2, 1, 2, 1, unstable=True)
+    T = np.diag([1e3, 1.0, 1e-3])
+    Ti = np.linalg.inv(T)
+    bad = GeneralizedPlant(
+        Ti @ plant.A @ T,
+        Ti @ plant.B1,
+        Ti @ plant.B2,
+        plant.C1 @ T,
+        plant.C2 @ T,
+        plant.D11,
+        plant.D12,
+        plant.D21,
+        plant.D22,
+    )
+    ref = nominal_hinf(plant, radius=None)
+    res = nominal_hinf(bad, radius=None)
+    assert res.gamma == pytest.approx(ref.gamma, rel=1e-4)
+    assert not np.all(res.scaling == 1.0)
+    # R, S come back in the plant's own coordinates: R_bad = T⁻¹ R T⁻ᵀ satisfies (15).
+    M = np.block([[res.R, np.eye(3)], [np.eye(3), res.S]])
+    assert np.linalg.eigvalsh(0.5 * (M + M.T) / np.abs(M).max())[0] > -1e-9
+
+
+def test_radius_bounds_solution_and_raises_gamma():
+    plant = random_plant(1, 4, 3, 2, 3, 2)
+    free = nominal_hinf(plant, radius=None, verify=False)
+    norm_free = np.sqrt(np.sum(free.R**2) + np.sum(free.S**2))
+    radius = 0.5 * norm_free
+    bounded = nominal_hinf(plant, radius=radius, verify=False)
+    iu = np.triu_indices(4)
+    x = np.concatenate([bounded.R[iu], bounded.S[iu], [bounded.gamma]])
+    assert np.linalg.norm(x) <= radius * (1 + 1e-6)
+    assert bounded.gamma >= free.gamma * (1 - 1e-6)
+
+
+def test_gridded_gamma_is_worst_point_or_more():
+    gp = gridded_family()
+    plants = list(gp.plants)
+    joint = nominal_hinf(gp, radius=None)
+    singles = [nominal_hinf(p, radius=None, verify=False).gamma for p in plants]
+    assert joint.gamma >= max(singles) * (1 - 1e-6)
+    assert joint.closed_loop_norms.shape == (3,)
+    assert np.all(joint.closed_loop_norms <= joint.gamma * (1 + 1e-3))
+
+
+def test_null_space_bases_are_orthonormal_and_annihilate():
+    plant = random_plant(5, 4, 3, 2, 3, 2)
+    NR, NS = null_space_bases(plant)
+    nx, ne, nd = 4, 3, 3
+    assert NR.shape == (nx + ne + nd, nx + ne - 2 + nd)
+    assert NS.shape == (nx + nd + ne, nx + nd - 2 + ne)
+    assert np.allclose(np.hstack([plant.B2.T, plant.D12.T, np.zeros((2, nd))]) @ NR, 0)
+    assert np.allclose(np.hstack([plant.C2, plant.D21, np.zeros((2, ne))]) @ NS, 0)
+    assert np.allclose(NR.T @ NR, np.eye(NR.shape[1]))
+    assert np.allclose(NS.T @ NS, np.eye(NS.shape[1]))
+
+
+def _uncertain(seed=2, nx=3):
+    base = random_plant(seed, nx, 2, 1, 2, 1, unstable=False)
+    rng = np.random.default_rng(seed + 100)
+    return UncertainPlant(base, [{"A": 0.1 * rng.normal(size=(nx, nx))}])
+
+
+def test_robust_problem_counts_and_x0():
+    nx = 3
+    gp = GriddedPlant([[0.0], [1.0]], [_uncertain(2), _uncertain(3)])
+    nom = nominal_hinf(gp, radius=None, verify=False)
+    rp = robust_hinf_problem(gp, 1.5 * nom.gamma, rl.Uniform(-1, 1))
+    assert rp.n == nx * nx + nx
+    x0 = rp.x0(nom)
+    assert x0.shape == (rp.n,)
+    R, S = rp.unpack(x0)
+    assert np.allclose(R, nom.R) and np.allclose(S, nom.S)
+    # The nominal optimum at γ* satisfies the blocks at Δ = 0 with γ raised.
+    aff = rp.problem.compile()
+    lam = aff.block_max_eigenvalues(x0, np.zeros((1, 1)))
+    assert np.all(lam < 0)
+    assert len(rp.problem.blocks) == 2 * 2 + 1
+
+
+def test_uncertain_b2_is_refused():
+    base = random_plant(2, 3, 2, 1, 2, 1)
+    plant = UncertainPlant(base, [{"B2": np.ones((3, 1))}])
+    with pytest.raises(rl.NotAffineError, match=r"B2.*null-space"):
+        hinf_lmis(plant)
+    # The nominal problem is at Δ = 0, where the bases are fixed: allowed.
+    assert nominal_hinf(plant, radius=None, verify=False).status.startswith("optimal")
+
+
+def test_rank_failures_and_bad_gamma():
+    base = random_plant(2, 3, 2, 2, 2, 1)
+    singular = GeneralizedPlant(**{**base.__dict__, "D12": [[1.0, 2.0], [2.0, 4.0]]})
+    with pytest.raises(
+        rl.InputError, match=r"plants\[0\].D12 must have full column rank \(2\); got rank 1"
+    ):
+        nominal_hinf(singular)
+    wide = GeneralizedPlant(**{**base.__dict__, "D21": np.zeros((1, 2))})
+    with pytest.raises(rl.InputError, match=r"D21 must have full row rank \(1\); got rank 0"):
+        nominal_hinf(wide)
+    with pytest.raises(rl.InputError, match="gamma must be a positive number"):
+        hinf_lmis(base, -1.0)
+    with pytest.raises(rl.InputError, match="gamma must be a positive number"):
+        robust_hinf_problem(base, 0.0)
+
+
+def test_wrong_dimensions_name_the_matrix():
+    base = random_plant(2, 3, 2, 1, 2, 1)
+    with pytest.raises(rl.InputError, match=r"D12 must have shape \(2, 1\); got \(2, 2\)"):
+        GeneralizedPlant(**{**base.__dict__, "D12": np.ones((2, 2))})
+    with pytest.raises(rl.InputError, match=r"plants\[1\].B1 must have shape"):
+        other = random_plant(3, 3, 3, 1, 2, 1)
+        GriddedPlant([[0.0], [1.0]], [base, other])
+
+
+def test_infeasible_reports_status():
+    # (A, B2) not stabilizable: an unstable mode that u cannot reach.
+    p = GeneralizedPlant(
+        A=[[1.0, 0.0], [0.0, -1.0]],
+        B1=[[1.0], [1.0]],
+        B2=[[0.0], [1.0]],
+        C1=[[1.0, 0.0], [0.0, 0.0]],
+        C2=[[1.0, 1.0]],
+        D11=np.zeros((2, 1)),
+        D12=[[0.0], [1.0]],
+        D21=[[1.0]],
+        D22=[[0.0]],
+    )
+    res = nominal_hinf(p, radius=None)
+    assert not res.success
+    assert res.gamma is None
+    assert "stabilizable" in res.message
