@@ -78,7 +78,6 @@ def _closed_loop(d: dict, Ak, Bk, Ck, *, affine_part: bool) -> ClosedLoop:
     the same formula applied to the coefficient matrices, minus the terms that do
     not involve the plant (A_k).
     """
-    nx, nk = d["A"].shape[0], Ak.shape[0]
     A = np.block(
         [
             [d["A"], d["B2"] @ Ck],
@@ -87,7 +86,6 @@ def _closed_loop(d: dict, Ak, Bk, Ck, *, affine_part: bool) -> ClosedLoop:
     )
     B = np.vstack([d["B1"], Bk @ d["D21"]])
     C = np.hstack([d["C1"], d["D12"] @ Ck])
-    del nx, nk
     return ClosedLoop(A, B, C, np.array(d["D11"], dtype=float))
 
 

@@ -176,11 +176,10 @@ def _zero_like(nominal: dict, names: Sequence[str]) -> dict:
 
 
 def _block13(R, gamma, d: dict, with_gamma: bool):
-    nx, ne, nd = d["A"].shape[0], d["C1"].shape[0], d["B1"].shape[1]
+    ne, nd = d["C1"].shape[0], d["B1"].shape[1]
     gI_e = gamma * np.eye(ne) if with_gamma else np.zeros((ne, ne))
     gI_d = gamma * np.eye(nd) if with_gamma else np.zeros((nd, nd))
     A, B1, C1, D11 = d["A"], d["B1"], d["C1"], d["D11"]
-    del nx
     return cp.bmat(
         [
             [R @ A.T + A @ R, R @ C1.T, B1],
