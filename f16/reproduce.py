@@ -50,6 +50,10 @@ PAPER = {
 """The numbers of the paper's section IV."""
 
 
+STAGE_FORMAT = 1
+"""Bumped whenever a stage's stored content changes, so --resume never mixes formats."""
+
+
 @dataclass(frozen=True)
 class ReproduceConfig:
     """Settings of one reproduction run (all saved with every stage).
@@ -157,7 +161,8 @@ def reproduce(config: ReproduceConfig | None = None, *, out="out", resume: bool 
     config = config or ReproduceConfig()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    ctx = Context(config, StageStore(out, asdict(config), resume=resume), out, progress)
+    key = asdict(config) | {"stage_format": STAGE_FORMAT}
+    ctx = Context(config, StageStore(out, key, resume=resume), out, progress)
     t0 = time.perf_counter()
     report = run_stages(ctx)
     ctx.timings["total"] = time.perf_counter() - t0
@@ -191,9 +196,16 @@ def _nominal_stage(gp, cfg: ReproduceConfig, margin: float) -> dict:
 
 def _ellipsoid_data(res: rl.EllipsoidResult, gamma: float) -> dict:
     data = res.summary()
-    data.update(gamma=gamma, x=res.x, history_lambda=res.history_lambda,
-                history_update=res.history_update)
+    data.update(gamma=gamma, x=res.x, Q=res.Q, history_lambda=res.history_lambda,
+                history_update=res.history_update, history_block=res.history_block)
     return data
+
+
+def _ellipsoid_result(data: dict) -> rl.EllipsoidResult:
+    """Rebuild the EllipsoidResult of a stored stage."""
+    from dataclasses import fields
+
+    return rl.EllipsoidResult(**{f.name: data[f.name] for f in fields(rl.EllipsoidResult)})
 
 
 def _run_ellipsoid(ctx: Context, rob, x0, gamma: float, stage: str) -> rl.EllipsoidResult:
@@ -347,7 +359,9 @@ def run_stages(ctx: Context) -> dict:
     if "x" in vertex:
         designs["vertex"] = (*rob.unpack(vertex["x"]), gamma_used)
     closed = ctx.cached("closed_loop", lambda: _closed_loop_stage(ctx, gp, designs))
+    figures = _figures(ctx, ell)
     report = {
+        "figures": figures,
         "paper": PAPER, "config": asdict(cfg), "seed": cfg.seed,
         "model": _model_summary(model),
         "gamma_nominal": gamma_star, "gamma_design": gamma_design, "gamma_used": gamma_used,
@@ -366,3 +380,34 @@ def run_stages(ctx: Context) -> dict:
                         for name, c in closed.items()},
     }
     return report
+
+
+def _figures(ctx: Context, ell: dict) -> dict[str, str]:
+    """Figure 1 and the ellipsoid history, as PNG files in ``<out>/figures``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from robustlmi.plotting import plot_ellipsoid_history
+
+    from .plots import plot_frequency_responses
+
+    t0 = time.perf_counter()
+    fig_dir = ctx.out / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    paths = {}
+    fig = plot_frequency_responses(n_samples=100, rng=ctx.config.rng("figure1"))
+    paths["figure1_frequency_responses"] = _save_figure(fig, fig_dir / "figure1.png")
+    fig = plot_ellipsoid_history(_ellipsoid_result(ell))
+    paths["ellipsoid_history"] = _save_figure(fig, fig_dir / "ellipsoid.png")
+    plt.close("all")
+    ctx.timings["figures"] = ctx.timings.get("figures", 0.0) + time.perf_counter() - t0
+    return {k: str(Path(v).relative_to(ctx.out)) for k, v in paths.items()}
+
+
+def _save_figure(fig, path: Path) -> str:
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    tmp.replace(path)
+    return str(path)
