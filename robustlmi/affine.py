@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import cvxpy as cp
 import numpy as np
+import scipy.sparse as sp
 
 from ._checks import as_real_array
 from .errors import InputError
@@ -124,11 +125,20 @@ class AffineLMI:
         self.sizes = [c.shape[-1] for c in coeffs]
         # flat views (n_phi, n + 1, m*m) for matrix products
         self._flat = [c.reshape(c.shape[0], c.shape[1], -1) for c in coeffs]
+        # All blocks' coefficients stacked as one sparse (Σ n_phi·m², n + 1) matrix: the
+        # per-update H(x) = W @ (1, x) then costs one sparse product instead of copying
+        # every block's dense, mostly zero, coefficient array.
+        self._W = sp.vstack(
+            [sp.csr_matrix(np.moveaxis(f, 1, -1).reshape(-1, f.shape[1])) for f in self._flat],
+            format="csr",
+        )
+        self._split = np.cumsum([0] + [f.shape[0] * f.shape[2] for f in self._flat])
         self._groups: dict[int, list[int]] = {}
         for b, m in enumerate(self.sizes):
             self._groups.setdefault(m, []).append(b)
         self._cache_x: np.ndarray | None = None
         self._cache_H: list[np.ndarray] = []
+        self._cache_sign: list | None = None
 
     # ------------------------------------------------------------------ packing
     @property
@@ -167,9 +177,13 @@ class AffineLMI:
     def _fixed_x(self, x: np.ndarray) -> list[np.ndarray]:
         """H_b(x) of shape (n_phi, m_b*m_b): the blocks' φ-coefficients at this x."""
         if self._cache_x is None or not np.array_equal(self._cache_x, x):
-            self._cache_H = [f[:, 0, :] + np.tensordot(f[:, 1:, :], x, axes=([1], [0]))
-                             for f in self._flat]
+            H = self._W @ np.concatenate(([1.0], x))
+            self._cache_H = [
+                H[lo:hi].reshape(f.shape[0], -1)
+                for lo, hi, f in zip(self._split[:-1], self._split[1:], self._flat, strict=True)
+            ]
             self._cache_x = x.copy()
+            self._cache_sign = None
         return self._cache_H
 
     def evaluate(self, x, deltas) -> list[np.ndarray]:
@@ -194,6 +208,48 @@ class AffineLMI:
                 mats = np.tensordot(phi, stacked, axes=([1], [0])).reshape(-1, len(blocks), m, m)
                 out[lo : lo + _CHUNK, blocks] = np.linalg.eigvalsh(mats)[..., -1]
         return out
+
+    def feasible(self, x, deltas) -> np.ndarray:
+        """Whether F(x, Δ_s) ≺ 0 for each sample, shape (S,), by an exact sign test.
+
+        At a fixed x each block is ``H0 + Σ_k φ_k H_k``, and the Δ-dependent part
+        usually has low rank r (one uncertain entry of A touches a few directions).
+        Rotating onto an orthonormal basis ``[U, U⊥]`` of the range of the H_k
+        leaves the U⊥ rows constant, so by the Schur complement lemma
+
+            F ≺ 0  ⇔  F_⊥⊥ ≺ 0  and  F_UU(Δ) − F_U⊥ F_⊥⊥⁻¹ F_⊥U ≺ 0,
+
+        where only the r × r complement depends on Δ.  The per-sample work is an
+        r × r eigenvalue problem instead of an m × m one.  Blocks where F_⊥⊥ is
+        close to singular fall back to the full eigenvalues.
+        """
+        x = self.check_x(x)
+        deltas = self.uncertainty.check_deltas(deltas)
+        phi = self.uncertainty.phi(deltas)
+        if self._cache_x is None or not np.array_equal(self._cache_x, x):
+            self._fixed_x(x)
+        if self._cache_sign is None:
+            self._cache_sign = [_schur_reduction(h.reshape(-1, m, m))
+                                for h, m in zip(self._cache_H, self.sizes, strict=True)]
+        ok = np.ones(deltas.shape[0], dtype=bool)
+        for lo in range(0, deltas.shape[0], _CHUNK):
+            ph = phi[lo : lo + _CHUNK]
+            for reduced in self._cache_sign:
+                if reduced is None or reduced is True:  # full test below / always holds
+                    continue
+                if reduced is False:  # the constant rows alone already violate F ≺ 0
+                    ok[lo : lo + _CHUNK] = False
+                    continue
+                mats = np.tensordot(ph, reduced, axes=([1], [0]))
+                ok[lo : lo + _CHUNK] &= np.linalg.eigvalsh(mats)[:, -1] < 0
+        full = [b for b, r in enumerate(self._cache_sign) if r is None]
+        if full:
+            H = self._cache_H
+            for b in full:
+                m = self.sizes[b]
+                mats = (phi @ H[b]).reshape(-1, m, m)
+                ok &= np.linalg.eigvalsh(mats)[:, -1] < 0
+        return ok
 
     def max_eigenvalue(self, x, deltas, *, vectors: bool = False) -> EigenResult:
         """λ̄[F(x, Δ)] over the blocks for a batch of Δ (Remark 1).
@@ -270,3 +326,34 @@ class AffineLMI:
         from scipy.linalg import block_diag
 
         return block_diag(*[F[0] for F in self.evaluate(x, np.atleast_2d(delta))])
+
+
+def _schur_reduction(H: np.ndarray, rtol: float = 1e-9):
+    """Reduce a block ``H0 + Σ φ_k H_k`` to its Δ-dependent Schur complement.
+
+    Returns an array (n_phi, r, r) of the complement's φ-coefficients, ``True``
+    for a Δ-independent block that holds, ``False`` when the Δ-independent rows
+    already violate F ≺ 0, or ``None`` when the
+    reduction would be ill-conditioned (the caller then uses full eigenvalues).
+    """
+    m = H.shape[-1]
+    scale = max(float(np.max(np.abs(H))), 1e-300)
+    moving = np.concatenate(list(H[1:]), axis=1) if H.shape[0] > 1 else np.zeros((m, 0))
+    if moving.size == 0 or not np.any(moving):
+        return bool(np.linalg.eigvalsh(H[0])[-1] < 0)  # constant block: same for every Δ
+    U, sv, _ = np.linalg.svd(moving)
+    r = int(np.sum(sv > rtol * sv[0]))
+    if r >= m:
+        return None
+    T = U  # full orthonormal basis: first r columns span the moving part
+    G = np.einsum("ai,kab,bj->kij", T, H, T)
+    Fkk = G[0, r:, r:]
+    w = np.linalg.eigvalsh(Fkk)
+    if w[-1] >= 0:
+        return False
+    if w[-1] > -rtol * scale:  # nearly singular: the complement would lose digits
+        return None
+    coupling = G[0, :r, r:]
+    reduced = G[:, :r, :r].copy()
+    reduced[0] -= coupling @ np.linalg.solve(Fkk, coupling.T)
+    return 0.5 * (reduced + np.swapaxes(reduced, -1, -2))

@@ -34,8 +34,6 @@ class ProbabilityResult:
         Clopper-Pearson interval at ``confidence``.
     confidence : float
         Confidence level of the interval (0.95).
-    worst : float
-        Largest λ̄ over the samples.
     seed : int or None
         Seed of the sample (None when samples were given).
     """
@@ -46,7 +44,6 @@ class ProbabilityResult:
     low: float
     high: float
     confidence: float
-    worst: float
     seed: int | None
 
     def as_dict(self) -> dict:
@@ -58,7 +55,6 @@ class ProbabilityResult:
             "low": self.low,
             "high": self.high,
             "confidence": self.confidence,
-            "worst": self.worst,
             "seed": self.seed,
         }
 
@@ -113,9 +109,9 @@ def probability_of_feasibility(
         deltas = aff.uncertainty.sample(n_samples, gen)
     else:
         deltas = aff.uncertainty.check_deltas(samples, "samples")
-    lam = aff.max_eigenvalue(x, deltas).lam
-    n = lam.size
-    k = int(np.count_nonzero(lam < 0))
+    feasible = aff.feasible(x, deltas)
+    n = feasible.size
+    k = int(np.count_nonzero(feasible))
     low, high = clopper_pearson(k, n, confidence)
     return ProbabilityResult(
         p=k / n,
@@ -124,7 +120,6 @@ def probability_of_feasibility(
         low=low,
         high=high,
         confidence=confidence,
-        worst=float(lam.max()),
         seed=seed,
     )
 

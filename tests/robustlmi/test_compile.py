@@ -137,3 +137,29 @@ def test_derived_parameter_states_a_nonaffine_uncertainty():
     F = aff.evaluate(x, [[0.5]])[0][0]
     A_true = A0 + 0.25 * A2
     np.testing.assert_allclose(F, A_true.T + A_true)
+
+
+@given(st.integers(0, 10_000), st.floats(-3.0, 3.0))
+def test_sign_test_equals_eigenvalues(make_random_problem, seed, shift):
+    """feasible() (Schur complement on the Δ-dependent directions) agrees with eigvalsh."""
+    rng = np.random.default_rng(seed)
+    problem, (X, y), _ = make_random_problem(rng)
+    aff = problem.compile()
+    M = rng.standard_normal((3, 3))
+    x = aff.pack({X: -(M @ M.T) - shift * np.eye(3), y: rng.standard_normal(2)})
+    deltas = aff.uncertainty.sample(300, rng)
+    lam = aff.max_eigenvalue(x, deltas).lam
+    clear = np.abs(lam) > 1e-9  # away from the boundary both tests are exact
+    np.testing.assert_array_equal(aff.feasible(x, deltas)[clear], (lam < 0)[clear])
+
+
+def test_sign_test_on_a_low_rank_uncertain_lyapunov_block(make_lyapunov):
+    problem, P, _ = make_lyapunov(scale=2.0)
+    aff = problem.compile()
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        M = rng.standard_normal((3, 3))
+        x = aff.pack({P: M @ M.T + np.eye(3)})
+        deltas = aff.uncertainty.sample(2000, rng)
+        lam = aff.max_eigenvalue(x, deltas).lam
+        np.testing.assert_array_equal(aff.feasible(x, deltas), lam < 0)
