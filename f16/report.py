@@ -110,12 +110,21 @@ def render_markdown(report: dict) -> str:
             "",
             "## Controllers (16)–(18)",
             "",
-            "| controller | γ in (16)–(18) | largest pole magnitude [rad/s] | P(20) |",
-            "|---|---|---|---|",
+            "| controller | γ in (16)–(18) | largest pole [rad/s] | P(20) | worst frozen-Δ "
+            "‖T‖∞ | Δ-grid points with ‖T‖∞ < γ |",
+            "|---|---|---|---|---|---|",
         ]
         for name, c in cl.items():
             lines.append(f"| {name} | {c['gamma']:.4f} | {c['pole_max']:.3e} | "
-                         f"{_pct(c['probability'])} |")
+                         f"{_pct(c['probability'])} | {_num(c.get('worst_hinf_norm'))} | "
+                         f"{100 * c.get('fraction_below_gamma', float('nan')):.0f} % |")
+        lines += [
+            "",
+            "(20) is checked with the single P built from (R, S); it is sufficient, not "
+            "necessary, for ‖T‖∞ < γ. The frozen-Δ H∞ norms (each closed loop at Δ on a uniform "
+            "grid of [−1, 1], at every grid point, computed independently) show what the "
+            "controllers achieve.",
+        ]
     sim = report.get("simulation")
     if sim:
         lines += ["", "## Nonlinear doublet campaign", "", sim.get("markdown", "")]

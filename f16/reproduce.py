@@ -280,22 +280,40 @@ def _probability_stage(ctx: Context, aff, x_nominal, robust: dict, robust_normal
 
 
 def _closed_loop_stage(ctx: Context, gp, designs: dict[str, tuple]) -> dict:
-    """Controllers (16)-(18) for each design and the Monte Carlo probability of (20)."""
+    """Controllers (16)-(18) per design, the probability of (20), and frozen-Δ H∞ norms.
+
+    (20) is tested with the one Lyapunov matrix P built from (R, S); it is sufficient, not
+    necessary, for ‖T_ed‖∞ < γ.  The H∞ norm of each closed loop on a grid of frozen Δ
+    (computed independently by :func:`robustlmi.lpv.hinf_norm`) shows what the
+    controllers actually achieve.
+    """
     cfg = ctx.config
     uniform = rl.Uniform(-1.0, 1.0)
     samples = rl.UncertaintySet({_delta_parameter(): uniform}).sample(
         cfg.n_mc, cfg.rng("closed_loop"))
+    grid = np.linspace(-1.0, 1.0, 7 if cfg.quick else 21)
     out = {}
     for name, (R, S, gamma) in designs.items():
         ctrl = rl.lpv.synthesize_controller(gp, R, S, gamma)
         prob = rl.lpv.probability_lmi20(gp, ctrl, R, S, uniform, 0, samples=samples, gamma=gamma)
+        norms = np.array([[_loop_norm(plant.at([d]), ctrl, j) for j, plant in enumerate(gp.plants)]
+                          for d in grid])
         out[name] = {
             "gamma": gamma,
             "pole_max": ctrl.pole_magnitude_max(),
             "probability": prob.as_dict(),
+            "delta_grid": grid,
+            "hinf_norms": norms,
+            "worst_hinf_norm": float(np.max(norms)),
+            "fraction_below_gamma": float(np.mean(np.all(norms < gamma, axis=1))),
             "A": ctrl.A, "B": ctrl.B, "C": ctrl.C,
         }
     return out
+
+
+def _loop_norm(plant, ctrl, j: int) -> float:
+    cl = rl.lpv.closed_loop(plant, ctrl.A[j], ctrl.B[j], ctrl.C[j])
+    return float(rl.lpv.hinf_norm(cl.A, cl.B, cl.C, cl.D))
 
 
 def _delta_parameter():
@@ -359,6 +377,7 @@ def run_stages(ctx: Context) -> dict:
     if "x" in vertex:
         designs["vertex"] = (*rob.unpack(vertex["x"]), gamma_used)
     closed = ctx.cached("closed_loop", lambda: _closed_loop_stage(ctx, gp, designs))
+    prob["closed_loop"] = closed["robust"]["probability"]
     figures = _figures(ctx, ell)
     report = {
         "figures": figures,
@@ -376,7 +395,8 @@ def run_stages(ctx: Context) -> dict:
                                                     "log10_volume_final", "elapsed")},
         "probability": prob,
         "vertex_baseline": {k: v for k, v in vertex.items() if k != "x"},
-        "controllers": {name: {k: c[k] for k in ("gamma", "pole_max", "probability")}
+        "controllers": {name: {k: c[k] for k in ("gamma", "pole_max", "probability",
+                                                  "worst_hinf_norm", "fraction_below_gamma")}
                         for name, c in closed.items()},
     }
     return report
