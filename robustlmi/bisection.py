@@ -91,14 +91,32 @@ def _oracle(problem, parameter, method: str, options: dict) -> Callable[[float],
         raise InputError(f"method must be one of {METHODS}; got {method!r}")
 
     def test(value: float):
+        saved = parameter.value
         parameter.value = value
-        if method == "ellipsoid":
-            return ellipsoid(problem, **options)
-        if method == "grid":
-            return problem.solve_grid(**options)
-        return getattr(problem, f"solve_{method}")(**options)
+        try:
+            if method == "ellipsoid":
+                return ellipsoid(problem, **options)
+            if method == "grid":
+                return problem.solve_grid(**options)
+            return getattr(problem, f"solve_{method}")(**options)
+        finally:  # the problem is left as it was given, not at the last trial value
+            parameter.value = saved
 
     return test
+
+
+def _caveats(steps: list[BisectionStep]) -> str:
+    """Say which trials were not clean answers (they were counted as shown)."""
+    odd = {}
+    for s in steps:
+        if s.status not in ("optimal", "infeasible", "feasible", "no_solution"):
+            odd.setdefault(s.status, []).append(s.value)
+    parts = [
+        f"{len(v)} trial(s) ended '{k}' and counted as "
+        f"{'feasible' if k == 'optimal_inaccurate' else 'infeasible'}"
+        for k, v in odd.items()
+    ]
+    return ("; " + "; ".join(parts)) if parts else ""
 
 
 def bisect(
@@ -144,7 +162,9 @@ def bisect(
     Notes
     -----
     Feasibility is assumed monotone in the value (true for γ in the bounded-real
-    LMIs).  With the randomized method each answer is probabilistic, so the
+    LMIs).  A trial that ends ``optimal_inaccurate`` counts as feasible and any
+    other failure (``solver_error``, ``max_iter``, ...) as infeasible; the message
+    lists such trials.  The parameter's value is restored after every trial.  With the randomized method each answer is probabilistic, so the
     bracket holds with the confidence of the individual runs.
     """
     test = _oracle(problem, parameter, method, method_options) if not callable(problem) else problem
@@ -195,7 +215,7 @@ def bisect(
                 low = mid
         converged = (high - low) <= rtol * high
         message = f"threshold in ({low:.6g}, {high:.6g}] after {len(steps)} trials"
-        return BisectionResult(high, low, converged, steps, best, message)
+        return BisectionResult(high, low, converged, steps, best, message + _caveats(steps))
     finally:
         if bar is not None:
             bar.close()

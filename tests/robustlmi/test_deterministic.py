@@ -126,3 +126,10 @@ def test_compare_table(make_lyapunov):
     assert nom.worst_vertex > 0 > vert.worst_vertex
     assert ell.status == "feasible" and ell.probability.p >= 0.9
     assert table.row("scenario").n_blocks == 2 * rl.scenario_sample_size(0.1, 1e-3, problem.n)
+
+
+def test_bisection_restores_the_parameter_value():
+    problem, gamma = _first_order_hinf(1.5, 2.5)
+    gamma.value = 3.0
+    rl.bisect(problem, 0.1, 10.0, parameter=gamma, method="nominal", rtol=1e-2)
+    assert gamma.value == 3.0
