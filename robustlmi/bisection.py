@@ -164,8 +164,9 @@ def bisect(
     Feasibility is assumed monotone in the value (true for γ in the bounded-real
     LMIs).  A trial that ends ``optimal_inaccurate`` counts as feasible and any
     other failure (``solver_error``, ``max_iter``, ...) as infeasible; the message
-    lists such trials.  The parameter's value is restored after every trial.  With the randomized method each answer is probabilistic, so the
-    bracket holds with the confidence of the individual runs.
+    lists such trials.  The parameter's value is restored after every trial.
+    With the randomized method each answer is probabilistic, so the bracket
+    holds with the confidence of the individual runs.
     """
     test = _oracle(problem, parameter, method, method_options) if not callable(problem) else problem
     low = positive_float("low", low)
