@@ -1,6 +1,8 @@
 """Cost growth of deterministic and randomized robust LMI methods with the number of parameters.
 
-A synthetic LPV-like robust bounded-real problem: a 5×5 symmetric P (n = 15),
+A synthetic LPV-like robust bounded-real problem,
+:func:`robustlmi.testproblems.lpv_bounded_real` (data ``lpv_data(seed, 8)``, so
+every p shares A0, B, C and the first A_jk): a 5×5 symmetric P (n = 15),
 three "grid points" j with A_j(Δ) = A0_j + (1/p) Σ_k Δ_k A_jk, Δ ~ U([-1, 1]^p),
 and the blocks
 
@@ -38,69 +40,15 @@ from pathlib import Path
 import cvxpy as cp
 import matplotlib
 import numpy as np
+import scipy
 
 import robustlmi as rl
+from robustlmi import testproblems
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # after matplotlib.use("Agg")
 
-NX, NW, NZ, N_GRID = 5, 2, 2, 3
 EPS, DELTA, BETA = 0.9, 0.1, 1e-3
-
-
-def make_data(rng: np.random.Generator, p_max: int) -> list[dict]:
-    """Random grid-point data; A_jk for k ≤ p_max (problem p uses the first p)."""
-    data = []
-    for _ in range(N_GRID):
-        K = rng.normal(size=(NX, NX))
-        A0 = -np.eye(NX) + 0.5 * (K - K.T) + 0.1 * rng.normal(size=(NX, NX))
-        Ak = []
-        for _ in range(p_max):
-            E = rng.normal(size=(NX, NX))
-            Ak.append(0.6 * E / np.linalg.norm(E, 2))
-        data.append({"A0": A0, "Ak": np.array(Ak), "B": rng.normal(size=(NX, NW)),
-                     "C": 0.5 * rng.normal(size=(NZ, NX))})
-    return data
-
-
-def build_problem(data: list[dict], p: int, gamma: float) -> tuple[rl.RobustLMI, cp.Variable]:
-    """The robust bounded-real LMI with p parameters (see the module docstring)."""
-    P = cp.Variable((NX, NX), symmetric=True, name="P")
-    d = cp.Parameter(p, name="delta")
-    blocks = []
-    for g in data:
-        A = g["A0"] + sum(d[k] * g["Ak"][k] for k in range(p)) / p
-        PA = P @ A
-        blocks.append(cp.bmat([[PA.T + PA + g["C"].T @ g["C"], P @ g["B"]],
-                               [g["B"].T @ P, -gamma**2 * np.eye(NW)]]) << 0)
-    blocks.append(P >> 0)
-    names = [f"bounded-real {j}" for j in range(N_GRID)] + ["P > 0"]
-    return rl.RobustLMI(blocks, {d: rl.Uniform(-1.0, 1.0)}, names=names), P
-
-
-def robust_gamma(data: list[dict]) -> float:
-    """Minimum γ of the p = 1 vertex LMIs (Δ = ±1), by one Clarabel SDP.
-
-    With the 1/p scaling, p = 1 has the largest perturbation in one direction,
-    so γ a little above this value is, in practice, robustly feasible for every
-    p; the vertex SDP of each p confirms it in the table.
-    """
-    P = cp.Variable((NX, NX), symmetric=True)
-    g2 = cp.Variable()  # γ²
-    cons = [P >> rl.DEFAULT_MARGIN * np.eye(NX)]
-    for g in data:
-        for s in (-1.0, 1.0):
-            PA = P @ (g["A0"] + s * g["Ak"][0])
-            cons.append(cp.bmat([[PA.T + PA + g["C"].T @ g["C"], P @ g["B"]],
-                                 [g["B"].T @ P, -g2 * np.eye(NW)]])
-                        << -rl.DEFAULT_MARGIN * np.eye(NX + NW))
-    prob = cp.Problem(cp.Minimize(g2), cons)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        prob.solve(solver=cp.CLARABEL)
-    if prob.status not in ("optimal", "optimal_inaccurate"):
-        raise RuntimeError(f"robust min γ SDP (p = 1): {prob.status}")
-    return float(np.sqrt(g2.value))
 
 
 def _timed(fn, *args, **kwargs):
@@ -111,20 +59,20 @@ def _timed(fn, *args, **kwargs):
     return out, time.perf_counter() - t0
 
 
-def run_one(data: list[dict], p: int, gamma: float, mc_samples: int, seed: int,
+def run_one(data: testproblems.LPVData, p: int, gamma: float, mc_samples: int, seed: int,
             radius: float) -> dict:
     """All four methods for one p; every number measured here."""
-    problem, P = build_problem(data, p, gamma)
+    synth = testproblems.lpv_bounded_real(p, data=data, gamma=gamma)
+    problem, P, objective = synth.problem, synth.variables["P"], synth.objective
     aff, t_compile = _timed(problem.compile)
     n = aff.n
-    objective = cp.trace(P)
     common = aff.uncertainty.sample(mc_samples, np.random.default_rng(seed + 1000 + p))
 
     def prob(x) -> dict:
         if x is None:
             return {"p": None, "low": None, "high": None}
         r = rl.probability_of_feasibility(aff, x, mc_samples, samples=common)
-        return {"p": r.p, "low": r.low, "high": r.high, "worst": r.worst}
+        return {"p": r.p, "low": r.low, "high": r.high}
 
     row: dict = {"p": p, "n": n, "vertices": 2**p, "compile_s": t_compile}
     nom, t = _timed(problem.solve_nominal, objective)
@@ -163,7 +111,8 @@ def machine() -> dict:
     except OSError:
         pass
     return {"nproc": os.cpu_count(), "cpu": cpu, "python": platform.python_version(),
-            "numpy": np.__version__, "cvxpy": cp.__version__, "clarabel": clarabel.__version__}
+            "numpy": np.__version__, "scipy": scipy.__version__, "cvxpy": cp.__version__,
+            "clarabel": clarabel.__version__}
 
 
 def _pct(x: float | None) -> str:
@@ -241,10 +190,10 @@ def main(argv: list[str] | None = None) -> int:
     p_max = args.p_max or (4 if args.quick else 8)
     mc = args.mc_samples or (2_000 if args.quick else 10_000)
     # always draw the data for at least 8 parameters: --quick solves the same problems
-    data = make_data(np.random.default_rng(args.seed), max(p_max, 8))
+    data = testproblems.lpv_data(args.seed, max(p_max, 8))
     t0 = time.perf_counter()
     load0 = os.getloadavg()
-    gamma_min = robust_gamma(data)
+    gamma_min = testproblems.lpv_robust_gamma(data)
     gamma = args.gamma_factor * gamma_min
     rows = []
     for p in range(1, p_max + 1):
@@ -267,8 +216,9 @@ def main(argv: list[str] | None = None) -> int:
           f"ellipsoid ε = {EPS}, δ = {DELTA}, radius {args.radius}; scenario β = {BETA}.\n")
     print(to_markdown(rows))
     print(f"Machine: {m['nproc']} cores, {m['cpu']}; Python {m['python']}, numpy {m['numpy']}, "
-          f"cvxpy {m['cvxpy']}, clarabel {m['clarabel']}; load average {load0[0]:.2f} at the "
-          f"start, {result['loadavg_end'][0]:.2f} at the end; total {result['wall_s']:.1f} s.")
+          f"scipy {m['scipy']}, cvxpy {m['cvxpy']}, clarabel {m['clarabel']}; load average "
+          f"{load0[0]:.2f} at the start, {result['loadavg_end'][0]:.2f} at the end; "
+          f"total {result['wall_s']:.1f} s.")
     print(f"plot: {args.plot}; results: {args.json}")
     return 0
 
