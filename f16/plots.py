@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robustlmi._checks import as_generator
 from robustlmi.errors import InputError
 
 from .linearize import OUTPUT_NAMES, linearize
@@ -44,14 +45,6 @@ class FrequencyResponseSamples:
     seed: int | None
 
 
-def _generator(rng) -> tuple[np.random.Generator, int | None]:
-    if isinstance(rng, np.random.Generator):
-        return rng, None
-    if rng is None or isinstance(rng, int | np.integer):
-        return np.random.default_rng(rng), (None if rng is None else int(rng))
-    raise InputError(f"rng must be a numpy Generator, an int or None; got {type(rng).__name__}")
-
-
 def frequency_response_samples(
     n_samples: int = 100,
     *,
@@ -82,7 +75,7 @@ def frequency_response_samples(
 
     if int(n_samples) != n_samples or n_samples < 1:
         raise InputError(f"n_samples must be a positive integer; got {n_samples!r}")
-    gen, seed = _generator(rng)
+    gen, seed = as_generator(rng)
     w = np.logspace(-3, 2, 400) if omega is None else np.asarray(omega, dtype=float)
     lin = linearize(trim(point[0], np.radians(point[1]), xcg=xcg, model=model))
     cmq = gen.uniform(-1.0, 1.0, int(n_samples))

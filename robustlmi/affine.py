@@ -85,62 +85,19 @@ def unpack_values(slots: list[VariableSlot], x: np.ndarray) -> dict[cp.Variable,
     return out
 
 
-@dataclass
-class EigenResult:
-    """Maximum eigenvalue of F(x, Δ) over the blocks, for a batch of Δ.
+class PackedVariables:
+    """The layout of the decision vector x over CVXPY variables (a mixin).
 
-    Attributes
-    ----------
-    lam : ndarray, shape (S,)
-        λ̄[F(x, Δ_s)].
-    block : ndarray of int, shape (S,)
-        Index of the block where the maximum occurs.
-    vectors : list of ndarray or None
-        Unit eigenvector of that block for each sample (lengths differ by block).
+    Subclasses set ``self.slots`` (a list of :class:`VariableSlot`).
     """
 
-    lam: np.ndarray
-    block: np.ndarray
-    vectors: list[np.ndarray] | None = None
+    slots: list[VariableSlot]
 
+    @property
+    def n(self) -> int:
+        """Length of the packed decision vector x."""
+        return self.slots[-1].stop if self.slots else 0
 
-class AffineLMI:
-    """NumPy affine data of a robust LMI (see the module docstring).
-
-    Not built directly: use :meth:`robustlmi.RobustLMI.compile`.
-    """
-
-    def __init__(
-        self,
-        coeffs: list[np.ndarray],
-        slots: list[VariableSlot],
-        uncertainty: UncertaintySet,
-        names: list[str],
-    ) -> None:
-        self.coeffs = coeffs
-        self.slots = slots
-        self.uncertainty = uncertainty
-        self.names = names
-        self.n = slots[-1].stop if slots else 0
-        self.sizes = [c.shape[-1] for c in coeffs]
-        # flat views (n_phi, n + 1, m*m) for matrix products
-        self._flat = [c.reshape(c.shape[0], c.shape[1], -1) for c in coeffs]
-        # All blocks' coefficients stacked as one sparse (Σ n_phi·m², n + 1) matrix: the
-        # per-update H(x) = W @ (1, x) then costs one sparse product instead of copying
-        # every block's dense, mostly zero, coefficient array.
-        self._W = sp.vstack(
-            [sp.csr_matrix(np.moveaxis(f, 1, -1).reshape(-1, f.shape[1])) for f in self._flat],
-            format="csr",
-        )
-        self._split = np.cumsum([0] + [f.shape[0] * f.shape[2] for f in self._flat])
-        self._groups: dict[int, list[int]] = {}
-        for b, m in enumerate(self.sizes):
-            self._groups.setdefault(m, []).append(b)
-        self._cache_x: np.ndarray | None = None
-        self._cache_H: list[np.ndarray] = []
-        self._cache_sign: list | None = None
-
-    # ------------------------------------------------------------------ packing
     @property
     def variables(self) -> list[cp.Variable]:
         """The decision variables, in x order."""
@@ -167,6 +124,61 @@ class AffineLMI:
         if not np.all(np.isfinite(arr)):
             raise InputError(f"{name} must be finite; got NaN or inf entries")
         return arr
+
+
+@dataclass
+class EigenResult:
+    """Maximum eigenvalue of F(x, Δ) over the blocks, for a batch of Δ.
+
+    Attributes
+    ----------
+    lam : ndarray, shape (S,)
+        λ̄[F(x, Δ_s)].
+    block : ndarray of int, shape (S,)
+        Index of the block where the maximum occurs.
+    vectors : list of ndarray or None
+        Unit eigenvector of that block for each sample (lengths differ by block).
+    """
+
+    lam: np.ndarray
+    block: np.ndarray
+    vectors: list[np.ndarray] | None = None
+
+
+class AffineLMI(PackedVariables):
+    """NumPy affine data of a robust LMI (see the module docstring).
+
+    Not built directly: use :meth:`robustlmi.RobustLMI.compile`.
+    """
+
+    def __init__(
+        self,
+        coeffs: list[np.ndarray],
+        slots: list[VariableSlot],
+        uncertainty: UncertaintySet,
+        names: list[str],
+    ) -> None:
+        self.coeffs = coeffs
+        self.slots = slots
+        self.uncertainty = uncertainty
+        self.names = names
+        self.sizes = [c.shape[-1] for c in coeffs]
+        # flat views (n_phi, n + 1, m*m) for matrix products
+        self._flat = [c.reshape(c.shape[0], c.shape[1], -1) for c in coeffs]
+        # All blocks' coefficients stacked as one sparse (Σ n_phi·m², n + 1) matrix: the
+        # per-update H(x) = W @ (1, x) then costs one sparse product instead of copying
+        # every block's dense, mostly zero, coefficient array.
+        self._W = sp.vstack(
+            [sp.csr_matrix(np.moveaxis(f, 1, -1).reshape(-1, f.shape[1])) for f in self._flat],
+            format="csr",
+        )
+        self._split = np.cumsum([0] + [f.shape[0] * f.shape[2] for f in self._flat])
+        self._groups: dict[int, list[int]] = {}
+        for b, m in enumerate(self.sizes):
+            self._groups.setdefault(m, []).append(b)
+        self._cache_x: np.ndarray | None = None
+        self._cache_H: list[np.ndarray] = []
+        self._cache_sign: list | None = None
 
     def with_uncertainty(self, mapping: Mapping) -> AffineLMI:
         """The same LMI with some parameters' distributions replaced (shares the data)."""

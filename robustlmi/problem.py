@@ -26,7 +26,14 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._checks import as_generator, positive_float, positive_int
-from .affine import AffineLMI, VariableSlot, pack_values, unpack_values, variable_slots
+from .affine import (
+    AffineLMI,
+    PackedVariables,
+    VariableSlot,
+    pack_values,
+    unpack_values,
+    variable_slots,
+)
 from .errors import InputError, NotAffineError
 from .uncertainty import UncertaintySet
 
@@ -100,7 +107,7 @@ def _blocks_list(blocks) -> list:
     return out
 
 
-class RobustLMI:
+class RobustLMI(PackedVariables):
     """A robust LMI F(x, Δ) ≺ 0 for all Δ in the uncertainty box (eq. 1).
 
     Parameters
@@ -180,24 +187,6 @@ class RobustLMI:
             )
 
     # ---------------------------------------------------------------- compile
-    @property
-    def n(self) -> int:
-        """Length of the packed decision vector x."""
-        return self.slots[-1].stop if self.slots else 0
-
-    @property
-    def variables(self) -> list[cp.Variable]:
-        """The decision variables in x order."""
-        return [s.variable for s in self.slots]
-
-    def pack(self, values: Mapping) -> np.ndarray:
-        """Pack ``{Variable: value}`` into x."""
-        return pack_values(self.slots, values)
-
-    def unpack(self, x) -> dict[cp.Variable, np.ndarray]:
-        """Unpack x into ``{Variable: value}``."""
-        return unpack_values(self.slots, np.asarray(x, dtype=float))
-
     def compile(self) -> AffineLMI:
         """Compile to NumPy affine data (see :mod:`robustlmi.affine`).
 
