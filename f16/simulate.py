@@ -246,6 +246,8 @@ class SimulationResult:
         Sample left the valid region (see the module notes).
     departure_time : ndarray (N,)
         Time of the departure [s]; NaN if none.
+    departure_reason : ndarray (N,) of str
+        ``"alpha"``, ``"airspeed"``, ``"non-finite"`` or ``""`` (no departure).
     clipped : ndarray (n_t, N) of bool
         ρ = (V, α) lay outside the hull of the controller grid at some stage of the step that
         starts at this time (the matrices were taken at its projection).
@@ -279,6 +281,7 @@ class SimulationResult:
     cmq: np.ndarray
     departed: np.ndarray
     departure_time: np.ndarray
+    departure_reason: np.ndarray
     clipped: np.ndarray
     trim: TrimResult
     dt: float
@@ -681,6 +684,7 @@ def simulate(
     clipped = np.zeros((n_rec, N), dtype=bool)
     departed = np.zeros(N, dtype=bool)
     t_dep = np.full(N, np.nan)
+    reason = np.full(N, "", dtype=object)
     lo_a, hi_a = np.radians(aero.ALPHA_RANGE_DEG)
 
     s = ARK_B.size
@@ -703,8 +707,10 @@ def simulate(
         for n in bar:
             t = n * h
             idx = np.flatnonzero(~departed)
-            if idx.size == 0:
-                break
+            if idx.size == 0:  # all frozen: keep recording their last states
+                if n % record_every == 0:
+                    record(n // record_every)
+                continue
             full = idx.size == N
             sl = slice(None) if full else idx
             x0, a0, k0, dl = xp[sl], xa[sl], xk[sl], delta[sl]
@@ -749,9 +755,19 @@ def simulate(
             )
             good = idx[ok]
             xp[good], xa[good], xk[good] = x1[ok], a1[ok], k1[ok]
-            bad = idx[~ok]
-            departed[bad] = True
-            t_dep[bad] = t + h
+            if not ok.all():
+                bad = idx[~ok]
+                departed[bad] = True
+                t_dep[bad] = t + h
+                xb = x1[~ok]
+                finite = np.all(np.isfinite(xb), axis=1)
+                for q, f, xq in zip(bad, finite, xb, strict=True):
+                    reason[q] = (
+                        "non-finite" if not f
+                        else "alpha" if not lo_a <= xq[1] <= hi_a
+                        else "airspeed" if xq[0] < v_min
+                        else "non-finite"
+                    )
     bar.close()
     # final record: the controller output at the final state
     idx = np.flatnonzero(~departed)
@@ -774,7 +790,8 @@ def simulate(
     return SimulationResult(
         t=t_rec, states=states, inputs=inputs, elevator_command=elev_cmd,
         controller_output=u_rec, command=command, ideal=ideal, cmq=cmq_s,
-        departed=departed, departure_time=t_dep, clipped=clipped, trim=op, dt=h, doublet=d,
+        departed=departed, departure_time=t_dep, departure_reason=reason, clipped=clipped,
+        trim=op, dt=h, doublet=d,
         distribution=dist_name, seed=seed, controller_pole_max=pole_max,
         fast_unstable_poles=fast_unstable, status=status, success=nd == 0, message=msg,
     )
@@ -877,6 +894,7 @@ def simulate_solve_ivp(
         elevator_command=cmd[:, None], controller_output=u[:, None, :],
         command=(d(te) + loop.gamma0), ideal=ideal, cmq=np.array([cmq_v]),
         departed=np.zeros(1, dtype=bool), departure_time=np.full(1, np.nan),
+        departure_reason=np.full(1, "", dtype=object),
         clipped=out[:, None], trim=op, dt=float("nan"), doublet=d, distribution="given",
         seed=None, controller_pole_max=pole_max, fast_unstable_poles=fast_unstable,
         message=f"solve_ivp {method}, rtol={rtol:g}, atol={atol:g}, {nfev} evaluations",
