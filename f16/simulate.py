@@ -717,14 +717,16 @@ def simulate(
             m = idx.size
             fx, fa, fk = fe_x[:, :m], fe_a[:, :m], fi_k[:, :m]
             clip_step = np.zeros(m, dtype=bool)
+            # The command is constant on [t, t + h) (dt divides the switching times); take it
+            # mid-step so the c = 1 stage does not see the next step's level.
+            t_cmd = t + 0.5 * h
             for i in range(s):
-                ti = t + ARK_C[i] * h
                 # plant and actuator stage values are explicit: the implicit part has none
                 xs = x0 + h * np.tensordot(ARK_AE[i, :i], fx[:i], axes=1)
                 as_ = a0 + h * (ARK_AE[i, :i] @ fa[:i])
                 A, B, C, out = loop.matrices(xs)
                 clip_step |= out
-                y = loop.measure(xs, ti)
+                y = loop.measure(xs, t_cmd)
                 r = k0 + h * np.tensordot(ARK_AI[i, :i], fk[:i], axes=1)
                 if i == 0:
                     ks = k0

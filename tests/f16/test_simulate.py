@@ -1,0 +1,399 @@
+"""Tests of the batched gain-scheduled closed-loop simulation and its metrics."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from f16 import DESIGN_POINTS, XCG_STUDY, trim
+from f16.interconnection import Weights
+from f16.metrics import doublet_metrics, summarize
+from f16.simulate import (
+    ARK_AE,
+    ARK_AI,
+    ARK_B,
+    ARK_C,
+    Doublet,
+    FastUnstablePoleWarning,
+    SimulationResult,
+    _Schedule,
+    simulate,
+    simulate_solve_ivp,
+)
+from robustlmi.errors import InputError
+from robustlmi.lpv import LPVController
+
+# Hand-built, non-stiff test controller (poles ≤ 22 rad/s) on the 10 design points, found by a
+# random search for stability of the linearised loops (actuator included) at every point.
+# States: ∫e (leaky), filtered e, filtered q, filtered V, ∫V (leaky), e = γ_cmd − γ.
+_GAINS_ELEV = np.array([-42.887, -180.017, 141.984, -0.59351, -0.097679])
+_GAINS_THR = np.array([1.61794, -4.0565e-4, 1.57276, -0.0168220, 3.29796e-4])
+_P = 10.0
+
+
+def _hand_controller(fast: float | None = None) -> LPVController:
+    """Scheduled PI-type controller; elevator gains scale with (180/V)² (dynamic pressure).
+
+    ``fast``: add a first-order pass-through lag of γ at this bandwidth [rad/s] whose output
+    replaces part of the filtered-error state's elevator gain (a stiff mode for ``fast`` ≫ 1/dt
+    that should behave like its static limit).
+    """
+    pts = np.array(DESIGN_POINTS)
+    nk = 5 if fast is None else 6
+    A = np.zeros((len(pts), nk, nk))
+    B = np.zeros((len(pts), nk, 4))
+    C = np.zeros((len(pts), 2, nk))
+    for j, (V, _a) in enumerate(pts):
+        s = (180.0 / V) ** 2
+        A[j, :5, :5] = np.diag([-0.02, -_P, -_P, -_P, -0.02])
+        B[j, 0, 2], B[j, 0, 3] = -1.0, 1.0
+        B[j, 1, 2], B[j, 1, 3] = -_P, _P
+        B[j, 2, 1] = _P
+        B[j, 3, 0] = _P
+        B[j, 4, 0] = 1.0
+        C[j, 1, :5] = s * _GAINS_ELEV
+        C[j, 0, :5] = _GAINS_THR
+        if fast is not None:
+            # x6' = fast (γ_cmd − γ − x6): x6 → e; move 10 % of the filtered-e gain onto it
+            A[j, 5, 5] = -fast
+            B[j, 5, 2], B[j, 5, 3] = -fast, fast
+            C[j, 1, 5] = 0.1 * s * _GAINS_ELEV[1]
+            C[j, 1, 1] = 0.9 * s * _GAINS_ELEV[1]
+    return LPVController(pts, A, B, C, ("V_ft_s", "alpha_deg"))
+
+
+@pytest.fixture(scope="module")
+def ctrl() -> LPVController:
+    return _hand_controller()
+
+
+@pytest.fixture(scope="module")
+def op():
+    return trim(180.0, np.radians(30.0), xcg=XCG_STUDY)
+
+
+SMALL = Doublet(amplitude_deg=2.0, start=1.0, width=3.0, duration=8.0)
+
+
+# --- the integrator ---------------------------------------------------------------------------
+
+
+def test_ark_tableau_order_conditions():
+    """ARK4(3)6L[2]SA: every coupled order condition to order 4, stiffly accurate ESDIRK."""
+    c, b = ARK_C, ARK_B
+    assert np.allclose(ARK_AE.sum(axis=1), c, atol=1e-15)
+    assert np.allclose(ARK_AI.sum(axis=1), c, atol=1e-15)
+    assert np.allclose(ARK_AI[-1], b, atol=1e-16)  # stiffly accurate
+    assert np.allclose(np.diag(ARK_AI)[1:], 0.25)
+    mats = (ARK_AE, ARK_AI)
+    assert b.sum() == pytest.approx(1, abs=1e-15)
+    assert b @ c == pytest.approx(1 / 2, abs=1e-15)
+    assert b @ c**2 == pytest.approx(1 / 3, abs=1e-15)
+    assert b @ c**3 == pytest.approx(1 / 4, abs=1e-15)
+    for X in mats:
+        assert b @ X @ c == pytest.approx(1 / 6, abs=1e-14)
+        assert b @ (c * (X @ c)) == pytest.approx(1 / 8, abs=1e-14)
+        assert b @ X @ c**2 == pytest.approx(1 / 12, abs=1e-14)
+        for Y in mats:
+            assert b @ X @ Y @ c == pytest.approx(1 / 24, abs=1e-14)
+    # L-stability of the implicit part: R(z) = 1 + z bᵀ(I − z A)⁻¹ 1 → 0 as z → −∞
+    z = -1e9
+    R = 1 + z * b @ np.linalg.solve(np.eye(6) - z * ARK_AI, np.ones(6))
+    assert abs(R) < 1e-6
+
+
+# A smooth configuration for the accuracy checks. The model's right-hand side is only piecewise
+# smooth: the aero tables are piecewise linear in α (5° nodes, the design point α = 30° is one)
+# and δe (12° nodes), tgear has a kink at throttle 0.77 and the engine lag PDOT *jumps* when the
+# power crosses 50 %. Fixed-step methods drop to order 1–2 at such points, so the order and the
+# solve_ivp agreement are measured on a small doublet about (175 ft/s, 32.5°), where α stays in
+# (30°, 35°), δe in (−12°, 0°), throttle < 0.77 and power < 50 % (asserted below).
+SMOOTH = Doublet(amplitude_deg=0.25, start=1.0, width=3.0, duration=8.0)
+
+
+@pytest.fixture(scope="module")
+def op_smooth():
+    return trim(175.0, np.radians(32.5), xcg=XCG_STUDY)
+
+
+def _assert_smooth_region(r):
+    alpha = np.degrees(r.states[..., 1])
+    assert 30 < alpha.min() and alpha.max() < 35
+    assert -12 < r.inputs[..., 1].min() and r.inputs[..., 1].max() < 0
+    assert r.inputs[..., 0].max() < 0.77 and r.states[..., 4].max() < 50
+
+
+def test_matches_solve_ivp_nonstiff(ctrl, op_smooth):
+    """Single run vs solve_ivp (DOP853, rtol 1e-10) to 1e-6 relative in every state.
+
+    Non-stiff scheduled controller (poles ≤ 22 rad/s) on a smooth part of the model (see
+    SMOOTH). The measured deviation is ≈ 1e-8 or below.
+    """
+    r = simulate(ctrl, cmq=[0.6], doublet=SMOOTH, dt=0.01, trim_point=op_smooth)
+    _assert_smooth_region(r)
+    ref = simulate_solve_ivp(ctrl, 0.6, doublet=SMOOTH, t_eval=r.t, method="DOP853",
+                             rtol=1e-10, atol=1e-12, trim_point=op_smooth)
+    x, xr = r.states[:, 0], ref.states[:, 0]
+    scale = np.max(np.abs(xr), axis=0)
+    # q is zero at trim: measure it against its own range over the run
+    scale[2] = np.ptp(xr[:, 2])
+    dev = np.max(np.abs(x - xr), axis=0) / scale
+    assert np.all(dev < 1e-6), dev
+    # the response is not trivial: the doublet moves γ and q
+    assert np.ptp(np.degrees(r.gamma)) > 0.2
+    assert np.ptp(xr[:, 2]) > 1e-3
+
+
+def test_fourth_order_convergence(ctrl, op_smooth):
+    """Halving the step divides the error by ≈ 16 (order 4) on the smooth, non-stiff loop."""
+    kw = dict(cmq=[0.0], doublet=SMOOTH, trim_point=op_smooth)
+    ref = simulate(ctrl, dt=0.0025, **kw).states[::4, 0]
+    e1 = np.max(np.abs(simulate(ctrl, dt=0.02, **kw).states[:, 0] - ref[::2]), axis=0)
+    e2 = np.max(np.abs(simulate(ctrl, dt=0.01, **kw).states[:, 0] - ref), axis=0)
+    ratio = e1 / e2
+    assert np.all(ratio > 10), ratio
+
+
+def test_trim_held(ctrl, op):
+    """Zero command, Δ = 0: the trim is held to 1e-6 over 20 s (controller starts at rest)."""
+    r = simulate(ctrl, cmq=[0.0], doublet=Doublet(amplitude_deg=0.0), trim_point=op)
+    drift = np.max(np.abs(r.states[:, 0] - op.x), axis=0)
+    assert r.t[-1] == pytest.approx(20.0)
+    assert np.all(drift <= 1e-6), drift
+    assert np.max(np.abs(r.inputs[:, 0] - op.u)) <= 1e-6
+
+
+def test_stiff_controller_is_integrated_stably(ctrl):
+    """A 1e8 rad/s controller mode (|λ| dt = 1e6) stays bounded and acts like its static limit."""
+    slow = simulate(_hand_controller(fast=1e3), cmq=[0.3, -0.3], doublet=SMALL)
+    stiff = simulate(_hand_controller(fast=1e8), cmq=[0.3, -0.3], doublet=SMALL)
+    base = simulate(ctrl, cmq=[0.3, -0.3], doublet=SMALL)
+    assert np.all(np.isfinite(stiff.states)) and not stiff.departed.any()
+    # 1e3 and 1e8 differ by O(1/1e3) of the response; both differ from the base controller
+    d_stiff_slow = np.max(np.abs(stiff.gamma - slow.gamma))
+    d_stiff_base = np.max(np.abs(stiff.gamma - base.gamma))
+    assert d_stiff_slow < 1e-2 * d_stiff_base
+    assert stiff.controller_pole_max == pytest.approx(1e8, rel=1e-9)
+
+
+def test_fast_unstable_pole_warns(ctrl):
+    bad = LPVController(ctrl.points, ctrl.A.copy(), ctrl.B, ctrl.C, ctrl.names)
+    bad.A[:, 2, 2] = 1e6
+    with pytest.warns(FastUnstablePoleWarning):
+        r = simulate(bad, cmq=[0.0], doublet=Doublet(duration=0.5))
+    assert r.fast_unstable_poles
+
+
+# --- batching and departure -------------------------------------------------------------------
+
+
+def test_departing_sample_is_frozen_and_harmless(ctrl):
+    """A sample with pitch damping reversed departs; the others equal a run without it."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the departing sample's overflow must not leak
+        r = simulate(ctrl, cmq=[0.4, -60.0, -0.7], doublet=SMALL)
+    alone = simulate(ctrl, cmq=[0.4, -0.7], doublet=SMALL)
+    assert r.departed.tolist() == [False, True, False]
+    assert r.status == "departed" and not r.success
+    assert np.isfinite(r.departure_time[1]) and r.departure_reason[1] in {"alpha", "non-finite"}
+    k = round(float(r.departure_time[1]) / r.dt)
+    # frozen: the record after departure repeats the last valid state, which is valid
+    assert np.all(r.states[k:, 1] == r.states[k - 1, 1])
+    assert np.all(np.isfinite(r.states))
+    lo, hi = np.radians((-10.0, 45.0))
+    assert lo <= r.states[-1, 1, 1] <= hi
+    np.testing.assert_allclose(r.states[:, [0, 2]], alone.states, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(r.inputs[:, [0, 2]], alone.inputs, rtol=1e-12, atol=1e-12)
+    m = doublet_metrics(r)
+    assert np.isnan(m.rms_error[1]) and np.all(np.isfinite(m.rms_error[[0, 2]]))
+    assert summarize(m).n_departed == 1
+
+
+def test_batch_equals_single_runs(ctrl):
+    cm = [0.9, -0.9, 0.1]
+    short = Doublet(amplitude_deg=2.0, start=0.5, width=1.0, duration=3.0)
+    batch = simulate(ctrl, cmq=cm, doublet=short)
+    for i, c in enumerate(cm):
+        one = simulate(ctrl, cmq=[c], doublet=short)
+        np.testing.assert_allclose(batch.states[:, i], one.states[:, 0], rtol=1e-12, atol=1e-10)
+
+
+def test_cmq_changes_the_response(ctrl):
+    r = simulate(ctrl, cmq=[-1.0, 1.0], doublet=SMALL)
+    assert np.max(np.abs(r.states[:, 0, 2] - r.states[:, 1, 2])) > 1e-3
+
+
+def test_samples_reproducible_and_recorded(ctrl):
+    short = Doublet(duration=0.2)
+    a = simulate(ctrl, 5, rng=7, doublet=short)
+    b = simulate(ctrl, 5, rng=7, doublet=short)
+    c = simulate(ctrl, 5, rng=8, doublet=short)
+    np.testing.assert_array_equal(a.cmq, b.cmq)
+    assert not np.array_equal(a.cmq, c.cmq)
+    assert a.seed == 7 and a.distribution == "uniform"
+    assert np.all(np.abs(a.cmq) <= 1)
+    n = simulate(ctrl, 200, rng=1, distribution="normal", std=0.3, doublet=Doublet(duration=0.01))
+    assert np.all(np.abs(n.cmq) <= 1)
+    assert np.std(n.cmq) == pytest.approx(0.3, rel=0.2)
+
+
+def test_clipping_is_recorded(ctrl):
+    """Start near the hull's lower edge (190 ft/s, 25°): a nose-down command pushes α below."""
+    op = trim(190.0, np.radians(25.0), xcg=XCG_STUDY)
+    r = simulate(ctrl, cmq=[0.0], trim_point=op, doublet=Doublet(amplitude_deg=-3.0,
+                                                                  width=3.0, duration=8.0))
+    assert r.clipped_any[0]
+    alpha = np.degrees(r.states[:, 0, 1])
+    # every recorded time with α well below the hull (lowest α 25°) is flagged
+    assert np.all(r.clipped[alpha < 24.9, 0])
+
+
+def test_schedule_projection_is_nearest_hull_point(ctrl):
+    rng = np.random.default_rng(3)
+    s = _Schedule(ctrl)
+    rho = np.column_stack([rng.uniform(140, 220, 400), rng.uniform(15, 55, 400)])
+    proj, out = s.project(rho)
+    # dense sampling of the hull boundary (normalised axes)
+    v0, v1 = s.edges
+    tt = np.linspace(0, 1, 2001)[:, None, None]
+    boundary = (v0 + tt * (v1 - v0)).reshape(-1, 2)
+    z = (rho - s.low) / s.span
+    zp = (proj - s.low) / s.span
+    dmin = np.min(np.linalg.norm(z[out][:, None] - boundary[None], axis=2), axis=1)
+    dproj = np.linalg.norm(z[out] - zp[out], axis=1)
+    assert out.sum() > 50
+    assert np.all(dproj <= dmin + 1e-9)
+    np.testing.assert_array_equal(proj[~out], rho[~out])
+    _, out2 = s.project(proj)
+    assert not out2.any()
+
+
+def test_ideal_response_is_the_second_order_model(ctrl):
+    """Ideal γ equals the analytic step responses of ω²/(s² + 2ζωs + ω²) superposed."""
+    w = Weights()
+    r = simulate(ctrl, cmq=[0.0], doublet=Doublet(duration=3.0))
+    wn, z = w.model_frequency, w.model_damping
+    wd = wn * np.sqrt(1 - z**2)
+
+    def step(t):
+        t = np.maximum(t, 0)
+        return 1 - np.exp(-z * wn * t) * (np.cos(wd * t) + z / np.sqrt(1 - z**2) * np.sin(wd * t))
+
+    a = np.radians(10.0)
+    expected = a * step(r.t - 1.0) * (r.t >= 1.0)
+    np.testing.assert_allclose(r.ideal - (r.trim.theta - r.trim.alpha), expected, atol=1e-12)
+    np.testing.assert_allclose(r.command, np.where(r.t >= 1, a, 0.0) + r.trim.theta - r.trim.alpha)
+
+
+def test_record_every_and_progress(ctrl):
+    full = simulate(ctrl, cmq=[0.2], doublet=Doublet(duration=1.0))
+    thin = simulate(ctrl, cmq=[0.2], doublet=Doublet(duration=1.0), record_every=10,
+                    progress=True)
+    np.testing.assert_array_equal(thin.t, full.t[::10])
+    np.testing.assert_allclose(thin.states, full.states[::10], rtol=0, atol=0)
+    assert isinstance(thin, SimulationResult)
+
+
+# --- argument errors --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("n", [0, -3, 2.5, True, "10"])
+def test_bad_sample_count(ctrl, n):
+    with pytest.raises(InputError, match="n_samples"):
+        simulate(ctrl, n)
+
+
+def test_bad_distribution(ctrl):
+    with pytest.raises(InputError, match="distribution"):
+        simulate(ctrl, 3, distribution="cauchy")
+    with pytest.raises(InputError, match="std"):
+        simulate(ctrl, 3, distribution="normal", std=-1.0)
+
+
+def test_bad_controller(ctrl):
+    with pytest.raises(InputError, match="controller"):
+        simulate("not a controller", 3)
+    wrong_y = LPVController(ctrl.points, ctrl.A, ctrl.B[:, :, :3], ctrl.C, ctrl.names)
+    with pytest.raises(InputError, match="controller must take 4 measurements"):
+        simulate(wrong_y, 3)
+    one_axis = LPVController(ctrl.points[:, :1] + np.arange(10)[:, None], ctrl.A, ctrl.B, ctrl.C)
+    with pytest.raises(InputError, match="controller must be scheduled on 2"):
+        simulate(one_axis, 3)
+
+
+def test_bad_step_and_options(ctrl):
+    with pytest.raises(InputError, match="dt must divide"):
+        simulate(ctrl, 1, dt=0.3)
+    with pytest.raises(InputError, match="dt must be"):
+        simulate(ctrl, 1, dt=-0.01)
+    with pytest.raises(InputError, match="record_every"):
+        simulate(ctrl, 1, record_every=7)
+    with pytest.raises(InputError, match="cmq"):
+        simulate(ctrl, cmq=[np.nan])
+    with pytest.raises(InputError, match="v_min"):
+        simulate(ctrl, 1, v_min=0.0)
+    with pytest.raises(InputError, match="Doublet"):
+        Doublet(width=0.0)
+
+
+# --- metrics ----------------------------------------------------------------------------------
+
+
+def _synthetic(op, gamma_deg: np.ndarray, t: np.ndarray) -> SimulationResult:
+    """A result whose γ (deg, relative to trim) is prescribed, for metric checks."""
+    from f16.simulate import _ideal
+
+    d = Doublet()
+    n_t, N = gamma_deg.shape
+    states = np.tile(op.x, (n_t, N, 1))
+    states[..., 3] = states[..., 1] + np.radians(gamma_deg)
+    inputs = np.tile(op.u, (n_t, N, 1))
+    g0 = op.theta - op.alpha
+    return SimulationResult(
+        t=t, states=states, inputs=inputs, elevator_command=inputs[..., 1].copy(),
+        controller_output=np.zeros((n_t, N, 2)), command=d(t) + g0,
+        ideal=_ideal(Weights(), d, t, t[1] - t[0]) + g0, cmq=np.zeros(N),
+        departed=np.zeros(N, dtype=bool), departure_time=np.full(N, np.nan),
+        departure_reason=np.full(N, "", dtype=object), clipped=np.zeros((n_t, N), dtype=bool),
+        trim=op, dt=float(t[1] - t[0]), doublet=d, distribution="given", seed=None,
+        controller_pole_max=0.0, fast_unstable_poles=False,
+    )
+
+
+def test_metrics_on_prescribed_responses(op):
+    t = np.arange(201) * 0.1
+    d = Doublet()
+    cmd = np.degrees(d(t))
+    exact = cmd.copy()
+    offset = cmd + 0.5
+    # overshoot of 3° (15 % of the 20° step) at t = 7 s, settled after 8 s
+    bump = cmd.copy()
+    bump[(t >= 6) & (t < 8)] = -13.0
+    r = _synthetic(op, np.column_stack([exact, offset, bump]), t)
+    m = doublet_metrics(r)
+    gi = np.degrees(r.ideal - (r.trim.theta - r.trim.alpha))
+    assert m.overshoot[0] == pytest.approx(0.0, abs=1e-12)
+    assert m.settling_time[0] == pytest.approx(0.0, abs=1e-12)
+    assert m.overshoot[2] == pytest.approx(15.0)
+    assert m.settling_time[2] == pytest.approx(2.0)
+    assert m.rms_error[1] - m.rms_error[0] > 0
+    expected_rms = np.sqrt(np.trapezoid((offset - gi) ** 2, t) / 20.0)
+    assert m.rms_error[1] == pytest.approx(expected_rms, rel=1e-12)
+    assert m.max_error[0] == pytest.approx(np.max(np.abs(exact - gi)))
+    assert 0 < m.ideal_overshoot < 5 and 2 < m.ideal_settling_time < 5
+    s = summarize(m)
+    assert s.median["overshoot"] == pytest.approx(np.median(m.overshoot))
+    assert s.n_departed == 0 and s.n_samples == 3
+    assert "rms_error" in s.table()
+
+
+def test_metrics_argument_errors(ctrl):
+    with pytest.raises(InputError, match="result"):
+        doublet_metrics(object())
+    r = simulate(ctrl, cmq=[0.0], doublet=Doublet(duration=1.0))
+    with pytest.raises(InputError, match="band"):
+        doublet_metrics(r, band=2.0)
+    with pytest.raises(InputError, match="metrics"):
+        summarize(r)
