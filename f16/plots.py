@@ -154,3 +154,61 @@ def plot_frequency_responses(
         f"{data.cmq.size} samples of Cmq × (1 + Δ), Δ ~ U[−1, 1]"
     )
     return fig
+
+
+def plot_doublet_responses(results, *, axes=None, titles=None, max_lines: int | None = None):
+    """Figure 2 of the paper: flight-path responses to the doublet, one panel per controller.
+
+    Parameters
+    ----------
+    results : sequence of f16.simulate.SimulationResult
+        Usually two: the nominal and the robust controller (100 Cmq samples each).
+    axes : sequence of matplotlib Axes, optional
+        One Axes per result; a new row of panels when omitted.
+    titles : sequence of str, optional
+        Panel titles (default "(a)", "(b)", ...).
+    max_lines : int, optional
+        Draw at most this many samples per panel.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Samples in grey (departed ones in red, up to their departure), the ideal response
+        dashed, the command dotted; γ in degrees.
+    """
+    import matplotlib.pyplot as plt
+
+    from .simulate import SimulationResult
+
+    res = list(results) if not isinstance(results, SimulationResult) else [results]
+    if not res or not all(isinstance(r, SimulationResult) for r in res):
+        raise InputError("results must be a non-empty sequence of f16.simulate.SimulationResult")
+    if axes is None:
+        fig, axes = plt.subplots(1, len(res), figsize=(6 * len(res), 4), sharey=True,
+                                 squeeze=False)
+        axes = axes[0]
+    else:
+        axes = list(np.atleast_1d(np.asarray(axes, dtype=object)))
+        if len(axes) != len(res):
+            raise InputError(f"axes must hold {len(res)} Axes; got {len(axes)}")
+        fig = axes[0].figure
+    names = titles if titles is not None else [f"({chr(97 + k)})" for k in range(len(res))]
+    if len(names) != len(res):
+        raise InputError(f"titles must have {len(res)} entries; got {len(names)}")
+    for ax, r, name in zip(axes, res, names, strict=True):
+        g = np.degrees(r.gamma)
+        n = r.n_samples if max_lines is None else min(r.n_samples, int(max_lines))
+        for i in range(n):
+            if r.departed[i]:
+                keep = r.t < r.departure_time[i]
+                ax.plot(r.t[keep], g[keep, i], color="C3", lw=0.6, alpha=0.8)
+            else:
+                ax.plot(r.t, g[:, i], color="0.55", lw=0.6, alpha=0.7)
+        ax.plot(r.t, np.degrees(r.command), color="k", lw=0.8, ls=":", label="command")
+        ax.plot(r.t, np.degrees(r.ideal), color="k", lw=1.6, ls="--", label="ideal")
+        ax.set_title(f"{name}  ({r.n_samples} samples, {r.n_departed} departed)")
+        ax.set_xlabel("time [s]")
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel("flight-path angle γ [deg]")
+    axes[0].legend(loc="upper right")
+    return fig
