@@ -127,7 +127,7 @@ def render_markdown(report: dict) -> str:
         ]
     sim = report.get("simulation")
     if sim:
-        lines += ["", "## Nonlinear doublet campaign", "", sim.get("markdown", "")]
+        lines += ["", "## Nonlinear doublet campaign", "", *_simulation_lines(sim)]
     lines += ["", "## Timings", "", "| stage | seconds |", "|---|---|"]
     lines += [f"| {k} | {v:.2f} |" for k, v in report["timings"].items()]
     notes = report.get("notes") or []
@@ -138,3 +138,38 @@ def render_markdown(report: dict) -> str:
     if figs:
         lines += ["", "## Figures", ""] + [f"![{k}]({v})" for k, v in figs.items()]
     return "\n".join(lines) + "\n"
+
+
+_SIM_METRICS = (
+    ("overshoot", "overshoot [%]", ".1f"),
+    ("settling_time", "settling time [s]", ".2f"),
+    ("rms_error", "RMS error vs ideal [deg]", ".3f"),
+    ("max_error", "max error vs ideal [deg]", ".3f"),
+    ("elevator_peak", "peak elevator [deg]", ".2f"),
+    ("throttle_peak", "peak throttle [-]", ".3f"),
+)
+
+
+def _simulation_lines(sim: dict) -> list[str]:
+    names = [k for k, v in sim.items() if isinstance(v, dict) and "median" in v]
+    d = sim.get("doublet", {})
+    lines = [
+        f"{sim.get('n_samples')} uniform Cmq samples, the same for every controller; "
+        f"γ doublet of ±{d.get('amplitude_deg')}° from t = {d.get('start')} s "
+        f"({d.get('width')} s each way), {d.get('duration')} s in all, from the trim at "
+        "(180 ft/s, 30°). Median [95th percentile] over the samples that did not depart.",
+        "",
+        "| metric | " + " | ".join(names) + " |",
+        "|---|" + "---|" * len(names),
+    ]
+    for key, label, fmt in _SIM_METRICS:
+        cells = [f"{format(sim[n]['median'][key], fmt)} [{format(sim[n]['p95'][key], fmt)}]"
+                 for n in names]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    for key, label in (("n_departed", "departed samples"), ("n_unsettled", "unsettled samples"),
+                       ("n_clipped", "samples outside the grid hull at some time")):
+        lines.append(f"| {label} | " + " | ".join(str(sim[n].get(key)) for n in names) + " |")
+    ideal = sim[names[0]]
+    lines += ["", f"Ideal response: overshoot {ideal['ideal_overshoot']:.1f} %, settling time "
+              f"{ideal['ideal_settling_time']:.2f} s."]
+    return lines

@@ -316,6 +316,46 @@ def _loop_norm(plant, ctrl, j: int) -> float:
     return float(rl.lpv.hinf_norm(cl.A, cl.B, cl.C, cl.D))
 
 
+def _simulation_stage(ctx: Context, gp, closed: dict) -> dict:
+    """Nonlinear doublet campaign: every controller on the same Cmq samples; Figure 2."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .metrics import doublet_metrics, summarize
+    from .plots import plot_doublet_responses
+    from .simulate import Doublet, simulate
+
+    cfg = ctx.config
+    cmq = rl.Uniform(-1.0, 1.0).sample(cfg.n_sim, cfg.rng("simulation"))
+    doublet = Doublet(duration=cfg.sim_duration, start=1.0,
+                      width=min(5.0, (cfg.sim_duration - 2.0) / 2))
+    results, out = {}, {}
+    for name, c in closed.items():
+        ctrl = rl.lpv.LPVController(gp.points, c["A"], c["B"], c["C"], gp.names,
+                                    gamma=c["gamma"])
+        res = simulate(ctrl, cmq=cmq, doublet=doublet, progress=ctx.progress)
+        results[name] = res
+        summary = summarize(doublet_metrics(res))
+        out[name] = asdict(summary) | {
+            "n_clipped": int(np.any(res.clipped, axis=0).sum()),
+            "controller_pole_max": res.controller_pole_max,
+        }
+    fig_dir = ctx.out / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    panels = [n for n in ("nominal", "robust") if n in results]
+    fig = plot_doublet_responses([results[n] for n in panels],
+                                 titles=[f"({'ab'[i]}) {n} controller"
+                                         for i, n in enumerate(panels)])
+    _save_figure(fig, fig_dir / "figure2.png")
+    plt.close("all")
+    out["figure"] = "figures/figure2.png"
+    out["doublet"] = asdict(doublet)
+    out["n_samples"] = int(cfg.n_sim)
+    return out
+
+
 def _delta_parameter():
     import cvxpy as cp
 
@@ -378,7 +418,9 @@ def run_stages(ctx: Context) -> dict:
         designs["vertex"] = (*rob.unpack(vertex["x"]), gamma_used)
     closed = ctx.cached("closed_loop", lambda: _closed_loop_stage(ctx, gp, designs))
     prob["closed_loop"] = closed["robust"]["probability"]
+    simulation = ctx.cached("simulation", lambda: _simulation_stage(ctx, gp, closed))
     figures = _figures(ctx, ell)
+    figures["figure2_doublet"] = simulation.pop("figure")
     report = {
         "figures": figures,
         "paper": PAPER, "config": asdict(cfg), "seed": cfg.seed,
@@ -395,6 +437,7 @@ def run_stages(ctx: Context) -> dict:
                                                     "log10_volume_final", "elapsed")},
         "probability": prob,
         "vertex_baseline": {k: v for k, v in vertex.items() if k != "x"},
+        "simulation": simulation,
         "controllers": {name: {k: c[k] for k in ("gamma", "pole_max", "probability",
                                                   "worst_hinf_norm", "fraction_below_gamma")}
                         for name, c in closed.items()},
