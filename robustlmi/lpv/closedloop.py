@@ -242,10 +242,6 @@ def lmi20_problem(
         for k, Fkk in enumerate(Fk):
             if np.any(Fkk):
                 expr = expr + delta[k] * Fkk
-        if not Fk or not any(np.any(F) for F in Fk):
-            # A block that does not involve Δ still has to be counted; tie it to Δ
-            # with a zero coefficient so that the compiled problem sees the parameter.
-            expr = expr + delta[0] * np.zeros_like(F0)
         blocks.append(expr << 0)
     return RobustLMI(
         blocks, {delta: uncertainty}, names=[f"(20) at point {j}" for j in range(gp.n_points)]
