@@ -146,6 +146,7 @@ def test_matches_solve_ivp_nonstiff(ctrl, op_smooth):
     assert np.ptp(xr[:, 2]) > 1e-3
 
 
+@pytest.mark.slow
 def test_fourth_order_convergence(ctrl, op_smooth):
     """Halving the step divides the error by ≈ 16 (order 4) on the smooth, non-stiff loop."""
     kw = dict(cmq=[0.0], doublet=SMOOTH, trim_point=op_smooth)
