@@ -20,7 +20,10 @@ from .lpv_model import (
     lpv_model,
     trim_table,
 )
-from .plots import frequency_response_samples, plot_frequency_responses
+from .metrics import DoubletMetrics, MetricSummary, doublet_metrics, summarize
+from .plots import frequency_response_samples, plot_doublet_responses, plot_frequency_responses
+from .reproduce import ReproduceConfig, reproduce
+from .simulate import Doublet, SimulationResult, simulate
 from .trim import TrimError, TrimResult, trim
 
 __all__ = [
@@ -31,20 +34,30 @@ __all__ = [
     "MODELS",
     "STATE_NAMES",
     "XCG_STUDY",
+    "Doublet",
+    "DoubletMetrics",
     "LPVModel",
     "Linearization",
+    "MetricSummary",
+    "ReproduceConfig",
+    "SimulationResult",
     "TrimError",
     "TrimResult",
     "TrimRow",
     "Weights",
     "coefficients",
+    "doublet_metrics",
     "frequency_response_samples",
     "generalized_plant",
     "ideal_model",
     "linearize",
     "lpv_model",
+    "plot_doublet_responses",
     "plot_frequency_responses",
+    "reproduce",
+    "simulate",
     "state_derivative",
+    "summarize",
     "trim",
     "trim_table",
     "weighted_lpv_plant",
