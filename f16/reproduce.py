@@ -20,6 +20,7 @@ Stages (each saved atomically under ``<out>/stages`` and reused by ``--resume``)
 from __future__ import annotations
 
 import json
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -130,12 +131,21 @@ class Context:
         data = self.store.load(name)
         if data is not None:
             self.timings.setdefault(name, 0.0)
+            self._say(f"stage {name}: reused from {self.store.path(name)}")
             return data
+        self._say(f"stage {name} ...")
         t0 = time.perf_counter()
         data = compute()
         self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t0
         self.store.save(name, data)
+        self._say(f"stage {name}: done in {self.timings[name]:.1f} s")
         return data
+
+    def _say(self, text: str) -> None:
+        if self.progress:
+            from tqdm.auto import tqdm
+
+            tqdm.write(text, file=sys.stderr)
 
 
 def reproduce(config: ReproduceConfig | None = None, *, out="out", resume: bool = False,
@@ -442,7 +452,58 @@ def run_stages(ctx: Context) -> dict:
                                                   "worst_hinf_norm", "fraction_below_gamma")}
                         for name, c in closed.items()},
     }
+    report["notes"] = _notes(report)
     return report
+
+
+def _notes(r: dict) -> list[str]:
+    """The honest account of why this run's numbers differ from the paper's."""
+    m, prob, ctrl = r["model"], r["probability"], r["controllers"]
+    a33 = [p["a33_cmq_percent"] for p in m["points"]]
+    alphas = [p["alpha_deg"] for p in m["points"]]
+    notes = [
+        "The weights of the paper's reference [21] (the model-following interconnection) are "
+        "not available; the weights here are designed and justified in "
+        "`f16/interconnection.py`. γ is the weighted closed-loop gain, so its absolute value "
+        f"depends on the weights: γ* = {r['gamma_nominal']:.4g} here against 48.47 in the paper. "
+        "The design γ keeps the paper's ratio 60/48.47 to γ*.",
+        "Trim definition: level flight (γ = 0, q = 0) at the chosen (V, α) with the altitude as "
+        f"the third unknown, x_cg = {m['xcg']}. At this c.g. level flight exists only on a "
+        f"diagonal band of the envelope, so the grid spans α = {min(alphas):g}–{max(alphas):g}° "
+        "(α = 20° would need a negative altitude). The altitudes are in the model section of "
+        "report.json.",
+        f"With x_cg = {m['xcg']} the ±100 % Cmq variation moves A(3,3) by "
+        f"{min(a33):.0f}–{max(a33):.0f} % over the grid (paper: about 80 %); Cmq enters only "
+        "A(3,3) at trim (q = 0), as the paper observed.",
+        f"The nominal (R, S) satisfies the robust LMIs for {100 * prob['nominal']['p']:.1f} % of "
+        "the Cmq samples (paper 15.27 %): how far the nominal optimum sits from the robust "
+        "set depends on the weights. The randomized design lifts it to "
+        f"{100 * prob['robust']['p']:.2f} %.",
+        "The vertex SDP is exact for this problem (Δ enters A affinely): it certifies every "
+        "Δ, at a cost comparable to the ellipsoid's. The randomized method earns its place "
+        "where the vertices explode or Δ enters non-affinely (see docs/benchmarks.md).",
+    ]
+    rob = ctrl.get("robust", {})
+    if rob:
+        notes.append(
+            f"P(20) for the robust controller is {100 * rob['probability']['p']:.1f} % "
+            "(paper 85.31 %). (20) is tested with the single Lyapunov matrix P built from "
+            "(R, S) and the controller built from the nominal plant, so it is only sufficient: "
+            f"the frozen-Δ closed loops are stable with ‖T‖∞ ≤ {rob['worst_hinf_norm']:.4g} "
+            f"(< γ = {rob['gamma']:.4g} on {100 * rob['fraction_below_gamma']:.0f} % of the Δ "
+            "grid). The (R, S) found by the ellipsoid lies just inside the robust set, so P has "
+            "little slack for Δ ≠ 0."
+        )
+    notes.append(
+        "Conditioning: the nominal SDP is solved in balanced state coordinates with a "
+        f"strictness margin of {NOMINAL_MARGIN:g} (at 10⁻⁹ the coupling LMI (15) of the "
+        "optimum is violated by ~10⁻⁸ after unscaling, which would make the nominal (R, S) fail "
+        "every sample for a numerical reason). The controllers (16)–(18) have poles up to "
+        f"{max(c['pole_max'] for c in ctrl.values()):.1e} rad/s (I − RS nearly singular near the "
+        "nominal optimum), so the nonlinear simulation integrates the controller states with "
+        "an L-stable implicit–explicit Runge–Kutta scheme (f16/simulate.py)."
+    )
+    return notes
 
 
 def _figures(ctx: Context, ell: dict) -> dict[str, str]:
