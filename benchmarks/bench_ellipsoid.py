@@ -38,15 +38,13 @@ import argparse
 import json
 import math
 import os
-import platform
 import sys
 import time
 import warnings
 from pathlib import Path
 
-import cvxpy as cp
 import numpy as np
-import scipy
+from machine_info import machine
 
 import robustlmi as rl
 from robustlmi import testproblems
@@ -155,22 +153,6 @@ def mc_loop(aff: rl.AffineLMI, x: np.ndarray, deltas: np.ndarray) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- driver
-def machine() -> dict:
-    """nproc, CPU model and library versions."""
-    import clarabel
-
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"nproc": os.cpu_count(), "cpu": cpu, "python": platform.python_version(),
-            "numpy": np.__version__, "scipy": scipy.__version__, "cvxpy": cp.__version__,
-            "clarabel": clarabel.__version__,
-            "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "unset")}
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:

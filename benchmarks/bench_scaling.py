@@ -31,16 +31,14 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import time
 import warnings
 from pathlib import Path
 
-import cvxpy as cp
 import matplotlib
 import numpy as np
-import scipy
+from machine_info import machine
 
 import robustlmi as rl
 from robustlmi import testproblems
@@ -96,23 +94,6 @@ def run_one(data: testproblems.LPVData, p: int, gamma: float, mc_samples: int, s
                             "iterations": ell.iterations, "updates": ell.updates,
                             "value": float(np.trace(aff.unpack(ell.x)[P])), **prob(ell.x)}
     return row
-
-
-def machine() -> dict:
-    """nproc, CPU model and library versions."""
-    import clarabel
-
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"nproc": os.cpu_count(), "cpu": cpu, "python": platform.python_version(),
-            "numpy": np.__version__, "scipy": scipy.__version__, "cvxpy": cp.__version__,
-            "clarabel": clarabel.__version__}
 
 
 def _pct(x: float | None) -> str:
