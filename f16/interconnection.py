@@ -30,27 +30,55 @@ Weights (:class:`Weights`, defaults) and why
     (Stevens & Lewis). It makes the plant see a realistic roll-off of elevator authority.
 ``command_scale = 0.1745`` rad (10°)
     d1 = 1 is a 10° flight-path command, the amplitude of the paper's doublet.
-``model_frequency = 1.0`` rad/s, ``model_damping = 0.8``
-    Ideal response T_id = ω²/(s² + 2ζωs + ω²): well damped (≈ 2 % overshoot), settling in about
-    5 s. The open-loop short period at (180 ft/s, 30°) is ≈ 0.64 rad/s, the phugoid ≈ 0.2 rad/s,
-    so 1 rad/s asks the loop for a moderate speed-up of the flight path, reachable with a
-    20 rad/s actuator without large gains.
-``tracking_gain = 1/0.1745`` per rad, ``tracking_zero = 2.0``, ``tracking_pole = 0.02`` rad/s
-    W_e = k (s + z)/(s + p): a high low-frequency gain k z/p (model-following error of about 1 %
-    of a 10° command at steady state, i.e. near-integral action), a crossover near 2 rad/s,
-    and a flat high-frequency gain k (10° of error per unit) so that tracking is not asked for
-    above the ideal model's bandwidth. The pole 0.02 rad/s keeps the weight stable (the LMIs
-    need stabilisable, detectable weights).
+``model_frequency = 0.7`` rad/s, ``model_damping = 0.75``
+    Ideal response T_id = ω²/(s² + 2ζωs + ω²): well damped (≈ 3 % overshoot) and inside 5 % of
+    each doublet step 4.7 s after it, so it settles within each 5-s half of the paper's doublet.
+    0.7 rad/s is just above the open-loop short-period frequency at (180 ft/s, 30°) (≈ 0.64
+    rad/s; phugoid ≈ 0.2 rad/s): the flight path is asked to move about as fast as α can, not
+    faster. A faster model is not flyable at 107 kt and 30° α, on the back side of the power
+    curve, where a steady climb needs thrust (+10° of γ needs ≈ +0.15 throttle at 180 ft/s, a
+    20° reversal ≈ 0.33): with 1 rad/s the linear loop tracked only by asking 1.5 (up) and 2.9
+    (down) units of throttle for the ±10° doublet, where 0.36 (to full afterburner) and 0.64 (to
+    idle) exist.
+``tracking_gain = 1/0.0436`` per rad (1/2.5°), ``tracking_zero = 3.0``, ``tracking_pole = 0.2``
+    W_e = k (s + z)/(s + p) (z, p in rad/s): 2.5° of model-following error per unit well above
+    3 rad/s (beyond the ideal model's bandwidth), rising as z/ω
+    through the ideal model's band (≈ 0.6° per unit at 0.7 rad/s) to k z/p = 15 k at low
+    frequency (≈ 0.17° per unit). The low-frequency boost is limited to z/p = 15 on purpose:
+    the measured γ carries 0.1° of noise that no controller can separate from γ at low
+    frequency, so the noise alone costs k (z/p) n_γ in the norm; with z/p = 100 that floor
+    set γ* and left the tracking channel with the weakest demand (a 10° command tolerated
+    ≈ 100 % error at 1 rad/s). The pole keeps the weight stable (the LMIs need stabilisable,
+    detectable weights).
 ``airspeed_gain = 0.1`` per ft/s, ``airspeed_bandwidth = 0.2`` rad/s
     W_V = k p/(s + p): airspeed deviations of ≈ 10 ft/s per 10° command are acceptable at low
     frequency (phugoid band and below), none is required above 0.2 rad/s, where the flight path
     is controlled by the elevator and the engine (1 s lag) cannot act anyway.
-``throttle_weight = 1.0`` (per unit throttle), ``elevator_weight = 0.05`` per deg
-    Constant control penalties (D12 full column rank): a full-range throttle move and 20° of
-    elevator command each cost as much as the tolerated tracking error.
+``throttle_weight = 25`` (per unit throttle), ``elevator_weight = 0.15`` per deg
+    Constant control penalties (D12 full column rank), sized by what the ±10° doublet may use
+    in the linear loop: one unit of cost per 0.04 of throttle and per 6.7° of elevator
+    command. They hold the robust controller's linear doublet at the design point to ≈ 0.37
+    throttle (the travel to full afterburner at the design trim is 0.36) and ≈ 27° of elevator
+    command (17° nose-up and 33° nose-down travel from the trim); the controller built from the
+    nominal (R, S) asks for more elevator (≈ 50°). A tuning compromise: the weights are static (the
+    plant stays of order 10), so the steady throttle a climb genuinely needs is penalised as
+    much as throttle activity is; lower throttle weights track better in the linear model
+    only by commanding throttle the engine does not have.
 ``noise_V = 1.0`` ft/s, ``noise_q = 0.0017`` rad/s (0.1 °/s), ``noise_gamma = 0.0017`` rad (0.1°)
     Sensor noise levels (D21 full row rank), typical air-data / rate-gyro / INS accuracies.
     They keep the controller from differentiating the measurements without bound.
+
+What the weights cannot fix
+---------------------------
+Half of the grid points (the upper-α row) trim in afterburner (throttle > 0.77), where the
+linearised throttle → power gain is 1087 %/unit against 65 %/unit below, and the engine lag
+0.2 s against 1 s. The controllers of the two rows then differ so much that the
+gain-scheduled (linearly interpolated) controller is poor between them: at the design point
+with the controller interpolated 0.5° of α towards (180 ft/s, 40°) the linear doublet
+reaches ≈ 1.6° instead of ≈ 7.5°, for every weighting tried (with the engine rows of the
+afterburner points replaced by the dry-engine ones the same interpolation changes nothing).
+The weights make every frozen grid-point loop track and keep the control demands within the
+travel; the scheduled nonlinear response is limited by the grid, not by them.
 
 Only A depends on Δ (the Cmq factor enters A_f(3,3)); B1, B2, C1, C2 and all D are constant
 in Δ. D11 = 0 and D22 = 0 by construction.
@@ -120,15 +148,15 @@ class Weights:
 
     actuator_bandwidth: float = 20.2
     command_scale: float = float(np.radians(10.0))
-    model_frequency: float = 1.0
-    model_damping: float = 0.8
-    tracking_gain: float = float(1.0 / np.radians(10.0))
-    tracking_zero: float = 2.0
-    tracking_pole: float = 0.02
+    model_frequency: float = 0.7
+    model_damping: float = 0.75
+    tracking_gain: float = float(1.0 / np.radians(2.5))
+    tracking_zero: float = 3.0
+    tracking_pole: float = 0.2
     airspeed_gain: float = 0.1
     airspeed_bandwidth: float = 0.2
-    throttle_weight: float = 1.0
-    elevator_weight: float = 0.05
+    throttle_weight: float = 25.0
+    elevator_weight: float = 0.15
     noise_V: float = 1.0
     noise_q: float = float(np.radians(0.1))
     noise_gamma: float = float(np.radians(0.1))

@@ -122,3 +122,16 @@ def test_figure1():
     plt.close(fig)
     with pytest.raises(InputError, match="axes must be"):
         plot_frequency_responses(np.array([1, 2]), data=data)
+
+
+def test_default_weights_rationale():
+    """The reasons the module docstring gives for the default weights hold."""
+    w = Weights()
+    # the ideal model settles (5 %) within each 5-s half of the paper's doublet
+    t = np.linspace(0.0, 5.0, 501)
+    y = control.step_response(ideal_model(w)[0, 0], t).outputs
+    assert np.all(np.abs(np.asarray(y)[t >= 4.8] - 1.0) < 0.05)
+    # the gamma-sensor noise alone, through W_e's low-frequency gain, stays below unit cost
+    assert w.tracking_gain * w.tracking_zero / w.tracking_pole * w.noise_gamma < 1.0
+    # the tracking weight is a lag-lead that rises towards low frequency
+    assert w.tracking_pole < w.model_frequency < w.tracking_zero
