@@ -221,9 +221,12 @@ def _ellipsoid_result(data: dict) -> rl.EllipsoidResult:
 def _run_ellipsoid(ctx: Context, rob, x0, gamma: float, stage: str) -> rl.EllipsoidResult:
     cfg = ctx.config
     rob.gamma.value = gamma
-    return rl.ellipsoid(rob.problem, x0, cfg.radius, eps=cfg.eps, delta=cfg.delta, mu=cfg.mu,
-                        rng=cfg.rng(f"{stage}:{gamma:.12g}"), max_iter=cfg.max_iter,
-                        progress=ctx.progress)
+    res = rl.ellipsoid(rob.problem, x0, cfg.radius, eps=cfg.eps, delta=cfg.delta, mu=cfg.mu,
+                       rng=cfg.rng(f"{stage}:{gamma:.12g}"), max_iter=cfg.max_iter,
+                       progress=ctx.progress)
+    if res.status == "stopped":  # Ctrl-C inside the run: do not store a half-finished stage
+        raise KeyboardInterrupt(res.message)
+    return res
 
 
 def _ellipsoid_stage(ctx: Context, rob, x0, gamma_design: float, stage: str) -> dict:

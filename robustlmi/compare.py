@@ -111,9 +111,9 @@ def compare(
     scenario_eps, scenario_beta : float
         Scenario sample size ``scenario_sample_size(eps, beta, n)``.
     ellipsoid_options : mapping
-        ``radius`` (default 1), ``eps`` (0.9), ``delta`` (0.1), ``mu`` (1e-6 of
-        vol E0 is not meaningful in general; default 1e-3) and others of
-        :func:`robustlmi.ellipsoid`.
+        Options of :func:`robustlmi.ellipsoid`: ``radius`` (default 1), ``eps``
+        (0.9), ``delta`` (0.1), ``mu`` (1e-3), ``max_iter``, ... Choose ``radius``
+        and ``mu`` for the problem's scale.
     sdp_options : mapping
         Options of :meth:`RobustLMI.solve_at` (margin, radius, solver_options).
     """
