@@ -107,7 +107,7 @@ class ReproduceConfig:
         if gamma_factor is not None:
             kwargs["gamma_factor"] = float(gamma_factor)
         if quick:
-            kwargs.update(n_mc=2000, n_sim=20, sim_duration=12.0)
+            kwargs.update(n_mc=2000, n_sim=20)
         return cls(**kwargs)
 
     def rng(self, stage: str) -> np.random.Generator:
@@ -344,10 +344,21 @@ def _simulation_stage(ctx: Context, gp, closed: dict) -> dict:
     cmq = rl.Uniform(-1.0, 1.0).sample(cfg.n_sim, cfg.rng("simulation"))
     doublet = Doublet(duration=cfg.sim_duration, start=1.0,
                       width=min(5.0, (cfg.sim_duration - 2.0) / 2))
-    results, out = {}, {}
+    from .lpv_model import DESIGN_POINT
+
+    j = int(np.flatnonzero(np.all(gp.points == DESIGN_POINT, axis=1))[0])
+    controllers = {}
     for name, c in closed.items():
-        ctrl = rl.lpv.LPVController(gp.points, c["A"], c["B"], c["C"], gp.names,
-                                    gamma=c["gamma"])
+        controllers[name] = rl.lpv.LPVController(gp.points, c["A"], c["B"], c["C"], gp.names,
+                                                 gamma=c["gamma"])
+    # Diagnostic: the robust controller frozen at the design point (no scheduling) separates
+    # what the design achieves from what interpolating its gains across the grid does.
+    c = closed["robust"]
+    frozen = [np.repeat(c[k][j : j + 1], gp.n_points, axis=0) for k in ("A", "B", "C")]
+    controllers["robust, frozen at (180, 30°)"] = rl.lpv.LPVController(
+        gp.points, *frozen, gp.names, gamma=c["gamma"])
+    results, out = {}, {}
+    for name, ctrl in controllers.items():
         res = simulate(ctrl, cmq=cmq, doublet=doublet, progress=ctx.progress)
         results[name] = res
         summary = summarize(doublet_metrics(res))
@@ -357,10 +368,9 @@ def _simulation_stage(ctx: Context, gp, closed: dict) -> dict:
         }
     fig_dir = ctx.out / "figures"
     fig_dir.mkdir(exist_ok=True)
-    panels = [n for n in ("nominal", "robust") if n in results]
+    panels = ["nominal", "robust", "robust, frozen at (180, 30°)"]
     fig = plot_doublet_responses([results[n] for n in panels],
-                                 titles=[f"({'ab'[i]}) {n} controller"
-                                         for i, n in enumerate(panels)])
+                                 titles=[f"({'abc'[i]}) {n}" for i, n in enumerate(panels)])
     _save_figure(fig, fig_dir / "figure2.png")
     plt.close("all")
     out["figure"] = "figures/figure2.png"
@@ -496,6 +506,20 @@ def _notes(r: dict) -> list[str]:
             f"(< γ = {rob['gamma']:.4g} on {100 * rob['fraction_below_gamma']:.0f} % of the Δ "
             "grid). The (R, S) found by the ellipsoid lies just inside the robust set, so P has "
             "little slack for Δ ≠ 0."
+        )
+    sim = r.get("simulation") or {}
+    frozen = sim.get("robust, frozen at (180, 30°)")
+    if frozen and "robust" in sim:
+        notes.append(
+            "Nonlinear doublet: the gain-scheduled controllers lag the ideal model (median RMS "
+            f"error {sim['robust']['median']['rms_error']:.2f}° for the robust one), while the "
+            "same robust controller frozen at the design point tracks with "
+            f"{frozen['median']['rms_error']:.2f}°. The grid straddles the engine's afterburner "
+            "kink (throttle 0.77): the upper-α trims need afterburner, where the linearised "
+            "throttle-to-power gain is ~17 times the dry one and the engine lag 5 times faster, "
+            "so controllers designed for such different plants do not interpolate well. The "
+            "paper's Fig. 2 shows good tracking for its (unavailable) weights and grid; this "
+            "run does not reproduce it, and the frozen-controller row shows why."
         )
     notes.append(
         "Conditioning: the nominal SDP is solved in balanced state coordinates with a "
