@@ -129,7 +129,9 @@ def render_markdown(report: dict) -> str:
     if sim:
         lines += ["", "## Nonlinear doublet campaign", "", *_simulation_lines(sim)]
     lines += ["", "## Timings", "", "| stage | seconds |", "|---|---|"]
-    lines += [f"| {k} | {v:.2f} |" for k, v in report["timings"].items()]
+    reused = set(report.get("reused_stages") or [])
+    lines += [f"| {k}{' (reused by --resume)' if k in reused else ''} | {v:.2f} |"
+              for k, v in report["timings"].items()]
     notes = report.get("notes") or []
     if notes:
         lines += ["", "## Why the numbers differ from the paper, and how conditioning was handled",

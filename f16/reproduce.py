@@ -51,7 +51,7 @@ PAPER = {
 """The numbers of the paper's section IV."""
 
 
-STAGE_FORMAT = 1
+STAGE_FORMAT = 2
 """Bumped whenever a stage's stored content changes, so --resume never mixes formats."""
 
 
@@ -125,19 +125,22 @@ class Context:
     out: Path
     progress: bool = True
     timings: dict[str, float] = field(default_factory=dict)
+    reused: list[str] = field(default_factory=list)
 
     def cached(self, name: str, compute) -> dict:
         """Load stage ``name`` from the store, or compute, time and save it."""
         data = self.store.load(name)
         if data is not None:
-            self.timings.setdefault(name, 0.0)
+            # report the time the stage took when it was computed, and say it was reused
+            self.timings[name] = float(data.pop("__seconds__", 0.0))
+            self.reused.append(name)
             self._say(f"stage {name}: reused from {self.store.path(name)}")
             return data
         self._say(f"stage {name} ...")
         t0 = time.perf_counter()
         data = compute()
-        self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t0
-        self.store.save(name, data)
+        self.timings[name] = time.perf_counter() - t0
+        self.store.save(name, data | {"__seconds__": self.timings[name]})
         self._say(f"stage {name}: done in {self.timings[name]:.1f} s")
         return data
 
@@ -177,6 +180,7 @@ def reproduce(config: ReproduceConfig | None = None, *, out="out", resume: bool 
     report = run_stages(ctx)
     ctx.timings["total"] = time.perf_counter() - t0
     report["timings"] = dict(ctx.timings)
+    report["reused_stages"] = list(ctx.reused)
     report["paths"] = {"report_md": str(out / "report.md"), "report_json": str(out / "report.json")}
     write_text_atomic(out / "report.json", json.dumps(report, indent=2, default=_json_default))
     write_text_atomic(out / "report.md", render_markdown(report))
@@ -504,8 +508,10 @@ def _notes(r: dict) -> list[str]:
             "(R, S) and the controller built from the nominal plant, so it is only sufficient: "
             f"the frozen-Δ closed loops are stable with ‖T‖∞ ≤ {rob['worst_hinf_norm']:.4g} "
             f"(< γ = {rob['gamma']:.4g} on {100 * rob['fraction_below_gamma']:.0f} % of the Δ "
-            "grid). The (R, S) found by the ellipsoid lies just inside the robust set, so P has "
-            "little slack for Δ ≠ 0."
+            "grid). Algorithm 1 stops at the first probabilistic solution, just inside the "
+            "robust set, so its P has little slack for Δ ≠ 0"
+            + (f"; the vertex SDP's (R, S), an interior point, reaches "
+               f"{100 * ctrl['vertex']['probability']['p']:.1f} %." if "vertex" in ctrl else ".")
         )
     sim = r.get("simulation") or {}
     frozen = sim.get("robust, frozen at (180, 30°)")

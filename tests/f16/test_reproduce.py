@@ -62,5 +62,7 @@ def test_resume_reuses_every_stage(quick_run, tmp_path):
     again = reproduce(ReproduceConfig.make(quick=True), out=out, resume=True, progress=False)
     assert again["ellipsoid"] == report["ellipsoid"]
     assert again["probability"] == report["probability"]
-    stages = ("nominal", "ellipsoid", "ellipsoid_normal", "probability", "closed_loop")
-    assert all(again["timings"][s] == 0.0 for s in stages)
+    stages = ("nominal", "ellipsoid", "ellipsoid_normal", "probability", "closed_loop",
+              "simulation")
+    assert set(again["reused_stages"]) >= set(stages)
+    assert all(again["timings"][s] == report["timings"][s] for s in stages)

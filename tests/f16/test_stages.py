@@ -38,4 +38,5 @@ def test_interrupted_stage_is_not_saved_and_finished_ones_are_reused(tmp_path):
     calls = []
     again = Context(cfg, StageStore(tmp_path, {"k": 0}, resume=True), tmp_path, progress=False)
     assert again.cached("done", lambda: calls.append(1) or {"v": 0}) == {"v": 42}
-    assert calls == [] and again.timings["done"] == 0.0
+    assert calls == [] and again.reused == ["done"]
+    assert again.timings["done"] == ctx.timings["done"]
