@@ -51,7 +51,7 @@ PAPER = {
 """The numbers of the paper's section IV."""
 
 
-STAGE_FORMAT = 2
+STAGE_FORMAT = 3
 """Bumped whenever a stage's stored content changes, so --resume never mixes formats."""
 
 
@@ -204,7 +204,8 @@ def _nominal_stage(gp, cfg: ReproduceConfig, margin: float) -> dict:
         "gamma": float(res.gamma), "R": res.R, "S": res.S, "status": res.status,
         "success": bool(res.success), "verified": res.verified, "message": res.message,
         "controller_pole_max": res.controller_pole_max,
-        "closed_loop_norms": np.asarray(res.closed_loop_norms, dtype=float),
+        "closed_loop_norms": np.asarray(
+            [] if res.closed_loop_norms is None else res.closed_loop_norms, dtype=float),
     }
 
 
@@ -275,7 +276,8 @@ def _vertex_stage(gp, rob, gamma_design: float, cfg: ReproduceConfig, margin: fl
     return out
 
 
-def _probability_stage(ctx: Context, aff, x_nominal, robust: dict, robust_normal: dict) -> dict:
+def _probability_stage(ctx: Context, aff, x_nominal, robust: dict, robust_normal: dict,
+                       x_vertex=None) -> dict:
     cfg = ctx.config
     normal = rl.TruncatedNormal(0.0, cfg.normal_std, -1.0, 1.0)
     delta = aff.uncertainty.base[0]
@@ -286,7 +288,8 @@ def _probability_stage(ctx: Context, aff, x_nominal, robust: dict, robust_normal
     def mc(x, samples) -> dict:
         return rl.probability_of_feasibility(aff, x, 0, samples=samples).as_dict()
 
-    return {
+    extra = {} if x_vertex is None else {"vertex": mc(x_vertex, common_u)}
+    return extra | {
         "nominal": mc(x_nominal, common_u),
         "robust": mc(robust["x"], common_u),
         "robust_normal": mc(robust_normal["x"], common_n),
@@ -433,10 +436,8 @@ def run_stages(ctx: Context) -> dict:
     vertex = ctx.cached("vertex_baseline",
                         lambda: _vertex_stage(gp, rob, gamma_used, cfg, NOMINAL_MARGIN))
     rob.gamma.value = gamma_used
-    prob = ctx.cached("probability", lambda: _probability_stage(ctx, aff, x_nominal, ell, ell_n))
-    if "x" in vertex:
-        prob["vertex"] = rl.probability_of_feasibility(
-            aff, vertex["x"], cfg.n_mc, rng=cfg.rng("probability:vertex")).as_dict()
+    prob = ctx.cached("probability", lambda: _probability_stage(
+        ctx, aff, x_nominal, ell, ell_n, vertex.get("x")))
 
     R_rob, S_rob = rob.unpack(ell["x"])
     designs = {"nominal": (nominal["R"], nominal["S"], gamma_used),
