@@ -1,15 +1,12 @@
 """Benchmark: batched closed-loop doublet simulation vs a loop of per-sample solve_ivp runs.
 
-Builds the two LPV controllers on the F-16 weighted plant (10 grid points):
+Builds the two LPV controllers of the reproduction on the F-16 weighted plant (10 grid points),
+at the design level γ = (60/48.47)·γ*:
 
-* nominal: (R, S) of the nominal LMIs (13)-(15) (Δ = 0, radius 1e4) at γ*(1 + 1e-3), from a
-  feasibility solve. The controller at γ* itself (``nominal_hinf``'s R, S) currently has an
-  unstable pole near +3e5 rad/s at the grid points (I − RS is singular to 1e-7 there), which the
-  L-stable integrator would silently damp; the interior point 0.1 % above γ* has poles up to
-  ≈ 6e6 rad/s, all stable, and stable closed loops at every point.
-* robust: (R, S) of the vertex SDP (Δ = ±1 at every point, exact for this affine problem) at
-  1.24 γ*; poles up to ≈ 3e4 rad/s. (The randomized ellipsoid solution belongs to the
-  reproduction pipeline; the simulation does not care where R, S come from.)
+* nominal: the (R, S) of ``nominal_hinf`` (radius 1e4, margin 1e-6, as ``f16.reproduce``);
+* robust: the (R, S) of the vertex SDP (Δ = ±1 at every point, exact for this affine problem).
+  (The randomized ellipsoid solution belongs to the reproduction pipeline; the simulation does
+  not care where R, S come from.)
 
 Then 100 uniform Cmq samples × 2 controllers × 20 s, once batched (``f16.simulate.simulate``,
 fixed step 0.01 s) and once as a loop of per-sample ``solve_ivp`` runs (LSODA, rtol 1e-6,
@@ -35,31 +32,23 @@ from f16.metrics import doublet_metrics, summarize
 from f16.plots import plot_doublet_responses
 from f16.simulate import simulate, simulate_solve_ivp
 from robustlmi import lpv
-from robustlmi.lpv.synthesis import _radius_block, hinf_lmis, state_scaling
-from robustlmi.problem import RobustLMI
 
 
 def build_controllers():
     """Nominal and robust LPV controllers (see the module docstring)."""
     gp = weighted_lpv_plant()
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # nominal_hinf warns about the optimum's controller
-        nom = lpv.nominal_hinf(gp)
+        warnings.simplefilter("ignore", rl.InaccurateSolutionWarning)
+        nom = lpv.nominal_hinf(gp, radius=1e4, margin=1e-6)
     g_star = nom.gamma
-    g_nom = g_star * (1 + 1e-3)
-    feas = hinf_lmis(gp, g_nom, uncertain=False, scaling=state_scaling(gp))
-    sol = RobustLMI([*feas.blocks, _radius_block(feas, 1e4)]).solve_nominal(margin=1e-9)
-    if not sol.success:
-        raise RuntimeError(f"nominal feasibility solve: {sol.status}")
-    Rn, Sn = feas.unscale(sol.variables[feas.R], sol.variables[feas.S])
-    k_nom = lpv.synthesize_controller(gp, Rn, Sn, g_nom)
-    g_rob = 1.24 * g_star
-    prob = lpv.robust_hinf_problem(gp, g_rob, rl.Uniform(-1, 1))
-    vert = prob.problem.solve_vertices()
+    gamma = 60 / 48.47 * g_star
+    k_nom = lpv.synthesize_controller(gp, nom.R, nom.S, gamma)
+    prob = lpv.robust_hinf_problem(gp, gamma, rl.Uniform(-1, 1))
+    vert = prob.problem.solve_vertices(margin=1e-6, radius=1e4)
     if not vert.success:
-        raise RuntimeError(f"vertex SDP at 1.24 γ*: {vert.status}")
-    k_rob = lpv.synthesize_controller(gp, vert.variables[prob.R], vert.variables[prob.S], g_rob)
-    return g_star, (g_nom, k_nom), (g_rob, k_rob)
+        raise RuntimeError(f"vertex SDP at the design γ: {vert.status}")
+    k_rob = lpv.synthesize_controller(gp, *prob.unpack(vert.x), gamma)
+    return g_star, (gamma, k_nom), (gamma, k_rob)
 
 
 def main(argv=None) -> None:
