@@ -72,6 +72,17 @@ def render_markdown(report: dict) -> str:
     for name, c in cl.items():
         if name != "robust":
             lines.append(f"| P(20), {name} controller, uniform Δ | {_pct(c['probability'])} |")
+    steps = report.get("bisection") or []
+    if steps:
+        lines += [
+            "",
+            f"The ellipsoid found **no solution at the design γ = {report['gamma_design']:.4f}**; "
+            "the job bisected upward for the smallest γ at which it stops feasible:",
+            "",
+            "| γ tried | ellipsoid status | seconds |",
+            "|---|---|---|",
+            *[f"| {s['value']:.6g} | {s['status']} | {s['seconds']:.2f} |" for s in steps],
+        ]
     en = report.get("ellipsoid_normal") or {}
     if en:
         lines += [

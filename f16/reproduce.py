@@ -239,11 +239,12 @@ def _ellipsoid_stage(ctx: Context, rob, x0, gamma_design: float, stage: str) -> 
     res = _run_ellipsoid(ctx, rob, x0, gamma_design, stage)
     if res.success:
         return _ellipsoid_data(res, gamma_design) | {"bisection": "[]"}
-    found: dict[float, rl.EllipsoidResult] = {}
+    found: dict[float, rl.EllipsoidResult] = {gamma_design: res}
 
-    def feasible(gamma: float) -> bool:
-        found[gamma] = _run_ellipsoid(ctx, rob, x0, gamma, stage)
-        return found[gamma].success
+    def feasible(gamma: float) -> rl.EllipsoidResult:
+        if gamma not in found:
+            found[gamma] = _run_ellipsoid(ctx, rob, x0, gamma, stage)
+        return found[gamma]
 
     search = rl.bisect(feasible, gamma_design, 2.0 * gamma_design, rtol=0.01, max_steps=12)
     steps = json.dumps([asdict(s) for s in search.steps])
