@@ -3,7 +3,8 @@
 Builds the two LPV controllers of the reproduction on the F-16 weighted plant (10 grid points),
 at the design level γ = (60/48.47)·γ*:
 
-* nominal: the (R, S) of ``nominal_hinf`` (radius 1e4, margin 1e-6, as ``f16.reproduce``);
+* nominal: the (R, S) of ``nominal_hinf`` (radius 1e4, margin and tolerances of
+  ``f16.reproduce``);
 * robust: the (R, S) of the vertex SDP (Δ = ±1 at every point, exact for this affine problem).
   (The randomized ellipsoid solution belongs to the reproduction pipeline; the simulation does
   not care where R, S come from.)
@@ -30,6 +31,7 @@ import robustlmi as rl
 from f16.interconnection import weighted_lpv_plant
 from f16.metrics import doublet_metrics, summarize
 from f16.plots import plot_doublet_responses
+from f16.reproduce import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
 from f16.simulate import simulate, simulate_solve_ivp
 from robustlmi import lpv
 
@@ -39,12 +41,13 @@ def build_controllers():
     gp = weighted_lpv_plant()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", rl.InaccurateSolutionWarning)
-        nom = lpv.nominal_hinf(gp, radius=1e4, margin=1e-6)
+        nom = lpv.nominal_hinf(gp, radius=1e4, margin=NOMINAL_MARGIN,
+                               solver_options=NOMINAL_SOLVER_OPTIONS)
     g_star = nom.gamma
     gamma = 60 / 48.47 * g_star
     k_nom = lpv.synthesize_controller(gp, nom.R, nom.S, gamma)
     prob = lpv.robust_hinf_problem(gp, gamma, rl.Uniform(-1, 1))
-    vert = prob.problem.solve_vertices(margin=1e-6, radius=1e4)
+    vert = prob.problem.solve_vertices(margin=NOMINAL_MARGIN, radius=1e4)
     if not vert.success:
         raise RuntimeError(f"vertex SDP at the design γ: {vert.status}")
     k_rob = lpv.synthesize_controller(gp, *prob.unpack(vert.x), gamma)

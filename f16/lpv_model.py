@@ -2,36 +2,35 @@
 
 Trim definition
 ---------------
-Level flight (γ = 0, q = 0) at a chosen airspeed V and angle of attack α, with throttle,
-elevator **and altitude** solved (``f16.trim(V, alpha)``). At sea level the 160–200 ft/s,
-20–45° envelope trims only on a thin curve (α ≈ 20.5° at 200 ft/s, 25.3° at 180 ft/s, 31.6° at
-160 ft/s for x_cg = 0.30), so the altitude is the free third unknown, as in the prototype the
-design notes describe. Level flight then exists on a diagonal band of the (V, α) plane: above
-the sea-level curve (h ≥ 0) and below the full-throttle limit.
+Steady straight flight (q = 0) at a chosen airspeed V and angle of attack α, with throttle,
+elevator **and altitude** solved (``f16.trim(V, alpha, gamma=...)``):
+
+* **level flight** (flight-path angle γ = 0) where it needs at most :data:`THROTTLE_DRY`
+  (0.70) of throttle;
+* otherwise the **steady descent** whose flight-path angle γ < 0 holds the throttle at
+  :data:`THROTTLE_DRY` (:func:`design_trim`).
+
+Why: at sea level the 160–200 ft/s, 20–45° envelope trims only on a thin curve, so the altitude
+is the free unknown; and level flight at the upper angles of attack needs afterburner (throttle
+above the 0.77 kink of the throttle gearing), where the linearised throttle → power-rate gain
+is 17 times the dry one and the engine lag five times faster. A grid that mixes dry and
+afterburner linearisations makes the interpolated LPV controller change violently between
+neighbouring points (an earlier version of this grid did, and its gain-scheduled doublet
+responses lagged badly); holding every grid point in the dry regime keeps the engine
+dynamics the same across the grid, which is what linear interpolation of the gains assumes.
+The simulation starts from the level trim at the design point (180 ft/s, 30°), which is a
+level grid point.
 
 Grid
 ----
 With x_cg = 0.30 (the c.g. that reproduces the paper's ±80 % change of A(3,3) for ±100 %
-Cmq) the band, sampled every 10 ft/s and 5°, holds (V ft/s: α deg) 160: 35–45, 170: 30–45,
-180: 30–40, 190: 25–40, 200: 25–35. α = 20° is not reachable at h ≥ 0 for V ≤ 200 ft/s at this
-c.g. (it needs h ≈ −760 ft at 200 ft/s), so the grid's lowest α is 25°. The 10 points are two
-per airspeed, the lowest trimmable multiple of 5° and 10° above it — a sheared 5 × 2 grid
-(rectangular in (V, α − α_low(V))) that contains the paper's design point (180 ft/s, 30°)
-and spans α 25–45°:
-
-======  =======  ===================================================
-V ft/s  α deg    altitude (tables, x_cg = 0.30; see :func:`trim_table`)
-======  =======  ===================================================
-160     35, 45   ≈ 3,430 ft, ≈ 9,690 ft
-170     30, 40   ≈ 2,560 ft, ≈ 11,160 ft
-180     30, 40   ≈ 6,360 ft, ≈ 14,730 ft
-190     25, 35   ≈ 3,190 ft, ≈ 14,490 ft
-200     25, 35   ≈ 6,600 ft, ≈ 17,610 ft
-======  =======  ===================================================
-
-(With x_cg = 0.35 the altitudes are higher, e.g. (180, 30°) at ≈ 7,600 ft, the figure quoted in
-the design notes.) :func:`trim_table` recomputes the table with residuals; nothing above is
-used by the code.
+Cmq) α = 20° is not reachable at h ≥ 0 for V ≤ 200 ft/s (it needs h ≈ −760 ft at 200 ft/s), so
+the grid's lowest α is 25°. The 10 points are two per airspeed, the lowest level-trimmable
+multiple of 5° and 10° above it — a sheared 5 × 2 grid that contains the paper's design point
+(180 ft/s, 30°) and spans α 25–45°. The lower row is level flight; the upper row needs more
+than 0.70 throttle level and is trimmed in a descent of about 8–12°. :func:`trim_table` gives
+altitudes, flight-path angles, controls and residuals; nothing in this docstring is used by
+the code.
 """
 
 from __future__ import annotations
@@ -39,11 +38,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import brentq
 
 from robustlmi.errors import InputError
 
 from .linearize import Linearization, linearize
-from .trim import TrimResult, trim
+from .trim import TrimError, TrimResult, trim
 
 DESIGN_POINTS: tuple[tuple[float, float], ...] = (
     (160.0, 35.0), (160.0, 45.0),
@@ -60,6 +60,9 @@ DESIGN_POINT: tuple[float, float] = (180.0, 30.0)
 XCG_STUDY: float = 0.30
 """Centre of gravity of the study [fraction of c̄]."""
 
+THROTTLE_DRY: float = 0.70
+"""Largest throttle of a grid trim: below the afterburner kink of the gearing (0.77)."""
+
 
 @dataclass(frozen=True)
 class TrimRow:
@@ -73,6 +76,8 @@ class TrimRow:
         Angle of attack [deg].
     h : float
         Trim altitude [ft].
+    gamma_deg : float
+        Flight-path angle of the trim [deg] (0: level; < 0: descent).
     throttle : float
         Throttle [0..1].
     elevator : float
@@ -88,6 +93,7 @@ class TrimRow:
     V: float
     alpha_deg: float
     h: float
+    gamma_deg: float
     throttle: float
     elevator: float
     pow: float
@@ -158,10 +164,60 @@ def _check_points(points) -> np.ndarray:
     return pts
 
 
+def design_trim(
+    V: float, alpha_deg: float, *, xcg: float = XCG_STUDY, model: str = "tables",
+    throttle_max: float = THROTTLE_DRY,
+) -> TrimResult:
+    """Level trim at (V, α) if it needs at most ``throttle_max``, else the descent that does.
+
+    Parameters
+    ----------
+    V : float
+        Airspeed [ft/s].
+    alpha_deg : float
+        Angle of attack [deg].
+    xcg : float
+        Centre of gravity [fraction of c̄].
+    model : {"tables", "morelli"}
+        Aerodynamic model.
+    throttle_max : float
+        Throttle of the descent trim [0..1].
+
+    Returns
+    -------
+    TrimResult
+        With ``gamma`` = 0 (level) or the flight-path angle < 0 that gives ``throttle_max``.
+
+    Raises
+    ------
+    f16.trim.TrimError
+        No level trim, or no descent steeper than 0 and shallower than 30° holds the throttle.
+    """
+    alpha = np.radians(alpha_deg)
+    level = trim(V, alpha, xcg=xcg, model=model)
+    if level.throttle <= throttle_max:
+        return level
+
+    def excess(gamma: float) -> float:
+        try:
+            return trim(V, alpha, gamma=gamma, xcg=xcg, model=model).throttle - throttle_max
+        except TrimError:  # too steep: even idle thrust is too much
+            return -1.0
+
+    steep = np.radians(-30.0)
+    if excess(steep) >= 0:
+        raise TrimError(
+            f"no descent shallower than 30° trims (V, alpha) = ({V}, {alpha_deg}°) at throttle "
+            f"{throttle_max}"
+        )
+    gamma = brentq(excess, steep, 0.0, xtol=1e-12)
+    return trim(V, alpha, gamma=gamma, xcg=xcg, model=model)
+
+
 def lpv_model(
     points=DESIGN_POINTS, *, xcg: float = XCG_STUDY, model: str = "tables"
 ) -> LPVModel:
-    """Trim and linearise at every point and assemble the uncertain LPV model.
+    """Trim (:func:`design_trim`) and linearise at every point; assemble the LPV model.
 
     Parameters
     ----------
@@ -182,7 +238,7 @@ def lpv_model(
         A point does not trim.
     """
     pts = _check_points(points)
-    trims = tuple(trim(V, np.radians(a), xcg=xcg, model=model) for V, a in pts)
+    trims = tuple(design_trim(V, a, xcg=xcg, model=model) for V, a in pts)
     lins = tuple(linearize(op) for op in trims)
     return LPVModel(
         points=pts,
@@ -204,7 +260,8 @@ def trim_table(
     m = lpv_model(points, xcg=xcg, model=model)
     return [
         TrimRow(
-            V=op.V, alpha_deg=op.alpha_deg, h=op.h, throttle=op.throttle,
+            V=op.V, alpha_deg=op.alpha_deg, h=op.h, gamma_deg=float(np.degrees(op.gamma)),
+            throttle=op.throttle,
             elevator=op.elevator, pow=op.pow, residual=op.residual,
             a33_cmq_percent=lin.a33_cmq_percent,
         )

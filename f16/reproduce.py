@@ -51,7 +51,7 @@ PAPER = {
 """The numbers of the paper's section IV."""
 
 
-STAGE_FORMAT = 3
+STAGE_FORMAT = 5
 """Bumped whenever a stage's stored content changes, so --resume never mixes formats."""
 
 
@@ -197,7 +197,8 @@ def _json_default(obj):
 
 # --------------------------------------------------------------------------- stages
 def _nominal_stage(gp, cfg: ReproduceConfig, margin: float) -> dict:
-    res = rl.lpv.nominal_hinf(gp, radius=cfg.nominal_radius, margin=margin)
+    res = rl.lpv.nominal_hinf(gp, radius=cfg.nominal_radius, margin=margin,
+                              solver_options=NOMINAL_SOLVER_OPTIONS)
     if res.gamma is None:
         raise RuntimeError(f"the nominal H∞ SDP failed: {res.status}: {res.message}")
     return {
@@ -260,7 +261,8 @@ def _vertex_stage(gp, rob, gamma_design: float, cfg: ReproduceConfig, margin: fl
     t0 = time.perf_counter()
     corners = [p.at([s]) for p in gp.plants for s in (-1.0, 1.0)]
     vp = GriddedPlant(np.repeat(gp.points, 2, axis=0), corners, gp.names)
-    vmin = rl.lpv.nominal_hinf(vp, radius=cfg.nominal_radius, margin=margin)
+    vmin = rl.lpv.nominal_hinf(vp, radius=cfg.nominal_radius, margin=margin,
+                               solver_options=NOMINAL_SOLVER_OPTIONS)
     t1 = time.perf_counter()
     rob.gamma.value = gamma_design
     feas = rob.problem.solve_vertices(margin=margin, radius=cfg.nominal_radius)
@@ -399,10 +401,16 @@ violated by ~10⁻⁸ after undoing the state scaling, so the nominal (R, S) wou
 sample for a numerical reason; 10⁻⁶ keeps it strictly feasible at a cost of 10⁻⁵ in γ*."""
 
 
+NOMINAL_SOLVER_OPTIONS = {"tol_gap_abs": 1e-8, "tol_gap_rel": 1e-8, "tol_feas": 1e-8}
+"""Clarabel tolerances of the nominal SDPs: at robustlmi.lpv's 1e-9 Clarabel reports
+``optimal_inaccurate`` on this plant with the same γ* to 16 digits; at 1e-8 it certifies it."""
+
+
 def _model_summary(model) -> dict:
     rows = []
     for (V, a), op, lin in zip(model.points, model.trims, model.linearizations, strict=True):
-        rows.append({"V": float(V), "alpha_deg": float(a), "h": op.h, "throttle": op.throttle,
+        rows.append({"V": float(V), "alpha_deg": float(a), "h": op.h,
+                     "gamma_deg": float(np.degrees(op.gamma)), "throttle": op.throttle,
                      "elevator": op.elevator, "residual": op.residual,
                      "a33_cmq_percent": lin.a33_cmq_percent})
     return {"xcg": model.xcg, "aero_model": model.model, "points": rows}
@@ -480,17 +488,22 @@ def _notes(r: dict) -> list[str]:
     m, prob, ctrl = r["model"], r["probability"], r["controllers"]
     a33 = [p["a33_cmq_percent"] for p in m["points"]]
     alphas = [p["alpha_deg"] for p in m["points"]]
+    descents = [p["gamma_deg"] for p in m["points"] if p["gamma_deg"] < 0]
     notes = [
         "The weights of the paper's reference [21] (the model-following interconnection) are "
         "not available; the weights here are designed and justified in "
         "`f16/interconnection.py`. γ is the weighted closed-loop gain, so its absolute value "
         f"depends on the weights: γ* = {r['gamma_nominal']:.4g} here against 48.47 in the paper. "
         "The design γ keeps the paper's ratio 60/48.47 to γ*.",
-        "Trim definition: level flight (γ = 0, q = 0) at the chosen (V, α) with the altitude as "
-        f"the third unknown, x_cg = {m['xcg']}. At this c.g. level flight exists only on a "
-        f"diagonal band of the envelope, so the grid spans α = {min(alphas):g}–{max(alphas):g}° "
-        "(α = 20° would need a negative altitude). The altitudes are in the model section of "
-        "report.json.",
+        "Trim definition: steady straight flight (q = 0) at the chosen (V, α) with the "
+        f"altitude as an unknown, x_cg = {m['xcg']}: level flight where it needs at most 0.70 "
+        f"throttle ({len(m['points']) - len(descents)} points), else the steady descent that "
+        f"holds the throttle at 0.70 ({len(descents)} points, flight-path angles "
+        + (f"{min(descents):.1f}° to {max(descents):.1f}°" if descents else "none")
+        + "), so that no grid point needs afterburner (its linearised engine is 17 times "
+        "more sensitive, and gains interpolated between dry and afterburner designs misbehave). "
+        f"The grid spans α = {min(alphas):g}–{max(alphas):g}° (α = 20° would need a negative "
+        "altitude at this c.g.); the paper does not state its trim conditions.",
         f"With x_cg = {m['xcg']} the ±100 % Cmq variation moves A(3,3) by "
         f"{min(a33):.0f}–{max(a33):.0f} % over the grid (paper: about 80 %); Cmq enters only "
         "A(3,3) at trim (q = 0), as the paper observed.",
@@ -518,21 +531,21 @@ def _notes(r: dict) -> list[str]:
     sim = r.get("simulation") or {}
     frozen = sim.get("robust, frozen at (180, 30°)")
     if frozen and "robust" in sim:
+        sched, fz = sim["robust"]["median"]["rms_error"], frozen["median"]["rms_error"]
+        nom = sim.get("nominal", {}).get("median", {})
         notes.append(
-            "Nonlinear doublet: the gain-scheduled controllers lag the ideal model (median RMS "
-            f"error {sim['robust']['median']['rms_error']:.2f}° for the robust one), while the "
-            "same robust controller frozen at the design point tracks with "
-            f"{frozen['median']['rms_error']:.2f}°. The grid straddles the engine's afterburner "
-            "kink (throttle 0.77): the upper-α trims need afterburner, where the linearised "
-            "throttle-to-power-rate entry of B is ~17 times the dry one (tgear slope 217 vs "
-            "65 %/unit, 1/τ = 5 vs 1 per s), "
-            "so controllers designed for such different plants do not interpolate well. The "
-            "paper's Fig. 2 shows good tracking for its (unavailable) weights and grid; this "
-            "run does not reproduce it, and the frozen-controller row shows why."
+            "Nonlinear doublet (Figure 2): median RMS error to the ideal response "
+            f"{nom.get('rms_error', float('nan')):.2f}° and overshoot "
+            f"{nom.get('overshoot', float('nan')):.1f} % for the nominal controller, "
+            f"{sched:.2f}° and {sim['robust']['median']['overshoot']:.1f} % for the robust one. "
+            f"The robust controller frozen at the design point gives {fz:.2f}°: "
+            + ("gain scheduling across the grid costs tracking accuracy here."
+               if fz < 0.7 * sched else "scheduling across the grid costs little.")
         )
     notes.append(
         "Conditioning: the nominal SDP is solved in balanced state coordinates with a "
-        f"strictness margin of {NOMINAL_MARGIN:g} (at 10⁻⁹ the coupling LMI (15) of the "
+        f"strictness margin of {NOMINAL_MARGIN:g} and Clarabel tolerances of 10⁻⁸ (at 10⁻⁹ it "
+        "reports optimal_inaccurate for the same γ*; at margin 10⁻⁹ the coupling LMI (15) of the "
         "optimum is violated by ~10⁻⁸ after unscaling, which would make the nominal (R, S) fail "
         "every sample for a numerical reason). The controllers (16)–(18) have poles up to "
         f"{max(c['pole_max'] for c in ctrl.values()):.1e} rad/s (I − RS nearly singular near the "

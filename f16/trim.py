@@ -271,9 +271,12 @@ def _polish(fun, z: np.ndarray, iterations: int = 8) -> np.ndarray:
             dz[k] = steps[k]
             J[:, k] = (fun(z + dz) - fun(z - dz)) / (2 * steps[k])
         try:
-            z = z - np.linalg.solve(J, f)
+            z_new = z - np.linalg.solve(J, f)
         except np.linalg.LinAlgError:
             break
+        if not np.all(np.isfinite(z_new)) or np.max(np.abs(z_new - z)) > 10.0:
+            break  # an unbounded Newton step has left the model's domain: keep the best so far
+        z = z_new
         f = fun(z)
         r = np.max(np.abs(f))
         if r < best_r:

@@ -7,7 +7,8 @@ import f16
 from f16.atmosphere import density
 from f16.dynamics import CBAR, IYY, S
 from f16.linearize import jacobians, linearize
-from f16.lpv_model import DESIGN_POINT, DESIGN_POINTS, lpv_model
+from f16.lpv_model import DESIGN_POINT, DESIGN_POINTS, THROTTLE_DRY, lpv_model
+from f16.trim import trim
 
 
 @pytest.fixture(scope="module")
@@ -99,8 +100,14 @@ def test_lpv_grid():
     for op, (V, a) in zip(m.trims, DESIGN_POINTS, strict=True):
         assert op.residual <= 1e-8
         assert op.V == V and op.alpha_deg == pytest.approx(a)
-        assert op.h >= 0.0 and 0.0 <= op.throttle <= 1.0 and op.xcg == 0.30
-        assert abs(op.theta - op.alpha) < 1e-12  # level flight
+        assert op.h >= 0.0 and 0.0 <= op.throttle <= THROTTLE_DRY + 1e-9 and op.xcg == 0.30
+        assert op.theta - op.alpha == pytest.approx(op.gamma, abs=1e-12)
+        # level flight where the engine stays dry, else the descent that holds it at 0.70
+        if op.gamma == 0.0:
+            assert op.throttle <= THROTTLE_DRY
+        else:
+            assert op.gamma < 0 and op.throttle == pytest.approx(THROTTLE_DRY, abs=1e-9)
+            assert trim(V, np.radians(a), xcg=0.30).throttle > THROTTLE_DRY
     # the uncertainty only moves A(3,3), by about 80 % at every point with xcg = 0.30
     pct = 100 * m.A1[:, 2, 2] / m.A0[:, 2, 2]
     assert np.all((pct > 70) & (pct < 90))
@@ -108,3 +115,16 @@ def test_lpv_grid():
     assert m.trims[j].V == 180.0 and m.trims[j].alpha_deg == pytest.approx(30.0)
     with pytest.raises(ValueError, match="grid points"):
         m.index(175.0, 30.0)
+
+
+def test_design_trim_descends_only_as_much_as_the_dry_throttle_needs():
+    from f16.lpv_model import design_trim
+
+    level = design_trim(180.0, 30.0)
+    assert level.gamma == 0.0 and level.throttle < THROTTLE_DRY
+    op = design_trim(180.0, 40.0)
+    assert op.residual <= 1e-8 and op.throttle == pytest.approx(THROTTLE_DRY, abs=1e-9)
+    assert np.radians(-30) < op.gamma < 0
+    # a slightly shallower descent needs more than the dry throttle, a steeper one less
+    assert trim(180.0, np.radians(40.0), gamma=op.gamma + 0.01, xcg=0.30).throttle > THROTTLE_DRY
+    assert trim(180.0, np.radians(40.0), gamma=op.gamma - 0.01, xcg=0.30).throttle < THROTTLE_DRY
