@@ -69,16 +69,23 @@ def positive_int(name: str, value: Any) -> int:
     return int(value)
 
 
-def as_generator(rng: np.random.Generator | int | None) -> tuple[np.random.Generator, int | None]:
+def as_generator(
+    rng: np.random.Generator | int | None,
+) -> tuple[np.random.Generator, int | list[int] | None]:
     """Return ``(generator, seed)`` for an ``rng`` argument.
 
-    ``seed`` is the integer that reproduces the stream when one is known (an int
-    was given, or a fresh generator was made here from OS entropy), else None.
+    ``seed`` reproduces the stream when it is known: the int given, the entropy of
+    a fresh generator made here from the OS, or the entropy (an int or a list of
+    ints) of a generator's seed sequence; None otherwise.
     """
     if isinstance(rng, np.random.Generator):
         seed_seq = getattr(rng.bit_generator, "seed_seq", None)
         entropy = getattr(seed_seq, "entropy", None)
-        return rng, int(entropy) if isinstance(entropy, int) else None
+        if isinstance(entropy, int):
+            return rng, int(entropy)
+        if isinstance(entropy, list | tuple | np.ndarray):
+            return rng, [int(e) for e in entropy]
+        return rng, None
     if rng is None:
         seed = int(np.random.SeedSequence().entropy)
         return np.random.default_rng(seed), seed

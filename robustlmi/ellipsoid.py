@@ -160,7 +160,7 @@ class EllipsoidResult:
         κ(l) at the stop.
     eps, delta, mu : float
         The algorithm's parameters.
-    seed : int or None
+    seed : int, list of int or None
         Seed of the Δ sample stream.
     early_update : bool
         Whether Remark 1's early-update variant was used.
@@ -190,7 +190,7 @@ class EllipsoidResult:
     eps: float
     delta: float
     mu: float
-    seed: int | None
+    seed: int | list[int] | None
     early_update: bool
     elapsed: float
     Q: np.ndarray = field(repr=False)

@@ -34,7 +34,7 @@ class ProbabilityResult:
         Clopper-Pearson interval at ``confidence``.
     confidence : float
         Confidence level of the interval (0.95).
-    seed : int or None
+    seed : int, list of int or None
         Seed of the sample (None when samples were given).
     """
 
@@ -44,7 +44,7 @@ class ProbabilityResult:
     low: float
     high: float
     confidence: float
-    seed: int | None
+    seed: int | list[int] | None
 
     def as_dict(self) -> dict:
         """JSON-friendly summary."""

@@ -74,7 +74,7 @@ class SDPResult:
         Seconds to build the CVXPY problem and to solve it (CVXPY + Clarabel).
     iterations : int or None
         Clarabel's iteration count.
-    seed : int or None
+    seed : int, list of int or None
         Seed of the scenario sample.
     """
 
@@ -90,7 +90,7 @@ class SDPResult:
     compile_time: float = 0.0
     solve_time: float = 0.0
     iterations: int | None = None
-    seed: int | None = None
+    seed: int | list[int] | None = None
 
 
 def _blocks_list(blocks) -> list:
