@@ -489,7 +489,12 @@ def _notes(r: dict) -> list[str]:
     a33 = [p["a33_cmq_percent"] for p in m["points"]]
     alphas = [p["alpha_deg"] for p in m["points"]]
     descents = [p["gamma_deg"] for p in m["points"] if p["gamma_deg"] < 0]
-    notes = [
+    notes = [] if r["ellipsoid"]["status"] == "feasible" else [
+        f"Algorithm 1 found no probabilistic solution (status {r['ellipsoid']['status']}), "
+        "also not in the upward γ search: every 'robust' row below uses its last centre, which "
+        "is not a probabilistic solution."
+    ]
+    notes += [
         "The weights of the paper's reference [21] (the model-following interconnection) are "
         "not available; the weights here are designed and justified in "
         "`f16/interconnection.py`. γ is the weighted closed-loop gain, so its absolute value "

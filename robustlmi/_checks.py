@@ -69,23 +69,17 @@ def positive_int(name: str, value: Any) -> int:
     return int(value)
 
 
-def as_generator(
-    rng: np.random.Generator | int | None,
-) -> tuple[np.random.Generator, int | list[int] | None]:
+def as_generator(rng: np.random.Generator | int | None) -> tuple[np.random.Generator, Any]:
     """Return ``(generator, seed)`` for an ``rng`` argument.
 
-    ``seed`` reproduces the stream when it is known: the int given, the entropy of
-    a fresh generator made here from the OS, or the entropy (an int or a list of
-    ints) of a generator's seed sequence; None otherwise.
+    ``seed`` reproduces the stream: the int given (or drawn here from OS entropy
+    when ``rng`` is None), or, for a Generator, a copy of its bit generator's
+    state at the time of the call (``g.bit_generator.state = seed`` restores it;
+    an entropy value alone would not, once the generator has been used or
+    spawned).
     """
     if isinstance(rng, np.random.Generator):
-        seed_seq = getattr(rng.bit_generator, "seed_seq", None)
-        entropy = getattr(seed_seq, "entropy", None)
-        if isinstance(entropy, int):
-            return rng, int(entropy)
-        if isinstance(entropy, list | tuple | np.ndarray):
-            return rng, [int(e) for e in entropy]
-        return rng, None
+        return rng, rng.bit_generator.state
     if rng is None:
         seed = int(np.random.SeedSequence().entropy)
         return np.random.default_rng(seed), seed

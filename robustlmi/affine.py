@@ -324,8 +324,16 @@ class AffineLMI(PackedVariables):
         v : array_like, shape (m_block,)
             Unit eigenvector of that block for λ̄.
         """
+        if isinstance(block, bool) or not isinstance(block, int | np.integer) or not (
+            0 <= block < len(self.sizes)
+        ):
+            raise InputError(f"block must be an index in [0, {len(self.sizes)}); got {block!r}")
         phi = self.uncertainty.phi(self.uncertainty.check_deltas(delta))[0]
         v = np.asarray(v, dtype=float)
+        if v.shape != (self.sizes[block],):
+            raise InputError(
+                f"v must have shape ({self.sizes[block]},) for block {block}; got {v.shape}"
+            )
         vv = np.outer(v, v).ravel()
         return phi @ (self._flat[block][:, 1:, :] @ vv)
 

@@ -196,16 +196,17 @@ def bisect(
         ok_high, res_high = trial(high)
         n_expand = 0
         while not ok_high:
-            if n_expand >= expand:
+            if n_expand >= expand or len(steps) >= max_steps:
                 return BisectionResult(None, high, False, steps, res_high,
-                                       f"no feasible value up to {high:g}")
+                                       f"no feasible value up to {high:g}" + _caveats(steps))
             low, high = high, 2 * high
             ok_high, res_high = trial(high)
             n_expand += 1
-        ok_low, res_low = trial(low)
-        if ok_low:
-            return BisectionResult(low, None, False, steps, res_low,
-                                   f"already feasible at the lower end {low:g}")
+        if n_expand == 0:  # after an expansion the lower end is already known to fail
+            ok_low, res_low = trial(low)
+            if ok_low:
+                return BisectionResult(low, None, False, steps, res_low,
+                                       f"already feasible at the lower end {low:g}")
         best = res_high
         while len(steps) < max_steps and (high - low) > rtol * high:
             mid = math.sqrt(low * high) if high / low > 4 else 0.5 * (low + high)

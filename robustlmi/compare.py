@@ -45,7 +45,7 @@ class Comparison:
 
     rows: list[ComparisonRow] = field(default_factory=list)
     n_samples: int = 0
-    seed: int | list[int] | None = None
+    seed: int | dict | None = None
 
     def to_markdown(self) -> str:
         """The table as GitHub-flavoured Markdown."""

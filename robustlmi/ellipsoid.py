@@ -160,7 +160,7 @@ class EllipsoidResult:
         κ(l) at the stop.
     eps, delta, mu : float
         The algorithm's parameters.
-    seed : int, list of int or None
+    seed : int, dict or None
         Seed of the Δ sample stream.
     early_update : bool
         Whether Remark 1's early-update variant was used.
@@ -190,7 +190,7 @@ class EllipsoidResult:
     eps: float
     delta: float
     mu: float
-    seed: int | list[int] | None
+    seed: int | dict | None
     early_update: bool
     elapsed: float
     Q: np.ndarray = field(repr=False)

@@ -15,6 +15,7 @@ import numpy as np
 from scipy import stats
 
 from ._checks import as_generator, open_unit_interval, positive_int
+from .errors import InputError
 from .problem import as_affine
 
 
@@ -34,7 +35,7 @@ class ProbabilityResult:
         Clopper-Pearson interval at ``confidence``.
     confidence : float
         Confidence level of the interval (0.95).
-    seed : int, list of int or None
+    seed : int, dict or None
         Seed of the sample (None when samples were given).
     """
 
@@ -44,7 +45,7 @@ class ProbabilityResult:
     low: float
     high: float
     confidence: float
-    seed: int | list[int] | None
+    seed: int | dict | None
 
     def as_dict(self) -> dict:
         """JSON-friendly summary."""
@@ -109,6 +110,8 @@ def probability_of_feasibility(
         deltas = aff.uncertainty.sample(n_samples, gen)
     else:
         deltas = aff.uncertainty.check_deltas(samples, "samples")
+        if deltas.shape[0] == 0:
+            raise InputError("samples must contain at least one row; got 0")
     feasible = aff.feasible(x, deltas)
     n = feasible.size
     k = int(np.count_nonzero(feasible))

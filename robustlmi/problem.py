@@ -74,7 +74,7 @@ class SDPResult:
         Seconds to build the CVXPY problem and to solve it (CVXPY + Clarabel).
     iterations : int or None
         Clarabel's iteration count.
-    seed : int, list of int or None
+    seed : int, dict or None
         Seed of the scenario sample.
     """
 
@@ -90,7 +90,7 @@ class SDPResult:
     compile_time: float = 0.0
     solve_time: float = 0.0
     iterations: int | None = None
-    seed: int | list[int] | None = None
+    seed: int | dict | None = None
 
 
 def _blocks_list(blocks) -> list:
@@ -167,7 +167,9 @@ class RobustLMI(PackedVariables):
                 f"blocks[{b}] is not affine in the variables; an LMI block must be affine "
                 "(products of variables, or nonlinear functions of them, are not allowed)"
             )
-        if not expr.is_dpp():
+        with cp.utilities.scopes.dpp_scope():  # parameters count as affine, not as constants
+            parameter_affine = expr.is_affine()
+        if not (expr.is_dpp() and parameter_affine):
             raise NotAffineError(
                 f"blocks[{b}] is not affine in its parameters (a product of parameters, or a "
                 "nonlinear function of one, multiplies a variable). State each nonlinear "
@@ -211,10 +213,10 @@ class RobustLMI(PackedVariables):
                 p.value = val
             for v, val in saved_vars.items():
                 v.value = val
-        self._compiled = AffineLMI(coeffs, self.slots, unc, self.names)
-        self._compiled_fixed = fixed
-        self._verify(self._compiled)
-        return self._compiled
+        aff = AffineLMI(coeffs, self.slots, unc, self.names)
+        self._verify(aff)  # cache only data that passed the check
+        self._compiled, self._compiled_fixed = aff, fixed
+        return aff
 
     def _set_theta(self, params, theta: np.ndarray) -> None:
         pos = 0
@@ -249,31 +251,34 @@ class RobustLMI(PackedVariables):
         return 0.5 * (coeffs + np.swapaxes(coeffs, -1, -2))
 
     def _verify(self, aff: AffineLMI) -> None:
-        """Check compiled data against CVXPY at a random (x, θ): catches non-affine Δ."""
+        """Check the data against CVXPY at random (x, θ) of both signs (catches non-affine Δ)."""
         rng = np.random.default_rng(0)
         params = self.uncertainty.parameters
         q = sum(p.size for p in params)
-        theta = rng.uniform(-1, 1, q)
-        x = rng.uniform(-1, 1, self.n)
-        phi = np.concatenate([[1.0], theta])
         saved = {p: p.value for p in params} | {v: v.value for v in self.variables}
         try:
-            self._set_theta(params, theta)
-            self._set_x(x)
-            for b, expr in enumerate(self._exprs):
-                direct = expr.value
-                c = aff.coeffs[b]
-                compiled = np.tensordot(phi, c[:, 0] + np.tensordot(x, c[:, 1:], (0, 1)), (0, 0))
-                scale = max(1.0, float(np.max(np.abs(c))))
-                if not np.allclose(direct, compiled, rtol=1e-8, atol=1e-8 * scale):
-                    raise NotAffineError(
-                        f"blocks[{b}] ({self.names[b]}) is not affine in the uncertain "
-                        "parameters. State each nonlinear function of the uncertainty as its "
-                        "own Parameter with a Derived entry in uncertainty"
-                    )
+            for sign in (1.0, -1.0, 0.5):
+                self._verify_at(aff, params, sign * rng.uniform(0.2, 1.5, q),
+                                rng.uniform(-1, 1, self.n))
         finally:
             for obj, val in saved.items():
                 obj.value = val
+
+    def _verify_at(self, aff: AffineLMI, params, theta: np.ndarray, x: np.ndarray) -> None:
+        phi = np.concatenate([[1.0], theta])
+        self._set_theta(params, theta)
+        self._set_x(x)
+        for b, expr in enumerate(self._exprs):
+            direct = expr.value
+            c = aff.coeffs[b]
+            compiled = np.tensordot(phi, c[:, 0] + np.tensordot(x, c[:, 1:], (0, 1)), (0, 0))
+            scale = max(1.0, float(np.max(np.abs(c))))
+            if not np.allclose(direct, compiled, rtol=1e-8, atol=1e-8 * scale):
+                raise NotAffineError(
+                    f"blocks[{b}] ({self.names[b]}) is not affine in the uncertain "
+                    "parameters. State each nonlinear function of the uncertainty as its "
+                    "own Parameter with a Derived entry in uncertainty"
+                )
 
     # ---------------------------------------------------------- deterministic
     def solve_nominal(self, objective=None, **options) -> SDPResult:
@@ -409,8 +414,10 @@ class RobustLMI(PackedVariables):
             raise InputError("objective must not depend on uncertain parameters")
         return obj
 
-    def _pack_expression(self) -> cp.Expression:
+    def _pack_expression(self) -> cp.Expression | None:
         """x as a CVXPY expression of the original variables (svec for symmetric ones)."""
+        if not self.slots:
+            return None
         parts = []
         for slot in self.slots:
             var = slot.variable

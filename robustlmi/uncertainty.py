@@ -109,6 +109,13 @@ class TruncatedNormal(Distribution):
         super().__init__(low, high)
         self.mean = as_real_array("mean", mean)
         self.std = as_real_array("std", std)
+        try:
+            np.broadcast(self.mean, self.std, self.low, self.high)
+        except ValueError as exc:
+            raise InputError(
+                "mean, std, low and high must broadcast; got shapes "
+                f"{self.mean.shape}, {self.std.shape}, {self.low.shape}, {self.high.shape}"
+            ) from exc
         if np.any(self.std <= 0):
             raise InputError(f"std must be > 0; got {std!r}")
         if np.any(self.mean < self.low) or np.any(self.mean > self.high):

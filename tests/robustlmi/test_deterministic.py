@@ -133,3 +133,17 @@ def test_bisection_restores_the_parameter_value():
     gamma.value = 3.0
     rl.bisect(problem, 0.1, 10.0, parameter=gamma, method="nominal", rtol=1e-2)
     assert gamma.value == 3.0
+
+
+def test_bisection_respects_max_steps_while_expanding_and_does_not_retry_the_lower_end():
+    calls = []
+
+    def never(v):
+        calls.append(v)
+        return False
+
+    res = rl.bisect(never, 1.0, 2.0, max_steps=3)
+    assert res.value is None and len(calls) == 3
+    calls.clear()
+    res = rl.bisect(lambda v: calls.append(v) or v >= 3.0, 1.0, 2.0, rtol=0.3)
+    assert calls[:2] == [2.0, 4.0] and calls.count(2.0) == 1

@@ -173,3 +173,16 @@ def test_kappa_and_max_updates_validate():
         rl.kappa(-1, 0.9, 0.1)
     with pytest.raises(rl.InputError, match="mu"):
         rl.max_updates(10, 1.0, -1.0)
+
+
+def test_recorded_generator_state_reproduces_the_run(make_lyapunov):
+    problem, P, _ = make_lyapunov()
+    x0 = problem.compile().pack({P: np.eye(3)})
+    g = np.random.default_rng(7)
+    g.uniform(size=3)  # a used generator: its seed alone would not reproduce the stream
+    a = rl.ellipsoid(problem, x0, 10.0, eps=0.9, delta=0.1, mu=1e-6, rng=g)
+    h = np.random.default_rng()
+    h.bit_generator.state = a.seed
+    b = rl.ellipsoid(problem, x0, 10.0, eps=0.9, delta=0.1, mu=1e-6, rng=h)
+    np.testing.assert_array_equal(a.x, b.x)
+    assert a.iterations == b.iterations

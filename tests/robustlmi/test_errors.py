@@ -74,3 +74,44 @@ def test_deltas_shape_and_pack_errors():
         rl.probability_of_feasibility(problem, np.zeros(3), 10, rng="seed")
     with pytest.raises(rl.InputError, match="margin"):
         problem.solve_nominal(margin=-1.0)
+
+
+def test_nonlinear_function_of_a_parameter_is_refused():
+    """cp.abs(d) is DPP-valid but not affine in d: it must not be compiled as affine."""
+    X = cp.Variable((2, 2), symmetric=True, name="X")
+    d = cp.Parameter(name="d")
+    with pytest.raises(rl.NotAffineError, match="Derived"):
+        rl.RobustLMI([X + cp.abs(d) * np.eye(2) - 0.5 * np.eye(2) << 0], {d: rl.Uniform(-1, 1)})
+
+
+def test_failed_compile_is_not_cached(monkeypatch):
+    P = cp.Variable((2, 2), symmetric=True, name="P")
+    d = cp.Parameter(name="d")
+    problem = rl.RobustLMI([P + d * np.eye(2) << 0], {d: rl.Uniform(-1, 1)})
+
+    def reject(aff):
+        raise rl.NotAffineError("rejected")
+
+    monkeypatch.setattr(problem, "_verify", reject)
+    for _ in range(2):
+        with pytest.raises(rl.NotAffineError):
+            problem.compile()
+
+
+def test_problem_without_variables_solves_and_checks_inputs():
+    d = cp.Parameter(name="d")
+    problem = rl.RobustLMI([d * np.eye(2) - 2 * np.eye(2) << 0], {d: rl.Uniform(-1, 1)})
+    assert problem.solve_vertices().success
+    with pytest.raises(rl.InputError, match="at least one row"):
+        rl.probability_of_feasibility(problem, np.empty(0), 0, samples=np.empty((0, 1)))
+
+
+def test_subgradient_and_truncated_normal_arguments():
+    P = cp.Variable((2, 2), symmetric=True, name="P")
+    aff = rl.RobustLMI([P << 0]).compile()
+    with pytest.raises(rl.InputError, match="block must be an index"):
+        aff.subgradient(np.zeros(0), 5, np.ones(2))
+    with pytest.raises(rl.InputError, match=r"v must have shape \(2,\)"):
+        aff.subgradient(np.zeros(0), 0, np.ones(3))
+    with pytest.raises(rl.InputError, match="must broadcast"):
+        rl.TruncatedNormal([0, 0, 0], 1, [-1, -1], [1, 1])

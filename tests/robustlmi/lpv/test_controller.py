@@ -4,7 +4,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from lpv_helpers import gridded_family, random_plant
 
@@ -40,6 +40,9 @@ def test_controller_above_optimum_meets_gamma_and_lmi20(seed, factor, unstable):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", rl.InaccurateSolutionWarning)
         opt = nominal_hinf(plant, radius=None, verify=False)
+    # Without a radius Clarabel can fail outright on a random plant (solver_error, γ None);
+    # that is reported in the status and is not what this test is about.
+    assume(opt.gamma is not None)
     gamma = factor * opt.gamma
     R, S = feasible_pair(plant, gamma)
     ctrl = synthesize_controller(plant, R, S, gamma)
