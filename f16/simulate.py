@@ -1,11 +1,15 @@
-r"""Gain-scheduled nonlinear closed-loop simulation, batched over Cmq samples (paper, IV.C).
+r"""Gain-scheduled nonlinear closed-loop simulation, batched over uncertain samples (IV.C).
 
 What runs
 ---------
 * Plant: :func:`f16.state_derivative` (nonlinear, with altitude), Cmq multiplied by
-  ``1 + Δ``; Δ is fixed during a run. The closed loop — measurements, limits, elevator
-  actuator, scheduled controller — is :class:`f16.closedloop.ClosedLoop`: controller
-  matrices interpolated at every stage from the measured (V, α), projected onto the grid's hull
+  ``1 + Δ`` (the paper's campaign: ``cmq=`` or drawn samples), or any of
+  :data:`f16.UNCERTAIN_COEFFICIENTS` multiplied by their own ``1 + Δ_k`` (``delta=``); Δ is
+  fixed during a run. Every run starts at the *nominal* trim, so a coefficient that moves the
+  force or moment balance starts its sample off equilibrium (as in the uncertain LPV model).
+  The closed loop — measurements, limits, elevator actuator, scheduled controller — is
+  :class:`f16.closedloop.ClosedLoop`: controller matrices interpolated at every stage from
+  the measured (V, α), projected onto the grid's hull
   (:meth:`robustlmi.lpv.LPVController.project`) when ρ leaves it, flagged in ``clipped``.
 * Measurements and controls are those of the weighted plant
   (:data:`f16.interconnection.MEASUREMENT_NAMES`: ft/s, rad/s, rad, rad;
@@ -70,7 +74,7 @@ from __future__ import annotations
 import itertools
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -91,6 +95,7 @@ from .imex import ARK436L2SA, IMEXRungeKutta
 from .interconnection import CONTROL_NAMES, MEASUREMENT_NAMES, Weights
 from .lpv_model import DESIGN_POINT, XCG_STUDY
 from .trim import TrimResult, trim
+from .uncertainty import INDEX, UNCERTAIN_COEFFICIENTS, check_names, factors
 
 __all__ = [
     "DISTRIBUTIONS",
@@ -142,7 +147,7 @@ class SimulationResult:
     ideal : ndarray (n_t,)
         Ideal-model response to the command, absolute [rad].
     cmq : ndarray (N,)
-        The Cmq factors Δ (Cmq multiplied by 1 + Δ).
+        The Cmq factors Δ (Cmq multiplied by 1 + Δ); the ``"Cmq"`` column of ``delta``.
     departed : ndarray (N,) of bool
         Sample left the valid region (see the module notes).
     departure_time : ndarray (N,)
@@ -160,7 +165,7 @@ class SimulationResult:
         The command.
     distribution : str
         How ``cmq`` was drawn (``"uniform"``, ``"normal"``, a distribution's repr, or
-        ``"given"``).
+        ``"given"``: ``cmq=`` or ``delta=``).
     seed : int or None
         Seed that reproduces the samples (when known).
     controller_pole_max : float
@@ -170,6 +175,10 @@ class SimulationResult:
     status, success, message : str, bool, str
         ``"completed"`` (every sample to the end) or ``"departed"`` (some were frozen);
         ``success`` is True for ``"completed"``.
+    delta : ndarray (N, len(f16.UNCERTAIN_COEFFICIENTS))
+        Every sample's relative factors Δ_k, columns in the order of
+        :data:`f16.UNCERTAIN_COEFFICIENTS` (zero: nominal); built from ``cmq`` when not given.
+        ``dict(zip(UNCERTAIN_COEFFICIENTS, result.delta.T))`` is a valid ``delta=`` argument.
     """
 
     t: np.ndarray
@@ -195,6 +204,11 @@ class SimulationResult:
     success: bool = True
     message: str = ""
     extras: dict = field(default_factory=dict)
+    delta: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.delta is None:
+            self.delta = delta_cmq(np.asarray(self.cmq, dtype=float).reshape(-1))
 
     @property
     def n_samples(self) -> int:
@@ -247,7 +261,47 @@ def _check_controller(controller, name: str = "controller") -> None:
         )
 
 
-def _samples(n_samples, cmq, distribution, std, rng) -> tuple[np.ndarray, str, Any]:
+def _given_delta(delta) -> np.ndarray:
+    """The ``delta=`` mapping as factors (N, len(UNCERTAIN_COEFFICIENTS)), checked."""
+    if not isinstance(delta, Mapping) or not delta:
+        raise InputError(
+            "delta must be a non-empty mapping {name: array (N,) of relative factors} with "
+            f"names from {UNCERTAIN_COEFFICIENTS}; got {type(delta).__name__}"
+            + (" (empty)" if isinstance(delta, Mapping) else "")
+        )
+    check_names(list(delta), "delta")
+    values = {}
+    for name, v in delta.items():
+        try:
+            arr = np.asarray(v, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"delta[{name!r}] must be real factors; {exc}") from exc
+        if arr.ndim > 1:
+            raise InputError(
+                f"delta[{name!r}] must be a number or a 1-D array (N,); got shape {arr.shape}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"delta[{name!r}] must be finite; got NaN or infinite factors")
+        values[name] = arr
+    try:
+        shape = np.broadcast_shapes(*(v.shape for v in values.values()))
+    except ValueError:
+        shapes = {k: v.shape for k, v in values.items()}
+        raise InputError(
+            f"delta's arrays must all have the same length N (or be numbers); got {shapes}"
+        ) from None
+    n = shape[0] if shape else 1
+    if n < 1:
+        raise InputError("delta's arrays must not be empty; got length 0")
+    return factors(values, (n,))
+
+
+def _samples(n_samples, cmq, delta, distribution, std, rng) -> tuple[np.ndarray, str, Any]:
+    """Factors (N, len(UNCERTAIN_COEFFICIENTS)) of every sample, how they came, the seed."""
+    if delta is not None:
+        if cmq is not None:
+            raise InputError("give cmq or delta, not both (delta={'Cmq': ...} holds Cmq too)")
+        return _given_delta(delta), "given", None
     if cmq is not None:
         arr = np.asarray(cmq, dtype=float)
         if arr.ndim == 0:
@@ -256,7 +310,7 @@ def _samples(n_samples, cmq, distribution, std, rng) -> tuple[np.ndarray, str, A
             raise InputError(
                 f"cmq must be a non-empty 1-D array of finite factors; got shape {arr.shape}"
             )
-        return arr.copy(), "given", None
+        return delta_cmq(arr), "given", None
     n_samples = positive_int("n_samples", n_samples)
     gen, seed = as_generator(rng)
     if isinstance(distribution, Distribution):
@@ -275,7 +329,7 @@ def _samples(n_samples, cmq, distribution, std, rng) -> tuple[np.ndarray, str, A
     draws = np.asarray(dist.sample(int(n_samples), gen), dtype=float).reshape(int(n_samples), -1)
     if draws.shape[1] != 1:
         raise InputError(f"distribution must be scalar; it draws {draws.shape[1]} values")
-    return draws[:, 0], name, seed
+    return delta_cmq(draws[:, 0]), name, seed
 
 
 def _setup(trim_point, xcg, model, weights, doublet):
@@ -364,11 +418,12 @@ _RECORDED = ("states", "inputs", "elevator_command", "controller_output", "clipp
 _PER_SAMPLE = ("departed", "departure_time", "departure_reason")
 
 
-def _run_batch(spec: _Campaign, cmq: np.ndarray, progress: bool = False) -> dict:
-    """Integrate every controller on the samples ``cmq``; rows ``c·N + q`` (controller c)."""
-    n_c, N = len(spec.controllers), cmq.size
+def _run_batch(spec: _Campaign, delta: np.ndarray, progress: bool = False) -> dict:
+    """Integrate every controller on the samples' factors ``delta`` (N, p); rows ``c·N + q``
+    (controller c)."""
+    n_c, N = len(spec.controllers), delta.shape[0]
     R, h, re = n_c * N, spec.dt, spec.record_every
-    loop = ClosedLoop(spec.controllers, [N] * n_c, np.tile(delta_cmq(cmq), (n_c, 1)), spec.op,
+    loop = ClosedLoop(spec.controllers, [N] * n_c, np.tile(delta, (n_c, 1)), spec.op,
                       spec.weights, spec.xcg, spec.model, spec.rate)
     solver = IMEXRungeKutta(loop, ARK436L2SA)
     x, z = loop.initial_state()
@@ -464,9 +519,9 @@ def _assemble(chunks: list[list[dict]], n_c: int) -> list[dict]:
     ]
 
 
-def _run_chunk(spec: _Campaign, cmq: np.ndarray) -> list[dict]:
+def _run_chunk(spec: _Campaign, delta: np.ndarray) -> list[dict]:
     """One executor task: a chunk of samples for every controller (module level: picklable)."""
-    return _split(_run_batch(spec, cmq), len(spec.controllers))
+    return _split(_run_batch(spec, delta), len(spec.controllers))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -479,6 +534,7 @@ def simulate_controllers(
     n_samples: int = 100,
     *,
     cmq=None,
+    delta: Mapping[str, Any] | None = None,
     distribution: str | Distribution = "uniform",
     std: float = 0.5,
     rng: np.random.Generator | int | None = None,
@@ -495,7 +551,7 @@ def simulate_controllers(
     executor: Any = None,
     chunk_size: int | None = None,
 ) -> list[SimulationResult]:
-    """Closed-loop doublet responses of several controllers on the same Cmq samples, at once.
+    """Closed-loop doublet responses of several controllers on the same samples, at once.
 
     The results equal those of :func:`simulate` for each controller alone (every sample's
     arithmetic is independent of the batch, see the module notes); the plant's right-hand
@@ -508,8 +564,8 @@ def simulate_controllers(
         Gain-scheduled controllers on (V ft/s, α deg) with the weighted plant's 4 measurements
         and 2 controls; orders may differ. A feedthrough ``D_k`` (attribute ``D``, shape
         (m, 2, 4)) is used when present.
-    n_samples, cmq, distribution, std, rng, doublet, dt, trim_point, xcg, model, weights, \
-elevator_rate_limit, v_min, record_every
+    n_samples, cmq, delta, distribution, std, rng, doublet, dt, trim_point, xcg, model, \
+weights, elevator_rate_limit, v_min, record_every
         As in :func:`simulate`.
     progress : bool
         Show a tqdm bar: over the time steps when serial, over the tasks on an executor.
@@ -531,8 +587,10 @@ elevator_rate_limit, v_min, record_every
     Raises
     ------
     InputError
-        Bad controllers, samples, step, options, or recorded trajectories too large for this
-        machine's memory.
+        Bad controllers, samples (``delta``: unknown or repeated names, arrays of different
+        lengths or more than one axis, non-finite factors, a mass or inertia factor
+        ``1 + Δ ≤ 0``; ``cmq`` and ``delta`` together), step, options, or recorded trajectories
+        too large for this machine's memory.
     """
     ctrls = list(controllers) if isinstance(controllers, Sequence) else None
     if not ctrls:
@@ -545,8 +603,9 @@ elevator_rate_limit, v_min, record_every
     op, w, d = _setup(trim_point, xcg, model, weights, doublet)
     n_steps = d.steps(dt)
     _check_options(record_every, n_steps, elevator_rate_limit, v_min)
-    cmq_s, dist_name, seed = _samples(n_samples, cmq, distribution, std, rng)
-    N, h = cmq_s.size, float(dt)
+    delta_s, dist_name, seed = _samples(n_samples, cmq, delta, distribution, std, rng)
+    cmq_s = delta_s[:, INDEX["Cmq"]].copy()
+    N, h = delta_s.shape[0], float(dt)
     n_rec = n_steps // record_every + 1
     _check_memory(n_rec, N * len(ctrls))
     if chunk_size is not None:
@@ -555,10 +614,10 @@ elevator_rate_limit, v_min, record_every
     spec = _Campaign(tuple(ctrls), op, w, float(xcg), model, d, h, n_steps,
                      elevator_rate_limit, float(v_min), int(record_every))
     if executor is None:
-        parts = _split(_run_batch(spec, cmq_s, progress), len(ctrls))
+        parts = _split(_run_batch(spec, delta_s, progress), len(ctrls))
     else:
         size = chunk_size or -(-N // _TASKS)
-        tasks = [(spec, cmq_s[sl]) for sl in chunk_slices(N, size)]
+        tasks = [(spec, delta_s[sl]) for sl in chunk_slices(N, size)]
         chunks = map_tasks(_run_chunk, tasks, executor=executor, progress=progress,
                            desc="simulate")
         parts = _assemble(chunks, len(ctrls))
@@ -579,7 +638,7 @@ elevator_rate_limit, v_min, record_every
             t=t_rec, command=command, ideal=ideal, cmq=cmq_s.copy(), trim=op, dt=h, doublet=d,
             distribution=dist_name, seed=seed, controller_pole_max=pole_max,
             fast_unstable_poles=fast, status="departed" if nd else "completed",
-            success=nd == 0, message=msg, **p,
+            success=nd == 0, message=msg, delta=delta_s.copy(), **p,
         ))
     return results
 
@@ -589,6 +648,7 @@ def simulate(
     n_samples: int = 100,
     *,
     cmq=None,
+    delta: Mapping[str, Any] | None = None,
     distribution: str | Distribution = "uniform",
     std: float = 0.5,
     rng: np.random.Generator | int | None = None,
@@ -605,7 +665,7 @@ def simulate(
     executor: Any = None,
     chunk_size: int | None = None,
 ) -> SimulationResult:
-    """Closed-loop doublet response of the nonlinear F-16 for N Cmq samples at once.
+    """Closed-loop doublet response of the nonlinear F-16 for N uncertainty samples at once.
 
     Parameters
     ----------
@@ -615,9 +675,15 @@ def simulate(
         :func:`f16.interconnection.weighted_lpv_plant`); a feedthrough ``D_k`` (attribute
         ``D``, shape (m, 2, 4)) is used when present.
     n_samples : int
-        Number N of Cmq samples to draw (ignored when ``cmq`` is given).
+        Number N of Cmq samples to draw (ignored when ``cmq`` or ``delta`` is given).
     cmq : array_like (N,), optional
         Explicit Cmq factors Δ (Cmq multiplied by 1 + Δ), instead of drawing them.
+    delta : mapping {name: array_like (N,)}, optional
+        Explicit factors of several uncertain quantities, instead of ``cmq`` or drawing:
+        names from :data:`f16.UNCERTAIN_COEFFICIENTS`, the quantity multiplied by ``1 + Δ``
+        (sample q: ``1 + delta[name][q]``); all arrays of one length N, a number applies to
+        every sample, missing names are nominal (Δ = 0). ``delta={"Cmq": c}`` is ``cmq=c``.
+        Example: ``delta={"Cmq": c, "Cm": 0.2 * d, "mass": 0.15 * e}``.
     distribution : {"uniform", "normal"} or robustlmi Distribution
         Uniform on [-1, 1], or N(0, std²) truncated to [-1, 1], or any scalar distribution.
     std : float
@@ -658,7 +724,8 @@ def simulate(
     Raises
     ------
     InputError
-        Bad controller dimensions, sample count, distribution, step or options.
+        Bad controller dimensions, sample count, distribution, ``delta`` (see
+        :func:`simulate_controllers`), step or options.
 
     Warns
     -----
@@ -666,7 +733,8 @@ def simulate(
         The controller has an unstable pole the step cannot resolve.
     """
     return simulate_controllers(
-        [controller], n_samples, cmq=cmq, distribution=distribution, std=std, rng=rng,
+        [controller], n_samples, cmq=cmq, delta=delta, distribution=distribution, std=std,
+        rng=rng,
         doublet=doublet, dt=dt, trim_point=trim_point, xcg=xcg, model=model, weights=weights,
         elevator_rate_limit=elevator_rate_limit, v_min=v_min, record_every=record_every,
         progress=progress, executor=executor, chunk_size=chunk_size,

@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
-from f16 import XCG_STUDY, trim
+from f16 import UNCERTAIN_COEFFICIENTS, XCG_STUDY, trim
 from f16.command import ideal_response
 from f16.imex import ARK436L2SA
 from f16.interconnection import Weights
@@ -415,3 +415,65 @@ def test_figure2_panels(op):
     with pytest.raises(InputError, match="axes"):
         plot_doublet_responses([r, r], ax=axes[:1])
     plt.close("all")
+
+
+# --- many uncertain coefficients (delta=) ----------------------------------------------------
+
+_SHORT = Doublet(amplitude_deg=2.0, start=0.5, width=1.0, duration=2.0)
+
+
+def test_delta_cmq_equals_cmq(ctrl):
+    """delta={"Cmq": c} is the same campaign as cmq=c, bit for bit, and records its factors."""
+    c = np.array([0.7, -0.4, 0.0])
+    a = simulate(ctrl, cmq=c, doublet=_SHORT)
+    b = simulate(ctrl, delta={"Cmq": c}, doublet=_SHORT)
+    _assert_same(a, b)
+    np.testing.assert_array_equal(a.cmq, b.cmq)
+    np.testing.assert_array_equal(a.delta, b.delta)
+    k = UNCERTAIN_COEFFICIENTS.index("Cmq")
+    np.testing.assert_array_equal(b.delta[:, k], c)
+    assert np.count_nonzero(np.delete(b.delta, k, axis=1)) == 0
+
+
+def test_delta_other_coefficients_change_the_trajectory(ctrl, hand_controller):
+    """A non-Cmq factor moves the loop; a zero one does not; a number applies to every sample;
+    several controllers see the same factors."""
+    nominal = simulate(ctrl, cmq=[0.0, 0.0], doublet=_SHORT)
+    zero = simulate(ctrl, delta={"Cm": [0.0, 0.0], "mass": 0.0}, doublet=_SHORT)
+    _assert_same(nominal, zero)
+    for name, value in (("Cm", 0.2), ("thrust", -0.1), ("mass", 0.15), ("elevator", 0.25)):
+        r = simulate(ctrl, delta={name: [value, 0.0], "Cmq": 0.3}, doublet=_SHORT)
+        ref = simulate(ctrl, cmq=[0.3, 0.3], doublet=_SHORT)
+        moved = np.max(np.abs(r.states[:, 0] - ref.states[:, 0]), axis=0)
+        assert moved.max() > 1e-6, name
+        np.testing.assert_array_equal(r.states[:, 1], ref.states[:, 1], err_msg=name)
+        np.testing.assert_array_equal(r.cmq, [0.3, 0.3])
+    two = simulate_controllers([ctrl, hand_controller(fast=1e3)],
+                               delta={"Cz": [0.1, -0.1]}, doublet=_SHORT)
+    np.testing.assert_array_equal(two[0].delta, two[1].delta)
+    _assert_same(two[0], simulate(ctrl, delta={"Cz": [0.1, -0.1]}, doublet=_SHORT))
+
+
+@pytest.mark.parametrize(
+    ("delta", "match"),
+    [
+        ({"Cmqq": [0.1]}, "unknown"),
+        ({}, "non-empty mapping"),
+        ([0.1, 0.2], "mapping"),
+        ({"Cmq": [0.1, np.nan]}, r"delta\['Cmq'\] must be finite"),
+        ({"Cm": [np.inf]}, r"delta\['Cm'\] must be finite"),
+        ({"Cmq": [[0.1, 0.2]]}, r"delta\['Cmq'\] must be a number or a 1-D array"),
+        ({"Cmq": [0.1, 0.2], "Cm": [0.1, 0.2, 0.3]}, "same length"),
+        ({"Cmq": []}, "empty"),
+        ({"Cmq": ["a"]}, r"delta\['Cmq'\] must be real"),
+        ({"mass": [-1.0]}, "must be > -1"),
+    ],
+)
+def test_delta_refused(ctrl, delta, match):
+    with pytest.raises(InputError, match=match):
+        simulate(ctrl, delta=delta, doublet=_SHORT)
+
+
+def test_delta_and_cmq_together_refused(ctrl):
+    with pytest.raises(InputError, match="cmq or delta"):
+        simulate(ctrl, cmq=[0.1], delta={"Cm": [0.1]}, doublet=_SHORT)
