@@ -37,8 +37,10 @@ import numpy as np
 
 from robustlmi.lpv import LPVController
 
-from .dynamics import ELEVATOR_LIMITS_DEG, THROTTLE_LIMITS, state_derivative
+from . import aero
+from .dynamics import ELEVATOR_LIMITS_DEG, THROTTLE_LIMITS
 from .interconnection import Weights
+from .plant_kernel import MODEL_CODES, plant_row
 from .trim import TrimResult
 from .uncertainty import UNCERTAIN_COEFFICIENTS
 
@@ -309,6 +311,37 @@ def _output(idx, w, C, D, n, zk, y, u):  # pragma: no cover - compiled
         _output_row(q, idx, w, C, D, n, zk, y, u, tc, td)
 
 
+_THR_LO, _THR_HI = THROTTLE_LIMITS
+_DE_LO, _DE_HI = ELEVATOR_LIMITS_DEG
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _clamp(v, lo, hi):  # pragma: no cover - compiled
+    """``min(max(v, lo), hi)`` with NaN kept (as :func:`_limit`)."""
+    if v < lo:
+        v = lo
+    if v > hi:
+        v = hi
+    return v
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _explicit_rows(x, u, delta, thr0, de0, a, rate, xcg, model, f):  # pragma: no cover
+    """Airframe, engine and actuator derivatives f (Q, 7) of every row, from the controller
+    output u (Q, 2): the limits of :meth:`ClosedLoop.actuation`, the plant
+    (:func:`f16.plant_kernel.plant_row`) and ``δe' = a (cmd − δe)``, limited to ±rate
+    (``inf``: no rate limit)."""
+    inputs = np.empty(2)
+    for r in range(x.shape[0]):
+        thr = _clamp(thr0 + u[r, 0], _THR_LO, _THR_HI)
+        cmd = _clamp(de0 + u[r, 1], _DE_LO, _DE_HI)
+        xa = x[r, 6]
+        inputs[0] = thr
+        inputs[1] = _clamp(xa, _DE_LO, _DE_HI)
+        plant_row(x[r], inputs, delta[r], xcg, model, f[r])
+        f[r, 6] = _clamp(a * (cmd - xa), -rate, rate)
+
+
 def _limit(v: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
     """``numpy.clip(v, *bounds)`` (same values, NaN kept) without its per-call overhead."""
     return np.minimum(np.maximum(v, bounds[0]), bounds[1])
@@ -384,7 +417,7 @@ class ClosedLoop:
         self.gamma0 = op.theta - op.alpha
         self.a = weights.actuator_bandwidth
         self.xcg = xcg
-        self.model = model
+        self.model = aero.check_model(model)
         self.rate = elevator_rate_limit
         self.select(np.arange(self.starts[-1]))
 
@@ -437,19 +470,11 @@ class ClosedLoop:
         return idx, w
 
     def _explicit(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Airframe, engine and actuator derivatives, shape (N, 7)."""
-        thr, cmd = self.actuation(u)
-        xa = x[:, 6]
-        inputs = np.empty((x.shape[0], 2))
-        inputs[:, 0] = thr
-        inputs[:, 1] = _limit(xa, ELEVATOR_LIMITS_DEG)
+        """Airframe, engine and actuator derivatives, shape (N, 7) (one compiled pass)."""
         f = np.empty_like(x)
-        f[:, :6] = state_derivative(x[:, :6], inputs, delta=self.delta, xcg=self.xcg,
-                                    model=self.model)
-        dxa = self.a * (cmd - xa)
-        if self.rate is not None:
-            dxa = _limit(dxa, (-self.rate, self.rate))
-        f[:, 6] = dxa
+        rate = np.inf if self.rate is None else float(self.rate)
+        _explicit_rows(x, u, self.delta, float(self.op.throttle), float(self.op.elevator),
+                       float(self.a), rate, float(self.xcg), MODEL_CODES[self.model], f)
         return f
 
     def _columns(self, arr: np.ndarray, rows: slice, nk: int) -> np.ndarray:

@@ -1,0 +1,115 @@
+"""The compiled plant right-hand side (f16/plant_kernel.py) against f16.state_derivative.
+
+The campaigns integrate the plant through :func:`f16.plant_kernel.plant_rows`; the NumPy
+:func:`f16.state_derivative` is the public reference. They must agree on any state, input and
+uncertainty factors of the envelope (both aerodynamic models, every factor, the elevator
+factor on and off, the extrapolated table cells, above 35,000 ft, both engine regimes), and a
+whole campaign run with the NumPy plant must give the campaign's numbers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from f16 import UNCERTAIN_COEFFICIENTS, XCG_STUDY, state_derivative
+from f16.closedloop import ClosedLoop
+from f16.dynamics import ELEVATOR_LIMITS_DEG, THROTTLE_LIMITS
+from f16.plant_kernel import MODEL_CODES, plant_rows
+from f16.simulate import Doublet, simulate
+from f16.uncertainty import BOUNDS
+
+
+def _random_rows(seed: int, Q: int, elevator_factor: bool):
+    """States, inputs and factors spread over (and a little beyond) the envelope."""
+    rng = np.random.default_rng(seed)
+    x = np.column_stack([
+        rng.uniform(80.0, 900.0, Q),                    # V [ft/s]: Mach up to ~0.9
+        np.radians(rng.uniform(-15.0, 50.0, Q)),        # α: one extrapolated cell each side
+        rng.uniform(-1.5, 1.5, Q),                      # q [rad/s]
+        rng.uniform(-1.5, 1.5, Q),                      # θ [rad]
+        rng.uniform(0.0, 100.0, Q),                     # power [%], both engine regimes
+        rng.uniform(0.0, 50_000.0, Q),                  # h [ft], both sides of 35,000 ft
+    ])
+    u = np.column_stack([rng.uniform(*THROTTLE_LIMITS, Q), rng.uniform(*ELEVATOR_LIMITS_DEG, Q)])
+    b = np.array([BOUNDS[name] for name in UNCERTAIN_COEFFICIENTS])
+    d = rng.uniform(-1.0, 1.0, (Q, b.size)) * b
+    if not elevator_factor:
+        d[:, UNCERTAIN_COEFFICIENTS.index("elevator")] = 0.0
+    d[rng.random(Q) < 0.2] = 0.0  # some nominal rows
+    return x, u, d
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.sampled_from(["tables", "morelli"]), st.booleans(),
+       st.floats(0.2, 0.45))
+def test_plant_rows_equals_state_derivative(seed, model, elevator_factor, xcg):
+    x, u, d = _random_rows(seed, 257, elevator_factor)
+    out = np.empty((x.shape[0], 6))
+    plant_rows(x, u, d, xcg, MODEL_CODES[model], out)
+    ref = state_derivative(x, u, delta=d, xcg=xcg, model=model)
+    scale = np.abs(ref).max(axis=0)  # state 3 (θ' = q) and the others: relative to their size
+    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=0)
+    assert np.all(np.abs(out - ref) <= 1e-12 * scale)
+
+
+def test_plant_rows_at_the_table_nodes_and_departed_rows():
+    """Exactly on α and δe nodes, on the 0.77 throttle kink, at 50 % power; a non-finite row
+    gives non-finite derivatives (it is dropped by the campaign) instead of a bad index."""
+    alpha = np.radians(np.arange(-10.0, 50.0, 5.0))
+    Q = alpha.size
+    x = np.column_stack([np.full(Q, 180.0), alpha, np.zeros(Q), alpha, np.full(Q, 50.0),
+                         np.full(Q, 1000.0)])
+    u = np.column_stack([np.full(Q, 0.77), np.linspace(-24.0, 24.0, Q)])
+    d = np.zeros((Q, len(UNCERTAIN_COEFFICIENTS)))
+    for model in ("tables", "morelli"):
+        out = np.empty((Q, 6))
+        plant_rows(x, u, d, XCG_STUDY, MODEL_CODES[model], out)
+        np.testing.assert_allclose(out, state_derivative(x, u, xcg=XCG_STUDY, model=model),
+                                   rtol=1e-12, atol=1e-14)
+    bad = x[:3].copy()
+    bad[0, 1] = np.nan
+    bad[1, 5] = np.inf
+    bad[2, 0] = np.nan
+    out = np.empty((3, 6))
+    plant_rows(bad, u[:3], d[:3], XCG_STUDY, 0, out)
+    assert not np.isfinite(out[:, :3]).all(axis=1).any()
+
+
+def _numpy_explicit(self, x, u):
+    """ClosedLoop._explicit with the NumPy plant (the path before the compiled kernel)."""
+    thr, cmd = self.actuation(u)
+    xa = x[:, 6]
+    inputs = np.column_stack([thr, np.minimum(np.maximum(xa, ELEVATOR_LIMITS_DEG[0]),
+                                              ELEVATOR_LIMITS_DEG[1])])
+    f = np.empty_like(x)
+    f[:, :6] = state_derivative(x[:, :6], inputs, delta=self.delta, xcg=self.xcg,
+                                model=self.model)
+    dxa = self.a * (cmd - xa)
+    if self.rate is not None:
+        dxa = np.minimum(np.maximum(dxa, -self.rate), self.rate)
+    f[:, 6] = dxa
+    return f
+
+
+@pytest.mark.parametrize("model", ["tables", "morelli"])
+def test_campaign_equals_the_numpy_plant(hand_controller, monkeypatch, model):
+    """A short campaign (several uncertain factors, a rate limit, one departing sample)
+    through the compiled plant against the same campaign through f16.state_derivative."""
+    k = hand_controller()
+    d = Doublet(amplitude_deg=3.0, start=0.5, width=1.0, duration=3.0)
+    delta = {"Cmq": [0.5, -60.0, -0.8, 0.2], "Cm": [0.1, 0.0, -0.2, 0.2],
+             "thrust": [0.05, 0.0, -0.1, 0.1], "mass": [0.1, 0.0, -0.1, 0.15],
+             "elevator": [0.0, 0.0, 0.25, -0.25]}
+    kw = dict(delta=delta, doublet=d, model=model, elevator_rate_limit=60.0)
+    got = simulate(k, **kw)
+    monkeypatch.setattr(ClosedLoop, "_explicit", _numpy_explicit)
+    ref = simulate(k, **kw)
+    assert got.departed.tolist() == ref.departed.tolist() == [False, True, False, False]
+    np.testing.assert_array_equal(got.clipped, ref.clipped)
+    for name in ("states", "inputs", "elevator_command", "controller_output"):
+        g, r = getattr(got, name), getattr(ref, name)
+        scale = np.maximum(np.ptp(r, axis=0), np.abs(r).max(axis=0))
+        assert np.max(np.abs(g - r) / np.where(scale > 0, scale, 1.0)) <= 1e-10, name
