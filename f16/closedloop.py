@@ -123,15 +123,24 @@ def _load_block(q0, idx, w, A, B, n, y, r, hg, M, b, wl, yl, acc, by):  # pragma
     for j in range(ny):
         for s in range(L):
             yl[j, s] = y[q0 + s, j]
-    for k in range(n * n):
-        for s in range(L):
-            acc[s] = 0.0
-        for c in range(K):
-            a = A[idx[q0, c], k]
+    if K == 3:  # triangles: the same sums written out, so that they stay in registers
+        i0, i1, i2 = idx[q0, 0], idx[q0, 1], idx[q0, 2]
+        w0, w1, w2 = wl[0], wl[1], wl[2]
+        for k in range(n * n):
+            a0, a1, a2 = A[i0, k], A[i1, k], A[i2, k]
+            Mk = M[k]
             for s in range(L):
-                acc[s] += wl[c, s] * a
-        for s in range(L):
-            M[k, s] = -hg * acc[s]
+                Mk[s] = -hg * (((0.0 + w0[s] * a0) + w1[s] * a1) + w2[s] * a2)
+    else:
+        for k in range(n * n):
+            for s in range(L):
+                acc[s] = 0.0
+            for c in range(K):
+                a = A[idx[q0, c], k]
+                for s in range(L):
+                    acc[s] += wl[c, s] * a
+            for s in range(L):
+                M[k, s] = -hg * acc[s]
     for i in range(n):
         for s in range(L):
             M[i * n + i, s] += 1.0
@@ -290,17 +299,80 @@ def _solve_stage(idx, w, A, B, C, D, n, y, r, hg, z, u):  # pragma: no cover - c
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _rhs_block(q0, idx, w, A, B, n, zk, y, fz, wl, yl, zl, acc, fa, fb):  # pragma: no cover
+    """fz of a full block whose rows share their grid points, vectorised over the lanes, bit
+    for bit equal to the row path of :func:`_rhs_stage` (same products, same order); leaves
+    the block's weights, measurements and states in ``wl``, ``yl``, ``zl``."""
+    L, K, ny = zl.shape[1], w.shape[1], y.shape[1]
+    for c in range(K):
+        for s in range(L):
+            wl[c, s] = w[q0 + s, c]
+    for j in range(ny):
+        for s in range(L):
+            yl[j, s] = y[q0 + s, j]
+    for j in range(n):
+        for s in range(L):
+            zl[j, s] = zk[q0 + s, j]
+    for i in range(n):
+        for s in range(L):
+            fa[s] = 0.0
+            fb[s] = 0.0
+        if K == 3:  # as in _load_block
+            i0, i1, i2 = idx[q0, 0], idx[q0, 1], idx[q0, 2]
+            w0, w1, w2 = wl[0], wl[1], wl[2]
+            for j in range(n):
+                k = i * n + j
+                a0, a1, a2 = A[i0, k], A[i1, k], A[i2, k]
+                zj = zl[j]
+                for s in range(L):
+                    fa[s] += (((0.0 + w0[s] * a0) + w1[s] * a1) + w2[s] * a2) * zj[s]
+        else:
+            for j in range(n):
+                for s in range(L):
+                    acc[s] = 0.0
+                for c in range(K):
+                    a = A[idx[q0, c], i * n + j]
+                    for s in range(L):
+                        acc[s] += wl[c, s] * a
+                for s in range(L):
+                    fa[s] += acc[s] * zl[j, s]
+        for j in range(ny):
+            for s in range(L):
+                acc[s] = 0.0
+            for c in range(K):
+                a = B[idx[q0, c], i * ny + j]
+                for s in range(L):
+                    acc[s] += wl[c, s] * a
+            for s in range(L):
+                fb[s] += acc[s] * yl[j, s]
+        for s in range(L):
+            fz[q0 + s, i] = fa[s] + fb[s]
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _rhs_stage(idx, w, A, B, C, D, n, zk, y, fz, u):  # pragma: no cover - compiled
-    """fz[q] = A(w) zk[q] + B(w) y[q] and u[q] = C(w) zk[q] + D(w) y[q] for every row."""
+    """fz[q] = A(w) zk[q] + B(w) y[q] and u[q] = C(w) zk[q] + D(w) y[q] for every row;
+    full blocks of ``_LANES`` rows on the same grid points vectorised over the lanes
+    (:func:`_rhs_block`, :func:`_output_block`), other rows one by one — the same numbers."""
+    Q, K = w.shape
     ny, nu = y.shape[1], u.shape[1]
+    L = _LANES
     ta, tb = np.empty(n * n), np.empty(n * ny)
     tc, td = np.empty(nu * n), np.empty(D.shape[1])
-    for q in range(w.shape[0]):
-        _interpolate(q, idx, w, A, ta)
-        _interpolate(q, idx, w, B, tb)
-        for i in range(n):
-            fz[q, i] = _row_times(ta, i, n, zk, q) + _row_times(tb, i, ny, y, q)
-        _output_row(q, idx, w, C, D, n, zk, y, u, tc, td)
+    wl, yl, zl = np.empty((K, L)), np.empty((ny, L)), np.empty((n, L))
+    acc, fa, fb, cz, dy = np.empty(L), np.empty(L), np.empty(L), np.empty(L), np.empty(L)
+    for q0 in range(0, Q, L):
+        nl = min(L, Q - q0)
+        if nl == L and _same_simplex(idx, q0, L):
+            _rhs_block(q0, idx, w, A, B, n, zk, y, fz, wl, yl, zl, acc, fa, fb)
+            _output_block(q0, idx, C, D, n, zl, wl, yl, u, acc, cz, dy)
+            continue
+        for q in range(q0, q0 + nl):
+            _interpolate(q, idx, w, A, ta)
+            _interpolate(q, idx, w, B, tb)
+            for i in range(n):
+                fz[q, i] = _row_times(ta, i, n, zk, q) + _row_times(tb, i, ny, y, q)
+            _output_row(q, idx, w, C, D, n, zk, y, u, tc, td)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -331,15 +403,70 @@ def _explicit_rows(x, u, delta, thr0, de0, a, rate, xcg, model, f):  # pragma: n
     output u (Q, 2): the limits of :meth:`ClosedLoop.actuation`, the plant
     (:func:`f16.plant_kernel.plant_row`) and ``δe' = a (cmd − δe)``, limited to ±rate
     (``inf``: no rate limit)."""
-    inputs = np.empty(2)
     for r in range(x.shape[0]):
         thr = _clamp(thr0 + u[r, 0], _THR_LO, _THR_HI)
         cmd = _clamp(de0 + u[r, 1], _DE_LO, _DE_HI)
         xa = x[r, 6]
-        inputs[0] = thr
-        inputs[1] = _clamp(xa, _DE_LO, _DE_HI)
-        plant_row(x[r], inputs, delta[r], xcg, model, f[r])
+        plant_row(x, thr, _clamp(xa, _DE_LO, _DE_HI), delta, r, xcg, model, f)
         f[r, 6] = _clamp(a * (cmd - xa), -rate, rate)
+
+
+_CHUNK = 8 * _LANES  # rows per pass of the fused stage kernels (a multiple of the lanes)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _measure_rows(x, ref, cmd, y):  # pragma: no cover - compiled
+    """y = [V − V₀, q − q₀, (θ − α) − γ₀, γ_cmd] of every row (ref = (V₀, q₀, γ₀))."""
+    v0, q0, g0 = ref
+    for r in range(x.shape[0]):
+        y[r, 0] = x[r, 0] - v0
+        y[r, 1] = x[r, 2] - q0
+        y[r, 2] = (x[r, 3] - x[r, 1]) - g0
+        y[r, 3] = cmd
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _implicit_pass(idx, w, A, B, C, D, n, x, r, hg, cmd, ref, delta, act, z, f):  # pragma: no cover
+    """The implicit stage of every row: measurements, the controller's stage solve
+    (:func:`_solve_stage`) and the explicit derivatives (:func:`_explicit_rows`) at its
+    output, ``_CHUNK`` rows at a time so that a chunk's data stays in cache. ``act`` =
+    (throttle₀, δe₀, a, rate, x_cg, model code)."""
+    Q = x.shape[0]
+    y = np.empty((Q, 4))
+    u = np.empty((Q, 2))
+    thr0, de0, a, rate, xcg, model = act
+    for c0 in range(0, Q, _CHUNK):
+        c1 = min(Q, c0 + _CHUNK)
+        _measure_rows(x[c0:c1], ref, cmd, y[c0:c1])
+        _solve_stage(idx[c0:c1], w[c0:c1], A, B, C, D, n, y[c0:c1], r[c0:c1], hg, z[c0:c1],
+                     u[c0:c1])
+        _explicit_rows(x[c0:c1], u[c0:c1], delta[c0:c1], thr0, de0, a, rate, xcg, model,
+                       f[c0:c1])
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _explicit_pass(idx, w, A, B, C, D, n, x, zk, cmd, ref, delta, act, fz, f):  # pragma: no cover
+    """The explicit (first) stage of every row: measurements, the controller's derivatives
+    and output (:func:`_rhs_stage`) and the explicit derivatives, chunk by chunk."""
+    Q = x.shape[0]
+    y = np.empty((Q, 4))
+    u = np.empty((Q, 2))
+    thr0, de0, a, rate, xcg, model = act
+    for c0 in range(0, Q, _CHUNK):
+        c1 = min(Q, c0 + _CHUNK)
+        _measure_rows(x[c0:c1], ref, cmd, y[c0:c1])
+        _rhs_stage(idx[c0:c1], w[c0:c1], A, B, C, D, n, zk[c0:c1], y[c0:c1], fz[c0:c1],
+                   u[c0:c1])
+        _explicit_rows(x[c0:c1], u[c0:c1], delta[c0:c1], thr0, de0, a, rate, xcg, model,
+                       f[c0:c1])
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _output_pass(idx, w, C, D, n, x, zk, cmd, ref, u):  # pragma: no cover - compiled
+    """u = C(w) zk + D(w) y of every row, y measured from x."""
+    y = np.empty((x.shape[0], 4))
+    _measure_rows(x, ref, cmd, y)
+    _output(idx, w, C, D, n, zk, y, u)
 
 
 def _limit(v: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
@@ -419,6 +546,10 @@ class ClosedLoop:
         self.xcg = xcg
         self.model = aero.check_model(model)
         self.rate = elevator_rate_limit
+        self._ref = (float(self.x0[0]), float(self.x0[2]), float(self.gamma0))
+        self._act = (float(op.throttle), float(op.elevator), float(self.a),
+                     np.inf if elevator_rate_limit is None else float(elevator_rate_limit),
+                     float(xcg), MODEL_CODES[self.model])
         self.select(np.arange(self.starts[-1]))
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -445,10 +576,7 @@ class ClosedLoop:
     def measure(self, x: np.ndarray, cmd: float) -> np.ndarray:
         """Measurements y (ft/s, rad/s, rad, rad) of the weighted plant, shape (N, 4)."""
         y = np.empty((x.shape[0], 4))
-        y[:, 0] = x[:, 0] - self.x0[0]
-        y[:, 1] = x[:, 2] - self.x0[2]
-        y[:, 2] = (x[:, 3] - x[:, 1]) - self.gamma0
-        y[:, 3] = cmd
+        _measure_rows(x, self._ref, float(cmd), y)
         return y
 
     def actuation(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -469,14 +597,6 @@ class ClosedLoop:
         self.hull_exits[rows] |= out
         return idx, w
 
-    def _explicit(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Airframe, engine and actuator derivatives, shape (N, 7) (one compiled pass)."""
-        f = np.empty_like(x)
-        rate = np.inf if self.rate is None else float(self.rate)
-        _explicit_rows(x, u, self.delta, float(self.op.throttle), float(self.op.elevator),
-                       float(self.a), rate, float(self.xcg), MODEL_CODES[self.model], f)
-        return f
-
     def _columns(self, arr: np.ndarray, rows: slice, nk: int) -> np.ndarray:
         """The first nk columns of ``arr[rows]``, contiguous (a view when nk is the width)."""
         return arr[rows] if nk == arr.shape[1] else np.ascontiguousarray(arr[rows, :nk])
@@ -485,44 +605,43 @@ class ClosedLoop:
 
     def output(self, x: np.ndarray, z: np.ndarray, cmd: float) -> np.ndarray:
         """Controller output u = C_k x_k + D_k y, shape (N, 2) (deviation from the trim)."""
-        y = self.measure(x, cmd)
         u = np.empty((x.shape[0], 2))
         for c, rows in self.groups:
             idx, w = self._weights(c, x, rows)
             _, _, C, D = self.data[c]
             nk = self.orders[c]
-            _output(idx, w, C, D, nk, self._columns(z, rows, nk), y[rows], u[rows])
+            _output_pass(idx, w, C, D, nk, x[rows], self._columns(z, rows, nk), float(cmd),
+                         self._ref, u[rows])
         return u
 
     def explicit_stage(self, t: float, x: np.ndarray, z: np.ndarray, cmd: float):
         """Both derivatives at known states (the first stage of a step)."""
-        y = self.measure(x, cmd)
         fz = np.zeros_like(z)  # padding columns of lower-order controllers stay zero
-        u = np.empty((x.shape[0], 2))
+        f = np.empty_like(x)
         for c, rows in self.groups:
             idx, w = self._weights(c, x, rows)
             nk = self.orders[c]
             fc = fz[rows] if nk == z.shape[1] else np.empty((idx.shape[0], nk))
-            _rhs_stage(idx, w, *self.data[c], nk, self._columns(z, rows, nk), y[rows], fc,
-                       u[rows])
+            _explicit_pass(idx, w, *self.data[c], nk, x[rows], self._columns(z, rows, nk),
+                           float(cmd), self._ref, self.delta[rows], self._act, fc, f[rows])
             if nk != z.shape[1]:
                 fz[rows, :nk] = fc
-        return self._explicit(x, u), fz
+        return f, fz
 
     def implicit_stage(self, t: float, x: np.ndarray, r: np.ndarray, hg: float, cmd: float):
         """Controller states solving the stage equation, and the explicit derivatives."""
-        y = self.measure(x, cmd)
         z = np.zeros_like(r)
-        u = np.empty((x.shape[0], 2))
+        f = np.empty_like(x)
         for c, rows in self.groups:
             idx, w = self._weights(c, x, rows)
             nk = self.orders[c]
             zc = z[rows] if nk == r.shape[1] else np.empty((idx.shape[0], nk))
-            _solve_stage(idx, w, *self.data[c], nk, y[rows], self._columns(r, rows, nk), hg,
-                         zc, u[rows])
+            _implicit_pass(idx, w, *self.data[c], nk, x[rows], self._columns(r, rows, nk),
+                           float(hg), float(cmd), self._ref, self.delta[rows], self._act, zc,
+                           f[rows])
             if nk != r.shape[1]:
                 z[rows, :nk] = zc
-        return z, self._explicit(x, u)
+        return z, f
 
     def rhs(self, state: np.ndarray, cmd: float) -> np.ndarray:
         """Derivative of one sample's ``[x (7), x_k]`` (for :func:`scipy.integrate.solve_ivp`)."""

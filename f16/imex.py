@@ -205,7 +205,8 @@ class IMEXRungeKutta:
             _stage_value(x, h, AE[i, :i], fx, xi)
             _stage_value(z, h, AI[i, :i], fz, r)
             zi, fx[i] = self.problem.implicit_stage(t + c[i] * h, xi, r, hg, *args)
-            fz[i] = (zi - r) / hg
+            np.subtract(zi, r, out=fz[i])
+            np.divide(fz[i], hg, out=fz[i])
         x1 = np.empty_like(x)
         _stage_value(x, h, tab.b, fx, x1)
         return x1, zi  # stiffly accurate: the last stage is the new z
@@ -220,8 +221,17 @@ def _stage_value(base, h, a, f, out) -> None:
 
 @numba.njit(cache=True)
 def _stage_sum(base, h, a, f, out):  # pragma: no cover - compiled
-    for k in range(base.size):
-        acc = a[0] * f[0, k]
-        for j in range(1, a.size):
-            acc = acc + a[j] * f[j, k]
-        out[k] = base[k] + h * acc
+    """out[k] = base[k] + h (a_0 f[0, k] + a_1 f[1, k] + …), summed in the order of j; the
+    loops run over k innermost (vectorised), each element's operations are the same."""
+    n = base.size
+    a0 = a[0]
+    f0 = f[0]
+    for k in range(n):
+        out[k] = a0 * f0[k]
+    for j in range(1, a.size):
+        aj = a[j]
+        fj = f[j]
+        for k in range(n):
+            out[k] = out[k] + aj * fj[k]
+    for k in range(n):
+        out[k] = base[k] + h * out[k]

@@ -170,13 +170,14 @@ def _power_rate(p, thtl):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, error_model="numpy")
-def plant_row(x, u, d, xcg, morelli, out):  # pragma: no cover - compiled
-    """``out[:6] = f16.state_derivative(x[:6], u[:2], delta=d, xcg=xcg, model)`` for one row.
+def plant_row(x, thtl, de, d, r, xcg, morelli, out):  # pragma: no cover - compiled
+    """``out[r, :6] = f16.state_derivative(x[r, :6], [thtl, de], delta=d[r], xcg, model)``.
 
-    ``d``: the factors in the order of :data:`f16.UNCERTAIN_COEFFICIENTS`.
+    ``x`` (Q, ≥ 6) states, ``thtl`` [-] and ``de`` [deg] the inputs of row r, ``d`` (Q, p)
+    factors in the order of :data:`f16.UNCERTAIN_COEFFICIENTS`, ``out`` (Q, ≥ 6); rows are
+    indexed rather than sliced (a view per row costs as much as a table look-up).
     """
-    V, alpha, q, theta, pw, h = x[0], x[1], x[2], x[3], x[4], x[5]
-    thtl, de = u[0], u[1]
+    V, alpha, q, theta, pw, h = x[r, 0], x[r, 1], x[r, 2], x[r, 3], x[r, 4], x[r, 5]
     # atmosphere
     tfac = 1.0 - 0.703e-5 * h
     temp = 390.0 if h >= 35000.0 else 519.0 * tfac
@@ -186,36 +187,36 @@ def plant_row(x, u, d, xcg, morelli, out):  # pragma: no cover - compiled
     qhat = q * CBAR / (2.0 * V)
     # aerodynamics
     cx0, cz0, cm0s, cxq, czq, cmq = _static(alpha, de, morelli)
-    cx = (1 + d[_KX]) * cx0 + (1 + d[_KXQ]) * cxq * qhat
-    cz = (1 + d[_KZ]) * cz0 + (1 + d[_KZQ]) * czq * qhat
-    cm0 = (1 + d[_KM]) * cm0s
-    de_factor = d[_KE]
+    cx = (1 + d[r, _KX]) * cx0 + (1 + d[r, _KXQ]) * cxq * qhat
+    cz = (1 + d[r, _KZ]) * cz0 + (1 + d[r, _KZQ]) * czq * qhat
+    cm0 = (1 + d[r, _KM]) * cm0s
+    de_factor = d[r, _KE]
     if de_factor != 0.0:
         ex0, ez0, em0, _, _, _ = _static(alpha, 0.0, morelli)
         cx = cx + de_factor * (cx0 - ex0)
         cz = cz + de_factor * (cz0 - ez0)
         cm0 = cm0 + de_factor * (cm0s - em0)
-    cm = cm0 + (1 + d[_KMQ]) * cmq * qhat + cz * (_XCG_REF - xcg)
-    thrust = _thrust(pw, h, mach) * (1 + d[_KT])
+    cm = cm0 + (1 + d[r, _KMQ]) * cmq * qhat + cz * (_XCG_REF - xcg)
+    thrust = _thrust(pw, h, mach) * (1 + d[r, _KT])
     # equations of motion
-    mass = MASS * (1 + d[_KMASS])
-    iyy = IYY * (1 + d[_KIYY])
+    mass = MASS * (1 + d[r, _KMASS])
+    iyy = IYY * (1 + d[r, _KIYY])
     ca, sa = np.cos(alpha), np.sin(alpha)
     st, ct = np.sin(theta), np.cos(theta)
     Uv, Wv = V * ca, V * sa
     qs = qbar * S
     udot = -q * Wv - G * st + (qs * cx + thrust) / mass
     wdot = q * Uv + G * ct + qs * cz / mass
-    out[0] = (Uv * udot + Wv * wdot) / V
-    out[1] = (Uv * wdot - Wv * udot) / (V * V)
-    out[2] = qs * CBAR * cm / iyy
-    out[3] = q
-    out[4] = _power_rate(pw, thtl)
-    out[5] = V * np.sin(theta - alpha)
+    out[r, 0] = (Uv * udot + Wv * wdot) / V
+    out[r, 1] = (Uv * wdot - Wv * udot) / (V * V)
+    out[r, 2] = qs * CBAR * cm / iyy
+    out[r, 3] = q
+    out[r, 4] = _power_rate(pw, thtl)
+    out[r, 5] = V * np.sin(theta - alpha)
 
 
 @numba.njit(cache=True, error_model="numpy")
 def plant_rows(x, u, d, xcg, morelli, out):  # pragma: no cover - compiled
     """:func:`plant_row` for every row: x (Q, ≥ 6), u (Q, 2), d (Q, p), out (Q, ≥ 6)."""
     for r in range(x.shape[0]):
-        plant_row(x[r], u[r], d[r], xcg, morelli, out[r])
+        plant_row(x, u[r, 0], u[r, 1], d, r, xcg, morelli, out)

@@ -464,7 +464,9 @@ def _run_batch(spec: _Campaign, delta: np.ndarray, progress: bool = False) -> di
                 record(n // re, cmd)
             if active.size == 0:
                 continue
-            x1, z1 = solver.step(t, x[active], z[active], h, cmd)
+            every = active.size == R
+            x1, z1 = solver.step(t, x if every else x[active], z if every else z[active], h,
+                                 cmd)
             out["clipped"][n // re, active] |= loop.hull_exits
             ok = (
                 np.all(np.isfinite(x1), axis=1)
@@ -473,6 +475,9 @@ def _run_batch(spec: _Campaign, delta: np.ndarray, progress: bool = False) -> di
                 & (x1[:, 1] <= hi_a)
                 & (x1[:, 0] >= spec.v_min)
             )
+            if every and ok.all():  # the usual step: every sample advances (new arrays)
+                x, z = x1, z1
+                continue
             x[active[ok]], z[active[ok]] = x1[ok], z1[ok]
             if not ok.all():
                 _depart(out, active[~ok], x1[~ok, :_N_STATE], t + h, lo_a, hi_a, spec.v_min)

@@ -4,21 +4,18 @@ The campaigns integrate the plant through :func:`f16.plant_kernel.plant_rows`; t
 :func:`f16.state_derivative` is the public reference. They must agree on any state, input and
 uncertainty factors of the envelope (both aerodynamic models, every factor, the elevator
 factor on and off, the extrapolated table cells, above 35,000 ft, both engine regimes), and a
-whole campaign run with the NumPy plant must give the campaign's numbers.
+whole campaign through them matches the NumPy loop (tests/f16/test_simulate_reference.py).
 """
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from f16 import UNCERTAIN_COEFFICIENTS, XCG_STUDY, state_derivative
-from f16.closedloop import ClosedLoop
 from f16.dynamics import ELEVATOR_LIMITS_DEG, THROTTLE_LIMITS
 from f16.plant_kernel import MODEL_CODES, plant_rows
-from f16.simulate import Doublet, simulate
 from f16.uncertainty import BOUNDS
 
 
@@ -76,40 +73,3 @@ def test_plant_rows_at_the_table_nodes_and_departed_rows():
     out = np.empty((3, 6))
     plant_rows(bad, u[:3], d[:3], XCG_STUDY, 0, out)
     assert not np.isfinite(out[:, :3]).all(axis=1).any()
-
-
-def _numpy_explicit(self, x, u):
-    """ClosedLoop._explicit with the NumPy plant (the path before the compiled kernel)."""
-    thr, cmd = self.actuation(u)
-    xa = x[:, 6]
-    inputs = np.column_stack([thr, np.minimum(np.maximum(xa, ELEVATOR_LIMITS_DEG[0]),
-                                              ELEVATOR_LIMITS_DEG[1])])
-    f = np.empty_like(x)
-    f[:, :6] = state_derivative(x[:, :6], inputs, delta=self.delta, xcg=self.xcg,
-                                model=self.model)
-    dxa = self.a * (cmd - xa)
-    if self.rate is not None:
-        dxa = np.minimum(np.maximum(dxa, -self.rate), self.rate)
-    f[:, 6] = dxa
-    return f
-
-
-@pytest.mark.parametrize("model", ["tables", "morelli"])
-def test_campaign_equals_the_numpy_plant(hand_controller, monkeypatch, model):
-    """A short campaign (several uncertain factors, a rate limit, one departing sample)
-    through the compiled plant against the same campaign through f16.state_derivative."""
-    k = hand_controller()
-    d = Doublet(amplitude_deg=3.0, start=0.5, width=1.0, duration=3.0)
-    delta = {"Cmq": [0.5, -60.0, -0.8, 0.2], "Cm": [0.1, 0.0, -0.2, 0.2],
-             "thrust": [0.05, 0.0, -0.1, 0.1], "mass": [0.1, 0.0, -0.1, 0.15],
-             "elevator": [0.0, 0.0, 0.25, -0.25]}
-    kw = dict(delta=delta, doublet=d, model=model, elevator_rate_limit=60.0)
-    got = simulate(k, **kw)
-    monkeypatch.setattr(ClosedLoop, "_explicit", _numpy_explicit)
-    ref = simulate(k, **kw)
-    assert got.departed.tolist() == ref.departed.tolist() == [False, True, False, False]
-    np.testing.assert_array_equal(got.clipped, ref.clipped)
-    for name in ("states", "inputs", "elevator_command", "controller_output"):
-        g, r = getattr(got, name), getattr(ref, name)
-        scale = np.maximum(np.ptp(r, axis=0), np.abs(r).max(axis=0))
-        assert np.max(np.abs(g - r) / np.where(scale > 0, scale, 1.0)) <= 1e-10, name

@@ -31,11 +31,12 @@ from robustlmi.lpv import LPVController
 
 
 def reference_simulate(controller, cmq, *, doublet, op, dt=0.01, xcg=0.30, model="tables",
-                       v_min=80.0, solve=np.linalg.solve) -> dict:
+                       v_min=80.0, solve=np.linalg.solve, delta=None) -> dict:
+    """``delta``: factors (N, len(UNCERTAIN_COEFFICIENTS)) instead of the Cmq factors."""
     AE, AI, b = ARK436L2SA.explicit, ARK436L2SA.implicit, ARK436L2SA.b
     g = 0.25
     D = getattr(controller, "D", None)
-    cmq = np.asarray(cmq, dtype=float)
+    cmq = np.asarray(cmq if delta is None else delta[:, 0], dtype=float)
     N, nk, h = cmq.size, controller.n_k, float(dt)
     a_act = Weights().actuator_bandwidth
     x0s, gamma0 = op.x, op.theta - op.alpha
@@ -70,8 +71,9 @@ def reference_simulate(controller, cmq, *, doublet, op, dt=0.01, xcg=0.30, model
         dx = state_derivative(xp, np.stack([thr, de], axis=1), delta=dl, xcg=xcg, model=model)
         return dx, a_act * (cmd - xa)
 
-    delta = np.zeros((N, len(aero.COEFFICIENTS)))
-    delta[:, aero.COEFFICIENTS.index("Cmq")] = cmq
+    if delta is None:
+        delta = np.zeros((N, len(aero.COEFFICIENTS)))
+        delta[:, aero.COEFFICIENTS.index("Cmq")] = cmq
     xp = np.tile(op.x, (N, 1))
     xa = np.full(N, op.elevator)
     xk = np.zeros((N, nk))
@@ -294,3 +296,22 @@ def test_design_controllers_match_the_unoptimised_loop(design_controllers, op, n
     floor = _deviation(reference_simulate(k, cmq, doublet=d, op=op, solve=_scaled_solve), ref)
     devs = _compare(got, ref, floor)
     print(name, "deviation", devs, "floor", floor)
+
+
+@pytest.mark.parametrize("model", ["tables", "morelli"])
+def test_several_coefficients_same_as_the_unoptimised_loop(hand_controller, model):
+    """A short campaign with five uncertain factors (one sample departs) through the compiled
+    plant and stage kernels against the NumPy loop with f16.state_derivative: flags equal,
+    trajectories to 1e-10 of each quantity's range."""
+    op_m = trim(180.0, np.radians(30.0), xcg=XCG_STUDY, model=model)
+    k = hand_controller()
+    d = Doublet(amplitude_deg=3.0, start=0.5, width=1.0, duration=3.0)
+    delta = {"Cmq": [0.5, -60.0, -0.8, 0.2], "Cm": [0.1, 0.0, -0.2, 0.2],
+             "thrust": [0.05, 0.0, -0.1, 0.1], "mass": [0.1, 0.0, -0.1, 0.15],
+             "elevator": [0.0, 0.0, 0.25, -0.25]}
+    got = simulate(k, delta=delta, doublet=d, trim_point=op_m, model=model)
+    ref = reference_simulate(k, None, doublet=d, op=op_m, model=model, delta=got.delta)
+    assert got.departed.tolist() == [False, True, False, False]
+    assert np.abs(got.delta).sum(axis=0).astype(bool).sum() == 5
+    devs = _compare(got, ref, floor={key: 0.25e-10 for key in _KEYS})
+    print(model, devs)
