@@ -72,6 +72,19 @@ def kappa(l, eps, delta):
 
 
 @numba.njit(cache=True)
+def stop_code(run, kap, l, l_bar, k, max_iter):
+    """The stopping rule after an iteration: case 1 (``run ≥ κ(l)``), case 2 (``l ≥ l̄``), the
+    iteration cap (``max_iter > 0``), else ``CONTINUE``; shared by both randomized kernels."""
+    if run >= kap:
+        return FEASIBLE
+    if l >= l_bar:
+        return NO_SOLUTION
+    if max_iter > 0 and k >= max_iter:
+        return MAX_ITER
+    return CONTINUE
+
+
+@numba.njit(cache=True)
 def fill_h(xt, fill, H):
     """H = W·xt, xt = (1, x), with W's non-empty rows grouped by their number of entries.
 
@@ -381,12 +394,7 @@ def run_batch(phis, data, fill, xt, Q, H, vbuf, ints, floats, hist_lam, hist_upd
                 code = NONFINITE_X
                 break
             fill_h(xt, fill, H)
-        if run >= kap:
-            code = FEASIBLE
-        elif l >= l_bar:
-            code = NO_SOLUTION
-        elif max_iter > 0 and k >= max_iter:
-            code = MAX_ITER
+        code = stop_code(run, kap, l, l_bar, k, max_iter)
         if code != CONTINUE or single:
             break
     ints[K], ints[L], ints[RUN], ints[KAPPA], ints[POS] = k, l, run, kap, pos
@@ -458,12 +466,7 @@ def run_gradient_batch(phis, data, fill, xt, H, vbuf, ints, floats, hist_lam, hi
                 code = NONFINITE_X
                 break
             fill_h(xt, fill, H)
-        if run >= kap:
-            code = FEASIBLE
-        elif l >= l_bar:
-            code = NO_SOLUTION
-        elif max_iter > 0 and k >= max_iter:
-            code = MAX_ITER
+        code = stop_code(run, kap, l, l_bar, k, max_iter)
         if code != CONTINUE or single:
             break
     ints[K], ints[L], ints[RUN], ints[KAPPA], ints[POS] = k, l, run, kap, pos
