@@ -5,8 +5,10 @@ matrix P built from (R, S) and the controller (16)-(18) built from the *nominal*
 fixed controller and P, (20) at grid point j is ``F0_j + Δ·E_j`` with one uncertain scalar Δ
 (Cmq), so the set of Δ where it holds is an interval, known in closed form: with
 ``μ_min ≤ … ≤ μ_max`` the eigenvalues of ``(−F0_j)^{-1/2} E_j (−F0_j)^{-1/2}``, (20) holds
-exactly for ``1/μ_min < Δ < 1/μ_max``.  :func:`p20_investigation` reports this exact P(20)
-beside the Monte Carlo one of :func:`robustlmi.lpv.probability_lmi20`, and measures
+exactly for ``1/μ_min < Δ < 1/μ_max`` (computed as the roots of the convex λ_max(F0 + ΔE),
+which keeps the digits the pencil loses when the controller state is badly scaled).
+:func:`p20_investigation` reports this exact P(20) beside the Monte Carlo one of
+:func:`robustlmi.lpv.probability_lmi20`, and measures
 
 * how far inside the robust set of (13)-(15) each answer lies (λ̄ on a sample and at the
   vertices Δ = ±1, block by block, and the coupling spectrum eig(RS) − 1);
@@ -31,6 +33,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+from scipy.optimize import brentq
 from threadpoolctl import threadpool_limits
 
 import robustlmi as rl
@@ -126,12 +129,28 @@ def _intervals(aff: rl.AffineLMI) -> dict[str, Any]:
         mu = np.linalg.eigvalsh(W.T @ E @ W)
         mu_min.append(float(mu[0]))
         mu_max.append(float(mu[-1]))
-        high.append(min(1.0, 1.0 / mu[-1]) if mu[-1] > 0 else 1.0)
-        low.append(max(-1.0, 1.0 / mu[0]) if mu[0] < 0 else -1.0)
+        high.append(_endpoint(F0, E, 1.0))
+        low.append(_endpoint(F0, E, -1.0))
     low, high = np.array(low), np.array(high)
     p = max(0.0, float(np.min(high) - np.max(low))) / 2.0
     return {"low": low, "high": high, "mu_min": np.array(mu_min), "mu_max": np.array(mu_max),
             "p": p}
+
+
+def _endpoint(F0: np.ndarray, E: np.ndarray, end: float) -> float:
+    """Where (20) stops holding between Δ = 0 and Δ = ``end`` (±1), or ``end`` if it holds there.
+
+    λ_max(F0 + ΔE) is convex in Δ and negative at 0, so it has at most one root on each side;
+    it is found on the eigenvalue function itself (the quantity the Monte Carlo tests). The
+    pencil's 1/μ gives the same root in exact arithmetic, but (−F0)^{-1/2} loses digits when
+    the controller's state is badly scaled (the factorisation row with 10⁻³…10³ moved the
+    interval by 2·10⁻³ against its own Monte Carlo count)."""
+    def lam(d: float) -> float:
+        return float(np.linalg.eigvalsh(F0 + d * E)[-1])
+
+    if lam(end) < 0:
+        return end
+    return float(brentq(lam, 0.0, end, xtol=1e-14, rtol=4 * np.finfo(float).eps))
 
 
 def _rank_one_gains(gp: GriddedPlant, aff: rl.AffineLMI, P: np.ndarray):

@@ -325,9 +325,11 @@ optimum is violated by ~10⁻⁸ after undoing the state scaling, so the nominal
 every sample for a numerical reason; 10⁻⁶ keeps it strictly feasible at a cost of 10⁻⁵ in γ*."""
 
 
-NOMINAL_SOLVER_OPTIONS = {"tol_gap_abs": 1e-8, "tol_gap_rel": 1e-8, "tol_feas": 1e-8}
-"""Clarabel tolerances of the nominal SDP: at robustlmi.lpv's 1e-9 Clarabel reports
-``optimal_inaccurate`` on this plant with the same γ* to 16 digits; at 1e-8 it certifies it."""
+NOMINAL_SOLVER_OPTIONS = {"tol_gap_abs": 3e-8, "tol_gap_rel": 3e-8, "tol_feas": 3e-8}
+"""Clarabel tolerances of the nominal SDP. Clarabel's progress on this plant stalls with the
+gaps between 1e-8 and 3e-8: at robustlmi.lpv's 1e-9, and with Clarabel 0.11.1 also at 1e-8, it
+then reports ``optimal_inaccurate``; at 3e-8 it certifies the same iterate (R, S and γ* equal
+bit for bit to the 1e-8 run's)."""
 
 
 VERTEX_SOLVER_OPTIONS = {**NOMINAL_SOLVER_OPTIONS, "tol_gap_rel": 1e-5}

@@ -12,10 +12,10 @@ import pytest
 import robustlmi as rl
 from f16 import ReproduceConfig, lpv_model, weighted_lpv_plant
 from f16.p20 import P20Settings, lmi20_interval, p20_investigation, render_markdown
+from f16.reproduce import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
 from f16.stages import StageStore
 
-MARGIN = 1e-6  # the reproduction's nominal-SDP margin and tolerances
-OPTIONS = {"tol_gap_abs": 1e-8, "tol_gap_rel": 1e-8, "tol_feas": 1e-8}
+MARGIN, OPTIONS = NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS  # the reproduction's nominal SDP
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +86,8 @@ def test_factorisation_of_i_minus_rs_does_not_change_p20(result):
     assert len(rows) == 3
     assert len({r["p20"] for r in rows}) == 1
     for r in rows:
-        assert r["p20_exact"] == pytest.approx(rows[0]["p20_exact"], abs=2e-3)
+        # the realisations differ by rounding (σ_min(I − RS) ≈ 2e-3): 2e-9 measured
+        assert r["p20_exact"] == pytest.approx(rows[0]["p20_exact"], abs=1e-8)
     assert rows[0]["p20"] == result["answers"]["ellipsoid"]["p20"]
 
 
