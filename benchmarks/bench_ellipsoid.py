@@ -43,19 +43,18 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import io
 import json
 import math
 import os
 import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 import warnings
 from pathlib import Path
 
 import numpy as np
+from git_package import package_at
 from machine_info import machine
 
 import robustlmi as rl
@@ -77,29 +76,10 @@ def build_problem(seed: int, gamma_factor: float) -> tuple[rl.RobustLMI, rl.Affi
 
 
 def library_at(commit: str = OLD_COMMIT):
-    """Import the ``robustlmi`` package of ``commit`` as ``robustlmi_<commit>``.
-
-    It is unpacked from the repository's git history (``git archive``) into a temporary
-    folder; its modules import each other relatively, so the renamed package is
-    self-contained.
-    """
-    name = f"robustlmi_{commit}"
-    root = Path(tempfile.gettempdir()) / f"robustlmi-bench-{commit}"
-    if not (root / name / "__init__.py").exists():
-        try:
-            data = subprocess.run(["git", "-C", str(REPO), "archive", commit, "robustlmi"],
-                                  capture_output=True, check=True).stdout
-        except (OSError, subprocess.CalledProcessError) as exc:
-            raise SystemExit(f"bench_ellipsoid: cannot read commit {commit} from git ({exc}); "
-                             "run from a clone with its history") from exc
-        tmp = Path(tempfile.mkdtemp(dir=tempfile.gettempdir()))
-        with tarfile.open(fileobj=io.BytesIO(data)) as tar:
-            tar.extractall(tmp, filter="data")
-        root.mkdir(parents=True, exist_ok=True)
-        (tmp / "robustlmi").replace(root / name)
-    if str(root) not in sys.path:
-        sys.path.insert(0, str(root))
-    return importlib.import_module(name)
+    """Import the ``robustlmi`` package of ``commit`` as ``robustlmi_<commit>``
+    (:func:`git_package.package_at`: unpacked from the repository's git history; its modules
+    import each other relatively, so the renamed package is self-contained)."""
+    return package_at("robustlmi", commit)
 
 
 # ------------------------------------------------------------------- references

@@ -17,16 +17,19 @@ Then, in one run, on the default 20-s, ±10° doublet (fixed step 0.01 s):
 3. a loop of per-sample ``solve_ivp`` runs (LSODA, rtol 1e-6, atol 1e-9) of the same
    right-hand side, timed on ``--loop-samples`` samples per controller and extrapolated
    linearly (each run is independent), with its agreement;
-4. a ``--big``-sample campaign of the robust controller, recorded every 0.1 s: serial (one
-   batch) and on a ``ProcessPoolExecutor`` of ``--workers`` processes (4 chunks), with the
-   time the plant's right-hand side (``f16.state_derivative``) takes in it, measured by
-   timing every call in a shorter run.
+4. a ``--big``-sample campaign of the robust controller, recorded every 0.1 s, serial: this
+   code against the previous path — ``f16`` at commit ``--old`` (default f45785e, before the
+   compiled plant and the fused stage kernels), unpacked from git history and run in the same
+   process (:mod:`git_package`) — wall and CPU seconds, their ratio and the largest deviation
+   between the two; with ``--workers N`` also on a ``ProcessPoolExecutor`` (4 chunks);
+5. the plant's right-hand side alone on the campaign's final states: the compiled kernel
+   (:func:`f16.plant_kernel.plant_rows`) against :func:`f16.state_derivative`, per row.
 
 Prints everything, writes ``benchmarks/results/bench_simulation.json`` and, with
 ``--figure PATH``, Figure 2.
 
 Run: ``python benchmarks/bench_simulation.py [--samples 100] [--loop-samples 3] [--big 10000]
-[--workers 2] [--figure fig2.png]``; ``--quick`` for a smoke run (≈ 1 min).
+[--old f45785e] [--workers 0] [--figure fig2.png]``; ``--quick`` for a smoke run (≈ 2 min).
 """
 
 from __future__ import annotations
@@ -44,13 +47,15 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from git_package import package_at
 from machine_info import machine
 
 import robustlmi as rl
-from f16 import closedloop
+from f16 import UNCERTAIN_COEFFICIENTS, state_derivative
 from f16.command import Doublet
 from f16.interconnection import weighted_lpv_plant
 from f16.metrics import doublet_metrics, summarize
+from f16.plant_kernel import MODEL_CODES, plant_rows
 from f16.plots import plot_doublet_responses
 from f16.reproduce import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
 from f16.simulate import simulate, simulate_controllers, simulate_solve_ivp
@@ -111,23 +116,27 @@ def cold_compile_seconds() -> float:
     return float(run.stdout.strip().splitlines()[-1])
 
 
-def plant_share(controller, cmq, doublet) -> tuple[float, float]:
-    """(seconds in f16.state_derivative, total seconds) of one run, every call timed."""
-    original = closedloop.state_derivative
-    spent = [0.0]
+def _timed_cpu(fn, *args, **kwargs):
+    """(result, wall seconds, CPU seconds of this process)."""
+    t, c = time.perf_counter(), time.process_time()
+    out = fn(*args, **kwargs)
+    return out, time.perf_counter() - t, time.process_time() - c
 
-    def timed(*args, **kwargs):
-        t = time.perf_counter()
-        out = original(*args, **kwargs)
-        spent[0] += time.perf_counter() - t
-        return out
 
-    closedloop.state_derivative = timed
-    try:
-        _, total = _timed(simulate, controller, cmq=cmq, doublet=doublet, record_every=10)
-    finally:
-        closedloop.state_derivative = original
-    return spent[0], total
+def plant_per_row(x: np.ndarray, u: np.ndarray, repeats: int = 5) -> dict:
+    """Best-of-``repeats`` time per row [ns] of the compiled plant and of the NumPy one."""
+    d = np.zeros((x.shape[0], len(UNCERTAIN_COEFFICIENTS)))
+    d[:, UNCERTAIN_COEFFICIENTS.index("Cmq")] = np.linspace(-1, 1, x.shape[0])
+    out = np.empty((x.shape[0], 6))
+    best = {"compiled_ns": np.inf, "numpy_ns": np.inf}
+    for _ in range(repeats):
+        _, t = _timed(plant_rows, x, u, d, 0.30, MODEL_CODES["tables"], out)
+        best["compiled_ns"] = min(best["compiled_ns"], t / x.shape[0] * 1e9)
+        ref, t = _timed(state_derivative, x, u, delta=d, xcg=0.30)
+        best["numpy_ns"] = min(best["numpy_ns"], t / x.shape[0] * 1e9)
+    best["max_rel_difference"] = float(np.max(np.abs(out - ref) / np.maximum(np.abs(ref),
+                                                                              1e-300)))
+    return best
 
 
 def main(argv=None) -> None:
@@ -135,16 +144,19 @@ def main(argv=None) -> None:
     ap.add_argument("--samples", type=int, default=100)
     ap.add_argument("--loop-samples", type=int, default=3)
     ap.add_argument("--big", type=int, default=10_000)
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=0,
+                    help="also run the big campaign on N processes (0: skip)")
+    ap.add_argument("--old", default="f45785e",
+                    help="commit of the previous path for the big campaign")
     ap.add_argument("--seed", type=int, default=2024)
     ap.add_argument("--no-cold", action="store_true", help="skip the cold-compile measurement")
-    ap.add_argument("--quick", action="store_true", help="20 samples, 1 loop sample, big 500")
+    ap.add_argument("--quick", action="store_true", help="20 samples, 1 loop sample, big 1000")
     ap.add_argument("--figure", default=None)
     ap.add_argument("--json", type=Path,
                     default=Path(__file__).parent / "results" / "bench_simulation.json")
     args = ap.parse_args(argv)
     if args.quick:
-        args.samples, args.loop_samples, args.big = 20, 1, 500
+        args.samples, args.loop_samples, args.big = 20, 1, 1000
     res: dict = {"machine": machine(), "load_average_start": os.getloadavg()}
 
     g_star, gamma, ctrls = build_controllers()
@@ -168,11 +180,8 @@ def main(argv=None) -> None:
     ref_mod = _reference_module()
     _, res["one_sample_reference_s"] = _timed(ref_mod.reference_simulate, k, [0.3], doublet=d,
                                               op=op)
-    spent, total = plant_share(k, [0.3], d)
-    res["one_sample_plant"] = {"state_derivative_s": spent, "total_s": total}
     print(f"fixed cost: 1 step {res['one_step_s']:.2f} s; 1 sample × 20 s "
-          f"{res['one_sample_s']:.2f} s (unoptimised loop {res['one_sample_reference_s']:.2f} s); "
-          f"of a 1-sample run, f16.state_derivative takes {spent:.2f} s of {total:.2f} s")
+          f"{res['one_sample_s']:.2f} s (unoptimised loop {res['one_sample_reference_s']:.2f} s)")
 
     # 2. the campaign: one batch, separate calls, the unoptimised loop --------------------
     results, res["batch_s"] = _timed(simulate_controllers, list(ctrls.values()), cmq=cmq)
@@ -214,22 +223,50 @@ def main(argv=None) -> None:
     res["solve_ivp_ratio"] = loop_total / res["batch_s"]
     print(f"ratio solve_ivp loop / one batch: {res['solve_ivp_ratio']:.0f}×")
 
-    # 4. at scale ----------------------------------------------------------------------------
+    # 4. at scale: this code against the previous path, in one run ---------------------------
     big = rng.uniform(-1, 1, args.big)
-    r_big, res["big_serial_s"] = _timed(simulate, k, cmq=big, record_every=10)
-    print(f"{args.big} samples × 20 s, robust controller, serial: {res['big_serial_s']:.1f} s "
-          f"({r_big.n_departed} departed)")
-    with ProcessPoolExecutor(args.workers) as pool:
-        r_par, res["big_workers_s"] = _timed(simulate, k, cmq=big, record_every=10,
-                                             executor=pool)
-    res["big_identical"] = bool(np.array_equal(r_par.states, r_big.states))
-    print(f"same on {args.workers} processes (4 chunks): {res['big_workers_s']:.1f} s "
-          f"(identical to serial: {res['big_identical']})")
-    n_share = max(1, args.big // 10)
-    spent, total = plant_share(k, big[:n_share], d)
-    res["plant_share"] = {"samples": n_share, "state_derivative_s": spent, "total_s": total}
-    print(f"plant right-hand side in a {n_share}-sample run: {spent:.1f} s of {total:.1f} s "
-          f"({100 * spent / total:.0f} %)")
+    old = package_at("f16", args.old)
+    old_simulate = importlib.import_module(f"{old.__name__}.simulate").simulate
+    old_simulate(k, cmq=[0.0], doublet=Doublet(duration=0.1))  # its kernels compiled first
+    res["big_old_commit"] = args.old
+    res["big_load_average_before"] = os.getloadavg()
+    r_big, res["big_serial_s"], res["big_serial_cpu_s"] = _timed_cpu(simulate, k, cmq=big,
+                                                                      record_every=10)
+    r_old, res["big_old_s"], res["big_old_cpu_s"] = _timed_cpu(old_simulate, k, cmq=big,
+                                                                record_every=10)
+    res["big_load_average_after"] = os.getloadavg()
+    res["big_ratio"] = res["big_old_s"] / res["big_serial_s"]
+    res["big_cpu_ratio"] = res["big_old_cpu_s"] / res["big_serial_cpu_s"]
+    res["big_deviation_from_old"] = ref_mod._deviation(
+        {key: getattr(r_big, key) for key in ref_mod._KEYS},
+        {key: getattr(r_old, key) for key in ref_mod._KEYS})
+    res["big_flags_equal"] = bool(np.array_equal(r_big.clipped, r_old.clipped)
+                                  and np.array_equal(r_big.departed, r_old.departed))
+    print(f"{args.big} samples × 20 s, robust controller, serial (recorded every 0.1 s): "
+          f"{res['big_serial_s']:.1f} s ({res['big_serial_cpu_s']:.1f} s CPU); previous path "
+          f"(f16 at {args.old}) {res['big_old_s']:.1f} s ({res['big_old_cpu_s']:.1f} s CPU): "
+          f"**{res['big_ratio']:.2f}×** wall, {res['big_cpu_ratio']:.2f}× CPU; "
+          f"{r_big.n_departed} departed; largest deviation from the previous path "
+          f"{max(res['big_deviation_from_old'].values()):.1e} (flags equal: "
+          f"{res['big_flags_equal']}); load average {res['big_load_average_before']} → "
+          f"{res['big_load_average_after']}")
+    if args.workers:
+        with ProcessPoolExecutor(args.workers) as pool:
+            r_par, res["big_workers_s"] = _timed(simulate, k, cmq=big, record_every=10,
+                                                 executor=pool)
+        res["big_identical"] = bool(np.array_equal(r_par.states, r_big.states))
+        print(f"same on {args.workers} processes (4 chunks): {res['big_workers_s']:.1f} s "
+              f"(identical to serial: {res['big_identical']})")
+
+    # 5. the plant alone -----------------------------------------------------------------------
+    xf = r_big.states[-1]
+    uf = r_big.inputs[-1]
+    res["plant_per_row"] = plant_per_row(xf, uf)
+    p = res["plant_per_row"]
+    print(f"plant right-hand side on the {args.big} final states: compiled "
+          f"{p['compiled_ns']:.0f} ns per row, f16.state_derivative {p['numpy_ns']:.0f} ns "
+          f"({p['numpy_ns'] / p['compiled_ns']:.1f}×), largest relative difference "
+          f"{p['max_rel_difference']:.1e}")
     res["load_average_end"] = os.getloadavg()
 
     for name, r in results.items():

@@ -536,6 +536,10 @@ class ClosedLoop:
             for k in self.controllers
         ]
         self.orders = [k.n_k for k in self.controllers]
+        # controllers on the same grid share one interpolation call per stage (the weights
+        # of a row do not depend on the other rows)
+        first = self.controllers[0]
+        self.shared_grid = all(np.array_equal(k.points, first.points) for k in self.controllers)
         self.n_z = max(k.n_k for k in self.controllers)
         self.starts = np.concatenate([[0], np.cumsum(blocks)]).astype(int)
         self.delta_all = np.asarray(delta, dtype=float)
@@ -597,6 +601,14 @@ class ClosedLoop:
         self.hull_exits[rows] |= out
         return idx, w
 
+    def _stage_weights(self, x: np.ndarray):
+        """``(c, rows, idx, w)`` of every controller group at the rows' ρ (one interpolation
+        call for all groups when the controllers share their grid)."""
+        if self.shared_grid and len(self.groups) > 1:
+            idx, w = self._weights(0, x, slice(None))
+            return [(c, rows, idx[rows], w[rows]) for c, rows in self.groups]
+        return [(c, rows, *self._weights(c, x, rows)) for c, rows in self.groups]
+
     def _columns(self, arr: np.ndarray, rows: slice, nk: int) -> np.ndarray:
         """The first nk columns of ``arr[rows]``, contiguous (a view when nk is the width)."""
         return arr[rows] if nk == arr.shape[1] else np.ascontiguousarray(arr[rows, :nk])
@@ -606,8 +618,7 @@ class ClosedLoop:
     def output(self, x: np.ndarray, z: np.ndarray, cmd: float) -> np.ndarray:
         """Controller output u = C_k x_k + D_k y, shape (N, 2) (deviation from the trim)."""
         u = np.empty((x.shape[0], 2))
-        for c, rows in self.groups:
-            idx, w = self._weights(c, x, rows)
+        for c, rows, idx, w in self._stage_weights(x):
             _, _, C, D = self.data[c]
             nk = self.orders[c]
             _output_pass(idx, w, C, D, nk, x[rows], self._columns(z, rows, nk), float(cmd),
@@ -618,8 +629,7 @@ class ClosedLoop:
         """Both derivatives at known states (the first stage of a step)."""
         fz = np.zeros_like(z)  # padding columns of lower-order controllers stay zero
         f = np.empty_like(x)
-        for c, rows in self.groups:
-            idx, w = self._weights(c, x, rows)
+        for c, rows, idx, w in self._stage_weights(x):
             nk = self.orders[c]
             fc = fz[rows] if nk == z.shape[1] else np.empty((idx.shape[0], nk))
             _explicit_pass(idx, w, *self.data[c], nk, x[rows], self._columns(z, rows, nk),
@@ -632,8 +642,7 @@ class ClosedLoop:
         """Controller states solving the stage equation, and the explicit derivatives."""
         z = np.zeros_like(r)
         f = np.empty_like(x)
-        for c, rows in self.groups:
-            idx, w = self._weights(c, x, rows)
+        for c, rows, idx, w in self._stage_weights(x):
             nk = self.orders[c]
             zc = z[rows] if nk == r.shape[1] else np.empty((idx.shape[0], nk))
             _implicit_pass(idx, w, *self.data[c], nk, x[rows], self._columns(r, rows, nk),
