@@ -226,8 +226,9 @@ def main(argv=None) -> None:
     # 4. at scale: this code against the previous path, in one run ---------------------------
     big = rng.uniform(-1, 1, args.big)
     old = package_at("f16", args.old)
-    old_simulate = importlib.import_module(f"{old.__name__}.simulate").simulate
-    old_simulate(k, cmq=[0.0], doublet=Doublet(duration=0.1))  # its kernels compiled first
+    old_sim = importlib.import_module(f"{old.__name__}.simulate")
+    old_simulate = old_sim.simulate
+    old_simulate(k, cmq=[0.0], doublet=old_sim.Doublet(duration=0.1))  # compile its kernels
     res["big_old_commit"] = args.old
     res["big_load_average_before"] = os.getloadavg()
     r_big, res["big_serial_s"], res["big_serial_cpu_s"] = _timed_cpu(simulate, k, cmq=big,

@@ -40,17 +40,37 @@ def _sigma_max(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, w) ->
     return np.linalg.norm(G, ord=2, axis=(1, 2))
 
 
-def _refine(A, B, C, D, w0: float, lo: float, hi: float) -> float:
-    """Local maximum of σ_max on [lo, hi] (rad/s) near ``w0``, searched in log ω."""
+def _sigma_max_log(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray):
+    """``u ↦ σ_max(G(j e^u))`` for one frequency at a time: the computation of
+    :func:`_sigma_max` (the same LAPACK solve and SVD) without its batch set-up, for the
+    local searches that evaluate one point per call."""
+    neg_a = (-A).astype(complex)
+    diag = np.arange(A.shape[0])
+    Bc = B.astype(complex)
+    gesv, gesdd = sla.get_lapack_funcs(("gesv", "gesdd"), (neg_a,))
+
+    def sigma(u: float) -> float:
+        M = neg_a.copy()
+        M[diag, diag] += 1j * np.exp(u)
+        _, _, X, info = gesv(M, Bc)
+        if info != 0:  # singular (ω on a pole): the batched path handles it
+            return float(_sigma_max(A, B, C, D, np.exp(u))[0])
+        return float(gesdd(C @ X + D, compute_uv=0)[1][0])
+
+    return sigma
+
+
+def _refine(A, B, C, D, w0: float, lo: float, hi: float, s0: float | None = None) -> float:
+    """Local maximum of σ_max on [lo, hi] (rad/s) near ``w0``, searched in log ω; ``s0`` is
+    σ_max(w0) when the caller has it already (the sweep)."""
+    if s0 is None:
+        s0 = float(_sigma_max(A, B, C, D, w0)[0])
     if hi <= lo or lo <= 0:
-        return float(_sigma_max(A, B, C, D, w0)[0])
-    res = minimize_scalar(
-        lambda u: -_sigma_max(A, B, C, D, np.exp(u))[0],
-        bounds=(np.log(lo), np.log(hi)),
-        method="bounded",
-        options={"xatol": 1e-12},
-    )
-    return float(max(-res.fun, _sigma_max(A, B, C, D, w0)[0]))
+        return s0
+    sigma = _sigma_max_log(A, B, C, D)
+    res = minimize_scalar(lambda u: -sigma(u), bounds=(np.log(lo), np.log(hi)),
+                          method="bounded", options={"xatol": 1e-12})
+    return float(max(-res.fun, s0))
 
 
 def _as_abcd(sys, B, C, D):
@@ -136,7 +156,8 @@ def hinf_norm(
         i for i in range(w.size) if s[i] >= s[max(i - 1, 0)] and s[i] >= s[min(i + 1, w.size - 1)]
     ]
     for i in sorted(peaks, key=lambda i: -s[i])[:8]:
-        lower = max(lower, _refine(A, B, C, D, w[i], w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]))
+        lower = max(lower, _refine(A, B, C, D, w[i], w[max(i - 1, 0)],
+                                   w[min(i + 1, w.size - 1)], float(s[i])))
     if lower == 0.0:
         return 0.0
     nd, ne = B.shape[1], C.shape[0]

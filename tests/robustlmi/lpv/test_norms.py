@@ -83,3 +83,18 @@ def test_coarse_sweep_equals_dense_sweep_on_stiff_loops(seed, fast):
     coarse = hinf_norm(A, B, C, D)
     dense = hinf_norm(A, B, C, D, n_grid=2000)
     assert coarse == pytest.approx(dense, rel=1e-9)
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 10_000))
+def test_single_frequency_sigma_equals_the_batched_one(seed):
+    """The local searches' one-frequency σ_max is the sweep's computation, to round-off."""
+    from robustlmi.lpv.norms import _sigma_max, _sigma_max_log
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 12))
+    A = rng.normal(size=(n, n)) - 3 * n * np.eye(n)
+    B, C, D = rng.normal(size=(n, 3)), rng.normal(size=(2, n)), rng.normal(size=(2, 3))
+    u = rng.uniform(-5, 5, 7)
+    one = np.array([_sigma_max_log(A, B, C, D)(v) for v in u])
+    np.testing.assert_allclose(one, _sigma_max(A, B, C, D, np.exp(u)), rtol=1e-13)
