@@ -31,6 +31,7 @@ from robustlmi.errors import InputError
 
 from . import aero, engine
 from .dynamics import ELEVATOR_LIMITS_DEG, THROTTLE_LIMITS, state_derivative
+from .plant_kernel import MODEL_CODES, N_FACTORS, plant_rows
 
 ALTITUDE_RANGE_FT: tuple[float, float] = (0.0, 50000.0)
 """Altitudes accepted for trim [ft] (the span of the engine tables)."""
@@ -198,11 +199,17 @@ def trim(
             return fixed, z[2] * 1e4
         return z[2], fixed
 
+    # the compiled plant (equal to f16.state_derivative, without its per-call overhead: the
+    # solver calls this thousands of times)
+    code, nominal = MODEL_CODES[model], np.zeros((1, N_FACTORS))
+    xd, u = np.empty((1, 6)), np.empty((1, 2))
+
     def residual(z):
         a, hh = unpack(z)
         x = _state(V, a, hh, z[0], gamma)
-        xd = state_derivative(x, [z[0], z[1]], xcg=xcg, model=model)
-        return xd[:3]
+        u[0, 0], u[0, 1] = z[0], z[1]
+        plant_rows(x[None], u, nominal, xcg, code, xd)
+        return xd[0, :3].copy()
 
     if solve_h:
         third_lo, third_hi = ALTITUDE_RANGE_FT[0] / 1e4, ALTITUDE_RANGE_FT[1] / 1e4
