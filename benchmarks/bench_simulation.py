@@ -151,6 +151,8 @@ def main(argv=None) -> None:
     ap.add_argument("--seed", type=int, default=2024)
     ap.add_argument("--no-cold", action="store_true", help="skip the cold-compile measurement")
     ap.add_argument("--quick", action="store_true", help="20 samples, 1 loop sample, big 1000")
+    ap.add_argument("--big-only", action="store_true",
+                    help="only part 4 (the big campaign against the previous path) and part 5")
     ap.add_argument("--figure", default=None)
     ap.add_argument("--json", type=Path,
                     default=Path(__file__).parent / "results" / "bench_simulation.json")
@@ -167,17 +169,42 @@ def main(argv=None) -> None:
     rng = np.random.default_rng(args.seed)
     cmq = rng.uniform(-1, 1, args.samples)
 
+    k = ctrls["robust"]
+    ref_mod = _reference_module()
+    if not args.big_only:
+        results = _small_parts(args, res, ctrls, op, d, cmq, ref_mod)
+
+    # 4. at scale: this code against the previous path, in one run ---------------------------
+    big_campaign(args, res, k, rng, ref_mod)
+
+    res["load_average_end"] = os.getloadavg()
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(res, indent=2, default=float))
+    print(f"\nresults: {args.json}; load average {res['load_average_start']} → "
+          f"{res['load_average_end']}")
+    if args.big_only:
+        return
+    for name, r in results.items():
+        print(f"\n{name} controller: {r.message}\n{summarize(doublet_metrics(r)).table()}")
+    if args.figure:
+        fig = plot_doublet_responses([results["nominal"], results["robust"]],
+                                     titles=["(a) nominal controller", "(b) robust controller"])
+        fig.savefig(args.figure, dpi=120, bbox_inches="tight")
+        print(f"figure saved to {args.figure}")
+
+
+def _small_parts(args, res, ctrls, op, d, cmq, ref_mod) -> dict:
+    """Parts 1–3: compile and fixed costs, the 2-controller campaign, solve_ivp."""
+    k = ctrls["robust"]
     # 1. compile and fixed costs ----------------------------------------------------------
     if not args.no_cold:
         res["cold_compile_s"] = cold_compile_seconds()
         print("first call with an empty numba cache (fresh process): "
               f"{res['cold_compile_s']:.1f} s")
-    k = ctrls["robust"]
     simulate(k, cmq=[0.0], doublet=Doublet(duration=0.1))  # warm (kernels from the cache)
     one_step = Doublet(start=0.0, width=0.01, duration=0.01)
     _, res["one_step_s"] = _timed(simulate, k, cmq=[0.0], doublet=one_step)
     _, res["one_sample_s"] = _timed(simulate, k, cmq=[0.3])
-    ref_mod = _reference_module()
     _, res["one_sample_reference_s"] = _timed(ref_mod.reference_simulate, k, [0.3], doublet=d,
                                               op=op)
     print(f"fixed cost: 1 step {res['one_step_s']:.2f} s; 1 sample × 20 s "
@@ -223,7 +250,11 @@ def main(argv=None) -> None:
     res["solve_ivp_ratio"] = loop_total / res["batch_s"]
     print(f"ratio solve_ivp loop / one batch: {res['solve_ivp_ratio']:.0f}×")
 
-    # 4. at scale: this code against the previous path, in one run ---------------------------
+    return results
+
+
+def big_campaign(args, res, k, rng, ref_mod) -> None:
+    """Part 4 (this code against the previous path on ``--big`` samples) and part 5."""
     big = rng.uniform(-1, 1, args.big)
     old = package_at("f16", args.old)
     old_sim = importlib.import_module(f"{old.__name__}.simulate")
@@ -268,19 +299,6 @@ def main(argv=None) -> None:
           f"{p['compiled_ns']:.0f} ns per row, f16.state_derivative {p['numpy_ns']:.0f} ns "
           f"({p['numpy_ns'] / p['compiled_ns']:.1f}×), largest relative difference "
           f"{p['max_rel_difference']:.1e}")
-    res["load_average_end"] = os.getloadavg()
-
-    for name, r in results.items():
-        print(f"\n{name} controller: {r.message}\n{summarize(doublet_metrics(r)).table()}")
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(res, indent=2, default=float))
-    print(f"\nresults: {args.json}; load average {res['load_average_start']} → "
-          f"{res['load_average_end']}")
-    if args.figure:
-        fig = plot_doublet_responses([results["nominal"], results["robust"]],
-                                     titles=["(a) nominal controller", "(b) robust controller"])
-        fig.savefig(args.figure, dpi=120, bbox_inches="tight")
-        print(f"figure saved to {args.figure}")
 
 
 if __name__ == "__main__":

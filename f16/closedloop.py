@@ -387,7 +387,7 @@ _THR_LO, _THR_HI = THROTTLE_LIMITS
 _DE_LO, _DE_HI = ELEVATOR_LIMITS_DEG
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def _clamp(v, lo, hi):  # pragma: no cover - compiled
     """``min(max(v, lo), hi)`` with NaN kept (as :func:`_limit`)."""
     if v < lo:

@@ -69,7 +69,7 @@ _K = (INDEX["Cx"], INDEX["Cz"], INDEX["Cm"], INDEX["Cxq"], INDEX["Czq"], INDEX["
 _KX, _KZ, _KM, _KXQ, _KZQ, _KMQ, _KE, _KT, _KMASS, _KIYY = _K
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def _cell(x, x0, step, last):  # pragma: no cover - compiled
     """Cell index clamped to the end cells and the unclamped fraction (aero._cell)."""
     s = (x - x0) / step
@@ -78,12 +78,12 @@ def _cell(x, x0, step, last):  # pragma: no cover - compiled
     return i, s - i
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def _lookup1(t, i, f):  # pragma: no cover - compiled
     return t[i] + f * (t[i + 1] - t[i])
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def _lookup2(t, i, f, j, g):  # pragma: no cover - compiled
     t00 = t[j, i]
     t01 = t[j, i + 1]
@@ -92,7 +92,7 @@ def _lookup2(t, i, f, j, g):  # pragma: no cover - compiled
     return (1 - g) * (t00 + f * (t01 - t00)) + g * (t10 + f * (t11 - t10))
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def _poly(c, a):  # pragma: no cover - compiled
     """Horner, highest coefficient first (aero._poly)."""
     n = c.size
@@ -123,7 +123,7 @@ def _static(alpha, de, morelli):  # pragma: no cover - compiled
     return cx0, cz0, cm0, _poly(_PXQ, a), _poly(_PZQ, a), _poly(_PMQ, a)
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def _bilinear(t, m, dm, i, dh):  # pragma: no cover - compiled
     s = t[m, i] * (1 - dh) + t[m, i + 1] * dh
     u = t[m + 1, i] * (1 - dh) + t[m + 1, i + 1] * dh
