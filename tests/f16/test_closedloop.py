@@ -47,8 +47,19 @@ def test_stage_solve_and_output_match_numpy(seed, n, K, same, feed):
     M = np.eye(n) - hg * _interp(A, idx, w)
     rhs = r + hg * np.einsum("qij,qj->qi", _interp(B, idx, w), y)
     want = np.linalg.solve(M, rhs[..., None])[..., 0]
-    cond = np.linalg.cond(M)
-    err = np.max(np.abs(z - want), axis=1) / np.max(np.abs(want), axis=1)
+    # M = I − hg A(w) is itself computed (differently summed here and in the kernel): its
+    # round-off is relative to ‖I‖ + hg‖A(w)‖, which exceeds ‖M‖ when the two cancel, and it
+    # reaches the solution through cond(M); likewise r + hg B y when those cancel
+    A_w = _interp(A, idx, w)
+
+    def norm(X):
+        return np.linalg.norm(X, ord=np.inf, axis=(1, 2))
+
+    cond = np.linalg.cond(M, p=np.inf) * (1.0 + hg * norm(A_w)) / norm(M)
+    terms = np.abs(r) + hg * np.einsum("qij,qj->qi", np.abs(_interp(B, idx, w)), np.abs(y))
+    reach = norm(np.linalg.inv(M)) * terms.max(axis=1)
+    scale = np.maximum(np.max(np.abs(want), axis=1), reach)
+    err = np.max(np.abs(z - want), axis=1) / scale
     assert np.all(err <= 1e-13 * cond), (err.max(), cond.max())
     u_want = np.einsum("qij,qj->qi", _interp(C, idx, w), z)
     if feed:
