@@ -24,6 +24,13 @@ The implicit stage ``(I − hγ A_k(ρ)) x_k = r + hγ B_k(ρ) y`` and the outpu
 partial pivoting, 32 samples at a time in SIMD lanes. Every lane runs the same IEEE operations
 (no fast-math), so a sample's numbers do not depend on the batch it is in.
 
+Each stage of the integrator is one compiled pass over the rows (:func:`_implicit_pass`,
+:func:`_explicit_pass`), ``_CHUNK`` rows at a time: measurements, the controller kernel, the
+limits, the plant's right-hand side (:func:`f16.plant_kernel.plant_row`, equal to
+:func:`f16.state_derivative`) and the actuator — no NumPy temporaries and no Python call per
+piece. Only the interpolation weights (:meth:`robustlmi.lpv.LPVController.interpolation_weights`)
+are computed before the pass, once per stage for all controllers on the same grid.
+
 Several controllers are simulated in one batch: consecutive blocks of rows belong to one
 controller each (:class:`ClosedLoop` ``blocks``); the plant is evaluated for all rows at once.
 """
