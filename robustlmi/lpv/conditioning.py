@@ -129,6 +129,10 @@ def balancing_transform(R: np.ndarray, S: np.ndarray) -> np.ndarray:
     return (L @ U) / np.sqrt(sigma)[None, :]
 
 
+def _sym(M: np.ndarray) -> np.ndarray:
+    return 0.5 * (M + np.swapaxes(M, -1, -2))
+
+
 def _pow2(v: np.ndarray) -> np.ndarray:
     v = np.where(v > 0, v, 1.0)
     return 2.0 ** np.round(np.log2(v))
@@ -194,18 +198,18 @@ class Conditioning:
         return GriddedPlant(gp.points, plants, gp.names)
 
     def pair_to_original(self, R_t: np.ndarray, S_t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(R, S) in the plant's coordinates from the conditioned (R̃, S̃)."""
+        """(R, S) in the plant's coordinates from the conditioned (R̃, S̃) (or stacks of them)."""
         T, Ti = self.T, self.Tinv
         R = T @ R_t @ T.T
         S = Ti.T @ S_t @ Ti
-        return 0.5 * (R + R.T), 0.5 * (S + S.T)
+        return _sym(R), _sym(S)
 
     def pair_to_conditioned(self, R: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(R̃, S̃) from the plant's (R, S)."""
+        """(R̃, S̃) from the plant's (R, S) (or stacks of them: coefficients of a basis)."""
         T, Ti = self.T, self.Tinv
         R_t = Ti @ R @ Ti.T
         S_t = T.T @ S @ T
-        return 0.5 * (R_t + R_t.T), 0.5 * (S_t + S_t.T)
+        return _sym(R_t), _sym(S_t)
 
     def gamma_to_original(self, gamma_t: float) -> float:
         """γ from the conditioned level γ̃."""

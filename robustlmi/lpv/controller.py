@@ -17,6 +17,7 @@ import numpy as np
 from .._checks import as_matrix, as_real_array, positive_float
 from ..errors import InputError, SolverError
 from .interpolation import Interpolator
+from .lyapunov import LyapunovBasis
 from .plant import GriddedPlant, PlantsLike, as_gridded
 from .reconstruction import (
     CouplingFactors,
@@ -25,6 +26,7 @@ from .reconstruction import (
     controller_matrices_lmi,
     coupling_factors,
     is_regular,
+    rate_term,
 )
 
 METHODS = ("auto", "formulas", "lmi", "explicit")
@@ -57,6 +59,19 @@ class LPVController:
     input_names, output_names : sequence of str, optional (keyword)
         Names of the controller's inputs (the plant's measurements y) and outputs (the
         plant's controls u); default ``y[i]``, ``u[i]``.
+    rate_A : array_like, shape (m, s, n_k, n_k), optional (keyword)
+        Rate terms of a design with a parameter-dependent Lyapunov function:
+        ``A_k(ρ, ρ̇) = A_k(ρ) + Σ_i ρ̇_i rate_A_i(ρ)`` (interpolated like A). Only A_k
+        depends on ρ̇; B_k, C_k, D_k do not. None: the controller does not use ρ̇.
+
+    Notes
+    -----
+    **Supplying ρ̇.** A rate-dependent controller needs ρ̇ at run time, in the units of
+    ρ per second: measured (a sensor of the scheduling variable's rate), estimated (e.g.
+    a filtered derivative of the measured ρ), or zero. With the true ρ̇ (within the
+    design's rate bounds) the closed loop has the induced-L2 gain certified by the
+    design; with ρ̇ = 0 the controller is the frozen one, whose frozen closed loops at the
+    grid points still meet γ, but the time-varying guarantee is lost.
     """
 
     points: np.ndarray
@@ -69,6 +84,7 @@ class LPVController:
     D: np.ndarray | None = field(default=None, kw_only=True)
     input_names: tuple[str, ...] = field(default=(), kw_only=True)
     output_names: tuple[str, ...] = field(default=(), kw_only=True)
+    rate_A: np.ndarray | None = field(default=None, kw_only=True)
     _interp: Interpolator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -101,6 +117,11 @@ class LPVController:
             raise InputError(f"input_names must have {ny} entries (n_y); got {len(inputs)}")
         if len(outputs) != nu:
             raise InputError(f"output_names must have {nu} entries (n_u); got {len(outputs)}")
+        if self.rate_A is not None:
+            rate_A = as_real_array("rate_A", self.rate_A)
+            if rate_A.shape != (m, s, nk, nk):
+                raise InputError(f"rate_A must have shape ({m}, {s}, {nk}, {nk}); got {rate_A.shape}")
+            self.rate_A = rate_A
         self.points, self.A, self.B, self.C, self.D, self.names = pts, A, B, C, D, names
         self.input_names, self.output_names = inputs, outputs
         self._interp = Interpolator(pts, names)
@@ -119,6 +140,11 @@ class LPVController:
     def n_u(self) -> int:
         """Number of controller outputs (the plant's controls)."""
         return self.C.shape[1]
+
+    @property
+    def has_rate_terms(self) -> bool:
+        """True when A_k depends on ρ̇ (a rate-bounded design)."""
+        return self.rate_A is not None and bool(np.any(self.rate_A))
 
     @property
     def has_feedthrough(self) -> bool:
@@ -214,7 +240,7 @@ class LPVController:
             raise InputError(f"rho must have {s} entries per point; got shape {np.shape(rho)}")
         return arr
 
-    def evaluate_batch(self, rho, *, clip: bool = False, feedthrough: bool = False):
+    def evaluate_batch(self, rho, *, clip: bool = False, feedthrough: bool = False, rate=None):
         """Interpolated (A_k, B_k, C_k) — and D_k with ``feedthrough=True`` — at many points.
 
         Parameters
@@ -227,6 +253,9 @@ class LPVController:
             simulations that stray out of the envelope.
         feedthrough : bool
             Also return D_k (shape (Q, n_u, n_y)).
+        rate : array_like, shape (Q, s) or (s,), optional
+            ρ̇ at each point [units of ρ per second]; None = zero. Only a rate-bounded
+            design's A_k depends on it (see the class notes).
 
         Returns
         -------
@@ -236,21 +265,42 @@ class LPVController:
         rho = self._rho(rho)
         idx, w = self.interpolation_weights(rho, clip=clip)
         mats = (self.A, self.B, self.C, self.D) if feedthrough else (self.A, self.B, self.C)
+        rates = self._rate(rate, rho.shape[0])
+        if rates is not None and self.rate_A is not None:
+            mats = (self.A, *mats[1:], self.rate_A)
         # Gather the corner matrices and contract with the weights in one einsum each.
-        out = [np.einsum("qc,qcij->qij", w, M[idx]) for M in mats]
+        out = [np.einsum("qc,qc...->q...", w, M[idx]) for M in mats]
         # At a grid point return its matrices exactly (barycentric weights round).
         hit = np.all(rho[:, None, :] == self.points[None, :, :], axis=2)
         q, j = np.nonzero(hit)
         for M, stored in zip(out, mats, strict=True):
             M[q] = stored[j]
+        if rates is not None and self.rate_A is not None:
+            out[0] = out[0] + np.einsum("qi,qiab->qab", rates, out.pop())
         return tuple(out)
 
-    def evaluate(self, rho=None, *, clip: bool = False, feedthrough: bool = False):
+    def _rate(self, rate, count: int) -> np.ndarray | None:
+        if rate is None:
+            return None
+        s = self.points.shape[1]
+        r = as_real_array("rate", rate)
+        if r.ndim <= 1:
+            if r.size != s:
+                raise InputError(
+                    f"rate must have {s} entries (one per scheduling variable); got {r.size}"
+                )
+            r = np.broadcast_to(r.reshape(1, s), (count, s))
+        if r.shape != (count, s):
+            raise InputError(f"rate must have shape ({count}, {s}) like rho; got {r.shape}")
+        return r
+
+    def evaluate(self, rho=None, *, clip: bool = False, feedthrough: bool = False, rate=None):
         """Interpolated (A_k, B_k, C_k[, D_k]) at one point (see :meth:`evaluate_batch`)."""
         arr = self._rho(rho)
         if arr.shape[0] != 1:
             raise InputError(f"rho must be one point; got {arr.shape[0]} (use evaluate_batch)")
-        return tuple(M[0] for M in self.evaluate_batch(arr, clip=clip, feedthrough=feedthrough))
+        out = self.evaluate_batch(arr, clip=clip, feedthrough=feedthrough, rate=rate)
+        return tuple(M[0] for M in out)
 
     def statespace(self, rho=None, rate=None, *, clip: bool = False, name: str = "K"):
         """The frozen controller at ρ as a ``control.StateSpace`` (D may be nonzero).
@@ -260,9 +310,10 @@ class LPVController:
         rho : array_like, shape (s,), optional
             Scheduling point; None for a controller of one grid point.
         rate : array_like, shape (s,), optional
-            ρ̇ (default zero). A design with a constant Lyapunov pair gives a controller
-            that does not depend on ρ̇; the argument is checked and kept for
-            rate-dependent designs.
+            ρ̇ [units of ρ per second] (default zero). A design with a constant Lyapunov
+            pair gives a controller that does not depend on ρ̇; a rate-bounded design's
+            A_k does (``A_k(ρ) + Σ_i ρ̇_i rate_A_i(ρ)``; see the class notes for how to
+            supply ρ̇ in simulation).
         clip : bool
             Project ρ onto the hull of the grid instead of raising.
         name : str
@@ -275,14 +326,7 @@ class LPVController:
         """
         import control  # python-control costs ~1 s to import; only loaded when used
 
-        if rate is not None:
-            r = as_real_array("rate", rate).reshape(-1)
-            if r.size != self.points.shape[1]:
-                raise InputError(
-                    f"rate must have {self.points.shape[1]} entries (one per scheduling "
-                    f"variable); got {r.size}"
-                )
-        A, B, C, D = self.evaluate(rho, clip=clip, feedthrough=True)
+        A, B, C, D = self.evaluate(rho, clip=clip, feedthrough=True, rate=rate)
         return control.ss(
             A,
             B,
@@ -298,11 +342,12 @@ class LPVController:
         """The scheduled controller as a python-control nonlinear I/O system.
 
         Inputs: the measurements (:attr:`input_names`) followed by the scheduling
-        variables (:attr:`names`); outputs: the controls (:attr:`output_names`); state:
-        x_k. At every instant the matrices are interpolated at the current ρ (projected
-        onto the hull of the grid when ``clip``), so that
-        ``control.input_output_response`` simulates the gain-scheduled loop with any
-        scheduling signal.
+        variables (:attr:`names`) and, for a rate-bounded design (:attr:`has_rate_terms`),
+        their rates ``<name>_dot`` (measured, estimated or zero: see the class notes);
+        outputs: the controls (:attr:`output_names`); state: x_k. At every instant the
+        matrices are interpolated at the current ρ (projected onto the hull of the grid
+        when ``clip``), so that ``control.input_output_response`` simulates the
+        gain-scheduled loop with any scheduling signal.
 
         Returns
         -------
@@ -311,9 +356,14 @@ class LPVController:
         import control  # python-control costs ~1 s to import; only loaded when used
 
         ny = self.n_y
+        s = self.points.shape[1]
+        rated = self.has_rate_terms
 
         def matrices(u):
-            return self.evaluate(np.asarray(u[ny:], dtype=float), clip=clip, feedthrough=True)
+            u = np.asarray(u, dtype=float)
+            rho = u[ny : ny + s]
+            rate = u[ny + s : ny + 2 * s] if rated else None
+            return self.evaluate(rho, clip=clip, feedthrough=True, rate=rate)
 
         def update(t, x, u, params):
             A, B, _, _ = matrices(u)
@@ -326,7 +376,11 @@ class LPVController:
         return control.nlsys(
             update,
             output,
-            inputs=[*self.input_names, *self.names],
+            inputs=[
+                *self.input_names,
+                *self.names,
+                *([f"{n}_dot" for n in self.names] if rated else []),
+            ],
             outputs=list(self.output_names),
             states=[f"xk[{i}]" for i in range(self.n_k)],
             name=name,
@@ -346,6 +400,7 @@ def synthesize_controller(
     method: str = "auto",
     solver_options=None,
     factors: CouplingFactors | None = None,
+    basis: LyapunovBasis | None = None,
 ) -> LPVController:
     """Controller at every grid point of ``plants`` (nominal data, Δ = 0) from (R, S, γ).
 
@@ -368,6 +423,12 @@ def synthesize_controller(
         Clarabel settings of the controller LMI.
     factors : CouplingFactors, optional
         Factors ``M Nᵀ = I - R S`` to use (default: the SVD ones).
+    basis : LyapunovBasis, optional
+        For a parameter-dependent pair: R, S are then the coefficients (K, n_x, n_x).
+        The controller is built from the closed-loop LMI at every rate vertex
+        (``method`` "auto" or "lmi"), with ``M`` constant (the SVD factor of the grid's
+        average pair) and ``N(ρ) = (M⁻¹ (I - R S))ᵀ``; its A_k depends on ρ̇
+        (``rate_A``, see :func:`robustlmi.lpv.reconstruction.rate_term`).
 
     Returns
     -------
@@ -377,10 +438,21 @@ def synthesize_controller(
     gp: GriddedPlant = as_gridded(plants)
     gamma = positive_float("gamma", gamma)
     nx = gp.plants[0].nominal.n_x
-    R = as_matrix("R", R, (nx, nx))
-    S = as_matrix("S", S, (nx, nx))
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
+    if basis is not None:
+        R = as_real_array("R", R)
+        S = as_real_array("S", S)
+        if R.shape != (basis.K, nx, nx) or S.shape != (basis.K, nx, nx):
+            raise InputError(
+                f"R and S must be the basis coefficients, shape ({basis.K}, {nx}, {nx}); got "
+                f"{R.shape} and {S.shape}"
+            )
+        if not basis.is_constant:
+            return _rate_controller(gp, R, S, gamma, method, solver_options, basis)
+        R, S = basis.combine(R, 0), basis.combine(S, 0)
+    R = as_matrix("R", R, (nx, nx))
+    S = as_matrix("S", S, (nx, nx))
     nominal = gp.nominal()
     if method == "auto":
         simple = all(is_regular(p) and not np.any(p.D11) for p in nominal)
@@ -414,4 +486,50 @@ def synthesize_controller(
         D=D,
         input_names=ref.y_names,
         output_names=ref.u_names,
+    )
+
+
+def _rate_controller(gp, R, S, gamma, method, solver_options, basis) -> LPVController:
+    """Controller of a parameter-dependent pair: per point, one G for every rate vertex."""
+    if method not in ("auto", "lmi"):
+        raise InputError(
+            f"method must be 'auto' or 'lmi' for a parameter-dependent Lyapunov pair; got "
+            f"{method!r} (the formulas and the explicit solution assume a constant pair)"
+        )
+    nominal = gp.nominal()
+    M = coupling_factors(basis.mean(R), basis.mean(S)).M
+    vertices = basis.rate_vertices()
+    s = gp.points.shape[1]
+    mats, rate_A = [], []
+    for j, plant in enumerate(nominal):
+        Rj, Sj = basis.combine(R, j), basis.combine(S, j)
+        dR, dS = basis.partials(R, j), basis.partials(S, j)
+        N = np.linalg.solve(M, np.eye(Rj.shape[0]) - Rj @ Sj).T
+        f = CouplingFactors.from_factors(M, N)
+        rates = [
+            (np.einsum("i,iab->ab", v, dR), np.einsum("i,iab->ab", v, dS))
+            for v in vertices
+            if np.any(v)
+        ]
+        try:
+            Ak, Bk, Ck, Dk = controller_matrices_lmi(
+                plant, Rj, Sj, gamma, f, solver_options=solver_options, rates=rates
+            )
+        except (InputError, SolverError) as exc:
+            raise type(exc)(f"plants[{j}]: {exc}") from exc
+        mats.append((Ak, Bk, Ck, Dk))
+        rate_A.append(np.stack([rate_term(Sj, dR[i], f) for i in range(s)]))
+    A, B, C, D = (np.stack(m) for m in zip(*mats, strict=True))
+    ref = nominal[0]
+    return LPVController(
+        gp.points,
+        A,
+        B,
+        C,
+        gp.names,
+        gamma=gamma,
+        D=D,
+        input_names=ref.y_names,
+        output_names=ref.u_names,
+        rate_A=np.stack(rate_A),
     )

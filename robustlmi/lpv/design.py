@@ -19,10 +19,12 @@ The pipeline, for a single plant or a gridded LPV plant (one Lyapunov pair (R, S
    with an independently computed H∞ norm ≤ γ (1 + verify_rtol)
    (:func:`robustlmi.lpv.verify_controller`).
 
-Extending to a parameter-dependent Lyapunov function ``R(ρ) = Σ f_k(ρ) R_k`` with rate
-bounds (the ``basis`` and ``rate_bounds`` arguments) changes steps 1-2 (the LMIs at each
-grid point and rate vertex) and the per-point pair handed to step 3; the conditioning,
-the reconstruction per grid point and the verification stay as they are.
+With a parameter-dependent Lyapunov function ``R(ρ) = Σ f_k(ρ) R_k`` and rate bounds
+(the ``basis`` and ``rate_bounds`` arguments) the same steps run on the coefficients
+``R_k, S_k``: the LMIs hold at each grid point and rate vertex
+(:func:`robustlmi.lpv.hinf_lmis`), balancing uses the grid average of the pair, and the
+controller at each point solves the closed-loop LMI at every rate vertex, its A_k
+depending on ρ̇ (:class:`robustlmi.lpv.LPVController`).
 """
 
 from __future__ import annotations
@@ -37,11 +39,12 @@ import numpy as np
 
 from .. import status as st
 from .._checks import positive_float
-from ..errors import InputError, NotYetSupportedError, SolverError
+from ..errors import InputError, SolverError
 from ..problem import InaccurateSolutionWarning, RobustLMI
 from .closedloop import ControllerCheck, verify_controller
 from .conditioning import Conditioning, balancing_transform, state_scaling
 from .controller import METHODS, LPVController, synthesize_controller
+from .lyapunov import LyapunovBasis, lyapunov_basis
 from .plant import GriddedPlant, PlantsLike, as_gridded
 from .reconstruction import CouplingFactors, is_regular
 from .synthesis import (
@@ -131,17 +134,17 @@ class HinfsynResult:
     seconds: dict = field(default_factory=dict)
 
 
-def _refuse_extensions(basis, rate_bounds) -> None:
-    if basis is not None:
-        raise NotYetSupportedError(
-            "basis must be None (constant R, S) in this version; a parameter-dependent "
-            f"Lyapunov basis is not supported yet; got {type(basis).__name__}"
-        )
-    if rate_bounds is not None:
-        raise NotYetSupportedError(
-            "rate_bounds must be None (arbitrarily fast ρ) in this version; rate-bounded "
-            f"synthesis is not supported yet; got {rate_bounds!r}"
-        )
+def _representative(R: np.ndarray, S: np.ndarray, basis: LyapunovBasis | None):
+    """One pair standing for the whole grid (the pair itself, or the grid average)."""
+    if basis is None:
+        return R, S
+    return basis.mean(R), basis.mean(S)
+
+
+def _largest_eig(M: np.ndarray, basis: LyapunovBasis | None) -> float:
+    """λ_max of M, or its largest over the grid points for a parameter-dependent M."""
+    mats = [M] if basis is None else basis.at_points(M)
+    return max(float(np.linalg.eigvalsh(m)[-1]) for m in mats)
 
 
 def _gain_scale(gp: GriddedPlant) -> float:
@@ -161,13 +164,15 @@ def _gain_scale(gp: GriddedPlant) -> float:
 _ZERO_RESOLUTION = 1e-6  # gamma_min below this times the gain scale counts as an infimum 0
 
 
-def _in_plant_coordinates(gp, res: NominalHinfResult, cond: Conditioning) -> NominalHinfResult:
+def _in_plant_coordinates(
+    gp, res: NominalHinfResult, cond: Conditioning, basis=None
+) -> NominalHinfResult:
     """A min-γ result mapped back to the plant's coordinates and checked there."""
     if res.R is None:
         return res
     R, S = cond.pair_to_original(res.R, res.S)
     gamma = cond.gamma_to_original(res.gamma)
-    lam = lmi_max_eigenvalues(gp, R, S, gamma)
+    lam = lmi_max_eigenvalues(gp, R, S, gamma, basis=basis)
     ok = bool(np.all(lam < 0))
     sdp_status = res.sdp.status if res.sdp is not None else res.status
     return NominalHinfResult(
@@ -194,7 +199,9 @@ _PASS_GAIN = 1e-4  # a balanced pass that lowers γ by less than this ends the p
 _CERTIFY_STEPS = (1e-6, 1e-5, 1e-4, 1e-3)  # relative raises of γ tried to certify a pair
 
 
-def _certify(gp, res: NominalHinfResult, limit: float, opts) -> NominalHinfResult | None:
+def _certify(
+    gp, res: NominalHinfResult, limit: float, opts, basis=None
+) -> NominalHinfResult | None:
     """A certified pair at ``γ (1 + δ)`` for the smallest δ that works, below ``limit``.
 
     The solver's point at γ may violate (13)-(15) by its tolerance; a feasibility solve
@@ -202,7 +209,8 @@ def _certify(gp, res: NominalHinfResult, limit: float, opts) -> NominalHinfResul
     interior pair that passes the check in the plant's coordinates.
     """
     try:
-        cond = Conditioning.build(gp, balancing_transform(res.R, res.S), res.gamma)
+        pair = _representative(res.R, res.S, basis)
+        cond = Conditioning.build(gp, balancing_transform(*pair), res.gamma)
     except InputError:
         return None
     gp_c = cond.gridded(gp)
@@ -210,14 +218,14 @@ def _certify(gp, res: NominalHinfResult, limit: float, opts) -> NominalHinfResul
         gamma = res.gamma * (1.0 + step)
         if gamma >= limit:
             return None
-        lmis = hinf_lmis(gp_c, cond.gamma_to_conditioned(gamma), uncertain=False)
+        lmis = hinf_lmis(gp_c, cond.gamma_to_conditioned(gamma), uncertain=False, basis=basis)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", InaccurateSolutionWarning)
             sdp = RobustLMI(lmis.blocks).solve_nominal(margin=1e-9, solver_options=opts)
         if not sdp.success:
             continue
-        R, S = cond.pair_to_original(sdp.variables[lmis.R], sdp.variables[lmis.S])
-        lam = lmi_max_eigenvalues(gp, R, S, gamma)
+        R, S = cond.pair_to_original(*lmis.values(sdp.variables))
+        lam = lmi_max_eigenvalues(gp, R, S, gamma, basis=basis)
         if np.all(lam < 0):
             return NominalHinfResult(
                 gamma=gamma,
@@ -234,7 +242,7 @@ def _certify(gp, res: NominalHinfResult, limit: float, opts) -> NominalHinfResul
     return None
 
 
-def _min_gamma(gp: GriddedPlant, radius, opts) -> tuple[list, int | None, list[str]]:
+def _min_gamma(gp: GriddedPlant, radius, opts, basis=None) -> tuple[list, int | None, list[str]]:
     """The min-γ passes; returns (passes, index of the best certified pass, notes).
 
     Pass 1 in the plant's coordinates (states balanced); then (only without a radius) up
@@ -248,7 +256,7 @@ def _min_gamma(gp: GriddedPlant, radius, opts) -> tuple[list, int | None, list[s
     for trial in (radius,) if radius is not None else _FIRST_RADII:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", InaccurateSolutionWarning)
-            first = nominal_hinf(gp, radius=trial, solver_options=opts)
+            first = nominal_hinf(gp, radius=trial, solver_options=opts, basis=basis)
         tried.append(f"{'no radius' if trial is None else f'radius {trial:g}'}: {first.status}")
         if first.R is not None:
             if trial != radius:
@@ -264,25 +272,29 @@ def _min_gamma(gp: GriddedPlant, radius, opts) -> tuple[list, int | None, list[s
             f"min γ subject to (13)-(15) found no solution ({'; '.join(tried)}): "
             + diagnose_infeasible(gp)
         )
-    results = [_in_plant_coordinates(gp, first, Conditioning.identity(ref.n_x, ref.n_u, ref.n_y))]
+    identity = Conditioning.identity(ref.n_x, ref.n_u, ref.n_y)
+    results = [_in_plant_coordinates(gp, first, identity, basis)]
     while radius is None and len(results) < _MAX_PASSES and results[-1].R is not None:
         last = results[-1]
         try:
-            cond = Conditioning.build(gp, balancing_transform(last.R, last.S), last.gamma)
+            pair = _representative(last.R, last.S, basis)
+            cond = Conditioning.build(gp, balancing_transform(*pair), last.gamma)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", InaccurateSolutionWarning)
-                res = nominal_hinf(cond.gridded(gp), radius=None, scale=False, solver_options=opts)
+                res = nominal_hinf(
+                    cond.gridded(gp), radius=None, scale=False, solver_options=opts, basis=basis
+                )
         except (InputError, np.linalg.LinAlgError) as exc:
             notes.append(f"balanced pass {len(results) + 1} skipped ({exc})")
             break
-        results.append(_in_plant_coordinates(gp, res, cond))
+        results.append(_in_plant_coordinates(gp, res, cond, basis))
         if res.gamma is None or results[-1].gamma > last.gamma * (1.0 - _PASS_GAIN):
             break  # no worthwhile improvement: balancing has converged
     certified = [r.gamma for r in results if r.verified]
     limit = min(certified) if certified else np.inf
     loose = [r for r in results if r.R is not None and not r.verified and r.gamma < limit]
     if loose:
-        extra = _certify(gp, min(loose, key=lambda r: r.gamma), limit, opts)
+        extra = _certify(gp, min(loose, key=lambda r: r.gamma), limit, opts, basis)
         if extra is not None:
             results.append(extra)
     ok = [i for i, r in enumerate(results) if r.verified]
@@ -293,17 +305,17 @@ def _min_gamma(gp: GriddedPlant, radius, opts) -> tuple[list, int | None, list[s
 _FAR_ABOVE = 2.0  # a design level this far above γ_min gets its own reference pair
 
 
-def _feasible_pair(gp: GriddedPlant, gamma: float, opts, fallback):
+def _feasible_pair(gp: GriddedPlant, gamma: float, opts, fallback, basis=None):
     """A pair feasible for (13)-(15) at γ (states balanced, no objective), else ``fallback``."""
     t = state_scaling(gp)
-    lmis = hinf_lmis(gp, gamma, uncertain=False, scaling=t)
+    lmis = hinf_lmis(gp, gamma, uncertain=False, scaling=t, basis=basis)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", InaccurateSolutionWarning)
         sdp = RobustLMI(lmis.blocks).solve_nominal(margin=1e-9, solver_options=opts)
     if not sdp.success:
         return fallback
-    R, S = lmis.unscale(sdp.variables[lmis.R], sdp.variables[lmis.S])
-    if not np.all(lmi_max_eigenvalues(gp, R, S, gamma) < 0):
+    R, S = lmis.unscale(*lmis.values(sdp.variables))
+    if not np.all(lmi_max_eigenvalues(gp, R, S, gamma, basis=basis) < 0):
         return fallback
     return R, S
 
@@ -311,54 +323,64 @@ def _feasible_pair(gp: GriddedPlant, gamma: float, opts, fallback):
 _COUPLING_WEIGHT = 10.0  # relative coupling margin c - 1 per unit of LMI margin t
 
 
-def _interior_pair(gp_c: GriddedPlant, gamma_c: float, bound: float, opts):
+def _interior_pair(gp_c: GriddedPlant, gamma_c: float, bound: float, opts, basis=None):
     """A pair well inside (13)-(15) at γ̃, with R̃, S̃ ≼ bound·I (conditioned coordinates).
 
     First the largest t with (13), (14) ≼ -t I and ``[[R, c I], [c I, S]] ⪰ 0`` for
     ``c = 1 + 10 t`` (so that ``R S ⪰ c² I``: I - RS stays far from singular in relative
     terms); then, at half those margins, the pair of least trace (moderate R, S give
-    moderate controller gains).
+    moderate controller gains). With a parameter-dependent pair, the coupling and the
+    bound hold at every grid point and the trace is summed over the grid.
     """
-    lmis = hinf_lmis(gp_c, gamma_c, uncertain=False)
+    lmis = hinf_lmis(gp_c, gamma_c, uncertain=False, basis=basis)
     nx = lmis.R.shape[0]
     eye = np.eye(nx)
-    blocks = [blk.args[0] for blk in lmis.blocks[:-1]]  # each block is expr ⪰ 0, expr = -F
+    blocks = [  # each block is expr ⪰ 0, expr = -F
+        blk.args[0] for blk, name in zip(lmis.blocks, lmis.names, strict=True)
+        if not name.startswith("(15)")
+    ]
+    if basis is None:
+        pairs = [(lmis.R, lmis.S)]
+    else:
+        pairs = [
+            (basis.combine(lmis.Rs, j), basis.combine(lmis.Ss, j)) for j in range(basis.n_points)
+        ]
 
     def coupling(c):
-        return cp.bmat([[lmis.R, c * eye], [c * eye, lmis.S]]) >> 0
+        return [cp.bmat([[R, c * eye], [c * eye, S]]) >> 0 for R, S in pairs]
 
     t = cp.Variable(name="t")
     first = cp.Problem(
         cp.Maximize(t),
         [e >> t * np.eye(e.shape[0]) for e in blocks]
-        + [
-            coupling(1.0 + _COUPLING_WEIGHT * t),
-            lmis.R << bound * eye,
-            lmis.S << bound * eye,
-            t <= 1.0,
-        ],
+        + coupling(1.0 + _COUPLING_WEIGHT * t)
+        + [M << bound * eye for pair in pairs for M in pair]
+        + [t <= 1.0],
     )
     _solve_or_raise(first, opts, "interior pair")
     t_best = float(t.value) if t.value is not None else -np.inf
     if first.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or t_best <= 0:
         raise SolverError(f"no interior pair at the backed-off level ({first.status})")
-    R_best, S_best = np.array(lmis.R.value), np.array(lmis.S.value)
+    values = lmis.values
+    R_best, S_best = (np.array(v) for v in values({v: v.value for v in (*lmis.Rs, *lmis.Ss)}))
     half = 0.5 * t_best
     second = cp.Problem(
-        cp.Minimize(cp.trace(lmis.R) + cp.trace(lmis.S)),
-        [e >> half * np.eye(e.shape[0]) for e in blocks]
-        + [coupling(1.0 + _COUPLING_WEIGHT * half)],
+        cp.Minimize(sum(cp.trace(R) + cp.trace(S) for R, S in pairs)),
+        [e >> half * np.eye(e.shape[0]) for e in blocks] + coupling(1.0 + _COUPLING_WEIGHT * half),
     )
     try:
         _solve_or_raise(second, opts, "interior pair")
         if second.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            R_best, S_best = np.array(lmis.R.value), np.array(lmis.S.value)
+            R_best, S_best = (
+                np.array(v) for v in values({v: v.value for v in (*lmis.Rs, *lmis.Ss)})
+            )
     except SolverError:
         pass  # keep the first pair (larger margins)
-    return 0.5 * (R_best + R_best.T), 0.5 * (S_best + S_best.T), t_best
+    sym = lambda M: 0.5 * (M + np.swapaxes(M, -1, -2))  # noqa: E731
+    return sym(R_best), sym(S_best), t_best
 
 
-def _design_pair(gp, cond, gamma, bound, opts, fallback):
+def _design_pair(gp, cond, gamma, bound, opts, fallback, basis=None):
     """The pair the controller is built from, and a note on how it was found.
 
     An interior pair in the coordinates ``cond`` (:func:`_interior_pair`); if that fails,
@@ -367,21 +389,23 @@ def _design_pair(gp, cond, gamma, bound, opts, fallback):
     """
     try:
         R_i, S_i, margin = _interior_pair(
-            cond.gridded(gp), cond.gamma_to_conditioned(gamma), bound, opts
+            cond.gridded(gp), cond.gamma_to_conditioned(gamma), bound, opts, basis
         )
         R, S = cond.pair_to_original(R_i, S_i)
         return R, S, f"interior pair at γ = {gamma:.8g} (margin {margin:.3g})"
     except SolverError as exc:
         first = str(exc)
-    feasible = _feasible_pair(gp, gamma, opts, None)
+    feasible = _feasible_pair(gp, gamma, opts, None, basis)
     if feasible is None:
         R, S = fallback
         return R, S, f"{first}; no feasible pair at γ either: the optimum pair is used"
     try:
-        c2 = Conditioning.build(gp, balancing_transform(*feasible), gamma)
+        c2 = Conditioning.build(gp, balancing_transform(*_representative(*feasible, basis)), gamma)
         R_c, S_c = c2.pair_to_conditioned(*feasible)
-        b2 = max(np.linalg.eigvalsh(R_c)[-1], np.linalg.eigvalsh(S_c)[-1])
-        R_i, S_i, margin = _interior_pair(c2.gridded(gp), c2.gamma_to_conditioned(gamma), b2, opts)
+        b2 = max(_largest_eig(R_c, basis), _largest_eig(S_c, basis))
+        R_i, S_i, margin = _interior_pair(
+            c2.gridded(gp), c2.gamma_to_conditioned(gamma), b2, opts, basis
+        )
         R, S = c2.pair_to_original(R_i, S_i)
         return R, S, f"{first}; interior pair from a feasible one at γ (margin {margin:.3g})"
     except (SolverError, InputError):
@@ -396,18 +420,21 @@ def _solve_or_raise(problem, opts, what: str) -> None:
         raise SolverError(f"Clarabel failed on the {what}: {exc}") from exc
 
 
-def _controller(gp, cond, R, S, gamma, method) -> LPVController:
+def _controller(gp, cond, R, S, gamma, method, basis=None) -> LPVController:
     """Controller built in the coordinates ``cond`` from the plant's (R, S), mapped back."""
     gp_c = cond.gridded(gp)
     R_c, S_c = cond.pair_to_conditioned(R, S)
     gamma_c = cond.gamma_to_conditioned(gamma)
-    ctrl_c = synthesize_controller(gp_c, R_c, S_c, gamma_c, method=method)
+    ctrl_c = synthesize_controller(gp_c, R_c, S_c, gamma_c, method=method, basis=basis)
     mats = [
         cond.controller_to_original(ctrl_c.A[j], ctrl_c.B[j], ctrl_c.C[j], ctrl_c.D[j])
         for j in range(gp.n_points)
     ]
     A, B, C, D = (np.stack(m) for m in zip(*mats, strict=True))
-    M, N = cond.factors_to_original(ctrl_c.factors.M, ctrl_c.factors.N)
+    factors = None
+    if ctrl_c.factors is not None:
+        M, N = cond.factors_to_original(ctrl_c.factors.M, ctrl_c.factors.N)
+        factors = CouplingFactors.from_factors(M, N)
     ref = gp.plants[0].nominal
     return LPVController(
         gp.points,
@@ -416,10 +443,11 @@ def _controller(gp, cond, R, S, gamma, method) -> LPVController:
         C,
         gp.names,
         gamma=gamma,
-        factors=CouplingFactors.from_factors(M, N),
+        factors=factors,
         D=D,
         input_names=ref.y_names,
         output_names=ref.u_names,
+        rate_A=ctrl_c.rate_A,  # A_k is not changed by the control/measurement scaling
     )
 
 
@@ -448,10 +476,19 @@ def hinfsyn(
     backoff : float
         The controller is built for ``γ = backoff · gamma_min`` (≥ 1; at 1 the
         controller sits on the boundary and is typically stiff or unreliable).
-    basis : None
-        Lyapunov basis; only None (constant R, S) in this version.
-    rate_bounds : None
-        Bounds on ρ̇; only None (arbitrarily fast ρ) in this version.
+    basis : None or sequence of (value_fn, gradient_fn)
+        None: constant R, S (ρ may vary arbitrarily fast). Else the parameter-dependent
+        pair ``R(ρ) = Σ_k f_k(ρ) R_k``, ``S(ρ) = Σ_k f_k(ρ) S_k`` with
+        ``value_fn(rho: (s,)) -> float`` and ``gradient_fn(rho) -> (s,)`` (∂f_k/∂ρ_i;
+        checked against finite differences at every grid point). (13) and (14) are then
+        imposed at every grid point and every vertex of the rate box, with ``-Ṙ`` in (13)
+        and ``+Ṡ`` in (14) (``Ṙ = Σ_i ρ̇_i ∂R/∂ρ_i``), and (15) at every grid point; the
+        controller's A_k depends on ρ̇ (see :class:`LPVController`). Include the constant
+        function: ``(lambda r: 1.0, lambda r: np.zeros(s))``.
+    rate_bounds : None or array_like, shape (s, 2)
+        One ``(low, high)`` per scheduling variable [units of ρ_i per second], with
+        ``low <= 0 <= high``. Required with a basis that varies on the grid; with
+        ``basis=None`` it is checked and has no effect (a constant pair does not see ρ̇).
     nmeas, ncon : int, optional
         Numbers of measurements and controls of a StateSpace plant.
     gamma : float, optional
@@ -479,10 +516,9 @@ def hinfsyn(
 
     Raises
     ------
-    NotYetSupportedError
-        For ``basis`` or ``rate_bounds`` other than None.
     InputError
-        For bad arguments (the message names the argument).
+        For bad arguments (the message names the argument), e.g. a basis whose gradient
+        disagrees with its values or rate bounds not of shape (s, 2).
 
     Notes
     -----
@@ -497,7 +533,6 @@ def hinfsyn(
     γ needs infinite gain) are approached to the solver's resolution: ``gamma_min`` is
     then slightly above the infimum and the controller at ``backoff · gamma_min`` exists.
     """
-    _refuse_extensions(basis, rate_bounds)
     backoff = positive_float("backoff", backoff)
     if backoff < 1.0:
         raise InputError(f"backoff must be >= 1; got {backoff!r}")
@@ -509,10 +544,13 @@ def hinfsyn(
     if gamma is not None:
         gamma = positive_float("gamma", gamma)
     gp = as_gridded(plants, nmeas=nmeas, ncon=ncon)
+    lyap = lyapunov_basis(basis, rate_bounds, gp.points, gp.names) if basis is not None else None
+    if basis is None and rate_bounds is not None:
+        lyapunov_basis(None, rate_bounds, gp.points, gp.names)  # checked; no effect on (R, S)
     opts = {**DEFAULT_SOLVER_OPTIONS, **dict(solver_options or {})}
     seconds: dict[str, float] = {}
     t0 = time.perf_counter()
-    passes, best, notes = _min_gamma(gp, radius, opts)
+    passes, best, notes = _min_gamma(gp, radius, opts, lyap)
     seconds["min_gamma"] = time.perf_counter() - t0
     result = HinfsynResult(
         gamma_min=None,
@@ -563,30 +601,33 @@ def hinfsyn(
     t1 = time.perf_counter()
     R_ref, S_ref = opt.R, opt.S
     if gamma > _FAR_ABOVE * opt.gamma:
-        R_ref, S_ref = _feasible_pair(gp, gamma, opts, (R_ref, S_ref))
-    cond = Conditioning.build(gp, balancing_transform(R_ref, S_ref), gamma)
+        R_ref, S_ref = _feasible_pair(gp, gamma, opts, (R_ref, S_ref), lyap)
+    cond = Conditioning.build(
+        gp, balancing_transform(*_representative(R_ref, S_ref, lyap)), gamma
+    )
     R_c, S_c = cond.pair_to_conditioned(R_ref, S_ref)
-    bound = max(np.linalg.eigvalsh(R_c)[-1], np.linalg.eigvalsh(S_c)[-1])
-    R, S, how = _design_pair(gp, cond, gamma, bound, opts, (opt.R, opt.S))
+    bound = max(_largest_eig(R_c, lyap), _largest_eig(S_c, lyap))
+    R, S, how = _design_pair(gp, cond, gamma, bound, opts, (opt.R, opt.S), lyap)
     notes.append(how)
     result.R, result.S = R, S
     seconds["interior"] = time.perf_counter() - t1
     # Steps 3-4: controllers in balanced coordinates of that pair, checked independently.
     t2 = time.perf_counter()
     try:
-        cond = Conditioning.build(gp, balancing_transform(R, S), gamma)
+        cond = Conditioning.build(gp, balancing_transform(*_representative(R, S, lyap)), gamma)
     except InputError:
         pass  # keep the coordinates of the optimum
     result.conditioning = cond
     regular = all(is_regular(p) and not np.any(p.D11) for p in gp.nominal())
+    varying = lyap is not None and not lyap.is_constant
     if method == "auto":
-        tried = (["formulas"] if regular else []) + ["lmi", "explicit"]
+        tried = ["lmi"] if varying else (["formulas"] if regular else []) + ["lmi", "explicit"]
     else:
         tried = [method]
     candidates = []
     for attempt in tried:
         try:
-            ctrl = _controller(gp, cond, R, S, gamma, attempt)
+            ctrl = _controller(gp, cond, R, S, gamma, attempt, lyap)
         except (InputError, SolverError, np.linalg.LinAlgError) as exc:
             notes.append(f"controller ({attempt}) not built: {exc}")
             continue

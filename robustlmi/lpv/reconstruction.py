@@ -28,7 +28,7 @@ D22 (the loop is unchanged). The Lyapunov matrix P of the closed loop is
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -251,6 +251,7 @@ def controller_matrices_lmi(
     factors: CouplingFactors | None = None,
     *,
     solver_options: Mapping | None = None,
+    rates: Sequence[tuple[np.ndarray, np.ndarray]] = (),
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Controller at one grid point from the closed-loop LMI (20) with P fixed (any plant).
 
@@ -258,6 +259,12 @@ def controller_matrices_lmi(
     affine in ``G = [[Â, B̂], [Ĉ, D̂]]``. First the largest t with ``... ≼ -t I`` is found
     (‖G‖_F ≤ 10⁸), then the smallest ‖G‖_F with margin t/2: a controller satisfying (20)
     strictly with moderate gains.
+
+    For a parameter-dependent pair, ``rates`` lists ``(Ṙ, Ṡ)`` at the vertices of the
+    rate box; the congruence of ``A_clᵀP + P A_cl + Ṗ`` adds ``diag(-Ṙ, Ṡ, 0, 0)`` to Θ and
+    ``-(S Ṙ + N Ṁᵀ)`` to the block of Â, and one G is sought for every vertex at once.
+    The returned A_k is the one for ρ̇ = 0; the rate term ``N⁻¹ (S Ṙ + N Ṁᵀ) M⁻ᵀ`` is
+    added by the caller (:func:`rate_term`).
 
     Parameters
     ----------
@@ -287,19 +294,35 @@ def controller_matrices_lmi(
     R, S, gamma = _checked(plant, R, S, gamma)
     f = coupling_factors(R, S) if factors is None else factors
     Theta, Gamma, Lam = _sgc_parts(plant, S, R, gamma)
+    n = plant.n_x
+    thetas = [Theta]
+    for dR, dS in rates:
+        extra = np.zeros_like(Theta)
+        extra[:n, :n] = -np.asarray(dR)
+        extra[n : 2 * n, n : 2 * n] = np.asarray(dS)
+        thetas.append(Theta + 0.5 * (extra + extra.T))
     opts = {"solver": cp.CLARABEL, **dict(solver_options or {})}
     G = cp.Variable((plant.n_x + plant.n_u, plant.n_x + plant.n_y), name="G")
     eye = np.eye(Theta.shape[0])
     FG = Gamma @ G @ Lam
-    lmi = Theta + FG + FG.T
+    lmis = [th + FG + FG.T for th in thetas]
+
+    def margin(Gv):
+        return max(_margin(th, Gamma, Lam, Gv) for th in thetas)
+
     try:  # a feasible G and its margin without a solver, when the ranks allow
+        if rates:
+            raise InputError("the explicit solution serves one Θ only")
         G_best = _explicit_hats(Theta, Gamma, Lam, 2.0)
         t_best = -_margin(Theta, Gamma, Lam, G_best)
     except (InputError, SolverError, np.linalg.LinAlgError):
         G_best, t_best = None, -np.inf
     if not t_best > 0:
         t = cp.Variable(name="t")
-        first = cp.Problem(cp.Maximize(t), [lmi << -t * eye, t <= 1.0, cp.norm(G, "fro") <= 1e8])
+        first = cp.Problem(
+            cp.Maximize(t),
+            [lmi << -t * eye for lmi in lmis] + [t <= 1.0, cp.norm(G, "fro") <= 1e8],
+        )
         _solve(first, opts)
         t_best = float(t.value) if t.value is not None else -np.inf
         if first.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or t_best <= 0:
@@ -309,13 +332,12 @@ def controller_matrices_lmi(
                 f"{first.status})"
             )
         G_best = np.array(G.value)
-    second = cp.Problem(cp.Minimize(cp.norm(G, "fro")), [lmi << -0.5 * t_best * eye])
+    second = cp.Problem(
+        cp.Minimize(cp.norm(G, "fro")), [lmi << -0.5 * t_best * eye for lmi in lmis]
+    )
     try:
         _solve(second, opts)
-        if (
-            second.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
-            and _margin(Theta, Gamma, Lam, np.array(G.value)) < 0
-        ):
+        if second.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and margin(np.array(G.value)) < 0:
             G_best = np.array(G.value)
     except SolverError:
         pass  # keep the feasible G found first
@@ -354,6 +376,17 @@ def controller_matrices_explicit(
         raise SolverError("the explicit controller does not satisfy (20) strictly (rounding)")
     design = plant.replace(D22=np.zeros_like(plant.D22))
     return loop_shift(*controller_from_hats(design, R, S, G, f), plant.D22)
+
+
+def rate_term(S: np.ndarray, dR: np.ndarray, factors: CouplingFactors) -> np.ndarray:
+    """``N⁻¹ S ∂R M⁻ᵀ``: the part of A_k that multiplies one ρ̇_i (M constant, so Ṁ = 0).
+
+    With ``P(ρ)`` built from ``R(ρ), S(ρ)`` and the factors ``M`` (constant) and
+    ``N(ρ) = ((M⁻¹ (I - R S))ᵀ``, the congruence of ``Ṗ`` by ``[[R, I], [Mᵀ, 0]]`` is
+    ``[[-Ṙ, ·], [-(S Ṙ), Ṡ]]``; the controller for ρ̇ ≠ 0 is
+    ``A_k(ρ, ρ̇) = A_k(ρ, 0) + Σ_i ρ̇_i N⁻¹ S ∂R/∂ρ_i M⁻ᵀ``.
+    """
+    return factors.N_inv @ S @ dR @ factors.M_inv_T
 
 
 def _explicit_hats(Theta, Gamma, Lam, rho_factor: float) -> np.ndarray:

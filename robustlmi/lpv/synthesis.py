@@ -36,6 +36,7 @@ from ..errors import InputError, NotAffineError
 from ..problem import InaccurateSolutionWarning, RobustLMI, SDPResult
 from ..uncertainty import Derived, Distribution
 from .conditioning import scaled_matrices, state_scaling
+from .lyapunov import LyapunovBasis, constant_basis
 from .plant import GeneralizedPlant, NonAffineTerm, PlantsLike, as_gridded
 
 # Matrices whose uncertainty would make the null-space bases N_R, N_S depend on Δ.
@@ -138,18 +139,58 @@ class HinfLMIs:
     scaling: np.ndarray
     phi: tuple = ()
     derived: dict = field(default_factory=dict)
+    Rs: tuple = ()
+    Ss: tuple = ()
+    basis: LyapunovBasis | None = None
+
+    def values(self, variables: dict) -> tuple[np.ndarray, np.ndarray]:
+        """(R̃, S̃) from solved variables: (n_x, n_x), or (K, n_x, n_x) with a basis."""
+        if self.basis is None:
+            return variables[self.R], variables[self.S]
+        return (
+            np.stack([variables[v] for v in self.Rs]),
+            np.stack([variables[v] for v in self.Ss]),
+        )
 
     def unscale(self, R_tilde: np.ndarray, S_tilde: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Map scaled values (R̃, S̃) back to the plant's coordinates (R, S)."""
+        """Map scaled values (R̃, S̃) back to the plant's coordinates (R, S) (or stacks of them)."""
         t = self.scaling
         R = t[:, None] * np.asarray(R_tilde) * t[None, :]
         S = np.asarray(S_tilde) / t[:, None] / t[None, :]
-        return 0.5 * (R + R.T), 0.5 * (S + S.T)
+        return _sym(R), _sym(S)
 
     def scale(self, R: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Map (R, S) in the plant's coordinates to the scaled variables (R̃, S̃)."""
         t = self.scaling
         return np.asarray(R) / t[:, None] / t[None, :], t[:, None] * np.asarray(S) * t[None, :]
+
+
+def _sym(M: np.ndarray) -> np.ndarray:
+    """Symmetric part of a matrix or of a stack of matrices."""
+    return 0.5 * (M + np.swapaxes(M, -1, -2))
+
+
+def _corner(M, size: int):
+    """``M`` (n, n) padded with zeros to (size, size): the state block of (13)/(14)."""
+    n = M.shape[0]
+    if size == n:
+        return M
+    return cp.bmat([[M, np.zeros((n, size - n))], [np.zeros((size - n, n)), np.zeros((size - n,) * 2)]])
+
+
+def _checked_basis(basis, gp) -> LyapunovBasis:
+    if basis is None:
+        return constant_basis(gp.n_points, gp.points.shape[1])
+    if not isinstance(basis, LyapunovBasis):
+        raise InputError(
+            f"basis must be a LyapunovBasis (robustlmi.lpv.lyapunov_basis); got {type(basis).__name__}"
+        )
+    if basis.gradients.shape[0] != gp.n_points or basis.gradients.shape[2] != gp.points.shape[1]:
+        raise InputError(
+            f"basis must be evaluated on the plant's grid ({gp.n_points} points, "
+            f"{gp.points.shape[1]} variables); got values of shape {basis.values.shape}"
+        )
+    return basis
 
 
 def hinf_lmis(
@@ -158,8 +199,19 @@ def hinf_lmis(
     *,
     uncertain: bool = True,
     scaling: np.ndarray | None = None,
+    basis: LyapunovBasis | None = None,
 ) -> HinfLMIs:
     """State LMIs (13)-(15) over all grid points as CVXPY constraints.
+
+    With a parameter-dependent ``basis`` (``R(ρ) = Σ_k f_k(ρ) R_k``, the same for S) and
+    its rate bounds, (13) and (14) are stated at every grid point and every distinct
+    vertex of the rate box,
+
+        N_Rᵀ ([[R Aᵀ + A R - Ṙ, R C1ᵀ, B1], ...]) N_R ≺ 0,   Ṙ = Σ_i ρ̇_i ∂R/∂ρ_i,
+        N_Sᵀ ([[Aᵀ S + S A + Ṡ, S B1, C1ᵀ], ...]) N_S ≺ 0,
+
+    (R is the inverse side: ``P⁻¹`` has R as its state block and d(P⁻¹)/dt = -P⁻¹ Ṗ P⁻¹,
+    hence the opposite sign), and (15) at every grid point.
 
     Parameters
     ----------
@@ -173,6 +225,8 @@ def hinf_lmis(
         False: the LMIs are stated at Δ = 0 only.
     scaling : array_like, shape (n_x,), optional
         Diagonal state scaling t (see :func:`state_scaling`); None = no scaling.
+    basis : LyapunovBasis, optional
+        From :func:`robustlmi.lpv.lyapunov_basis`; None = constant R, S (one (15)).
 
     Returns
     -------
@@ -218,10 +272,19 @@ def hinf_lmis(
         param: Derived(term, of=(delta,), bounds=term.bounds)
         for term, param in zip(terms, phi, strict=True)
     }
-    R = cp.Variable((nx, nx), symmetric=True, name="R")
-    S = cp.Variable((nx, nx), symmetric=True, name="S")
+    given = basis
+    basis = _checked_basis(basis, gp)
+    K = basis.K
+    Rs = tuple(
+        cp.Variable((nx, nx), symmetric=True, name="R" if K == 1 else f"R{k}") for k in range(K)
+    )
+    Ss = tuple(
+        cp.Variable((nx, nx), symmetric=True, name="S" if K == 1 else f"S{k}") for k in range(K)
+    )
+    constant = basis.is_constant
     blocks, names = [], []
     for j, plant in enumerate(gp.plants):
+        R, S = basis.combine(Rs, j), basis.combine(Ss, j)
         nom = scaled_matrices((plant.nominal if p else plant.at_zero()).matrices(), t)
         NR, NS = null_space_bases(GeneralizedPlant(**nom))
         F13 = _block13(R, gamma, nom, True)
@@ -236,14 +299,35 @@ def hinf_lmis(
             if any(np.any(coeff[n]) for n in ("A", "B1", "C1", "D11")):
                 F13 = F13 + mult * _block13(R, gamma, coeff, False)
                 F14 = F14 + mult * _block14(S, gamma, coeff, False)
-        blocks.append(NR.T @ F13 @ NR << 0)
-        names.append(f"(13) at point {j}")
-        blocks.append(NS.T @ F14 @ NS << 0)
-        names.append(f"(14) at point {j}")
+        rates = basis.rate_coefficients(j)
+        for which_lmi, F, N, coeffs, sign in (
+            ("(13)", F13, NR, Rs, -1.0),
+            ("(14)", F14, NS, Ss, 1.0),
+        ):
+            for v, c in enumerate(rates):
+                Fv = F if not np.any(c) else F + sign * _corner(_weighted_sum(c, coeffs), F.shape[0])
+                blocks.append(N.T @ Fv @ N << 0)
+                names.append(
+                    f"{which_lmi} at point {j}"
+                    + (f", rate vertex {v}" if len(rates) > 1 else "")
+                )
     eye = np.eye(nx)
-    blocks.append(cp.bmat([[R, eye], [eye, S]]) >> 0)
-    names.append("(15)")
-    return HinfLMIs(blocks, names, R, S, gamma, delta, t, phi, derived)
+    for j in range(1 if constant else gp.n_points):
+        R, S = basis.combine(Rs, j), basis.combine(Ss, j)
+        blocks.append(cp.bmat([[R, eye], [eye, S]]) >> 0)
+        names.append("(15)" if constant else f"(15) at point {j}")
+    return HinfLMIs(
+        blocks, names, Rs[0], Ss[0], gamma, delta, t, phi, derived, Rs, Ss,
+        None if given is None else basis,
+    )
+
+
+def _weighted_sum(c: np.ndarray, coeffs):
+    terms = [float(w) * v for w, v in zip(c, coeffs, strict=True) if w != 0.0]
+    out = terms[0]
+    for term in terms[1:]:
+        out = out + term
+    return out
 
 
 def _term_key(term: NonAffineTerm) -> tuple:
@@ -268,10 +352,8 @@ def _radius_block(lmis: HinfLMIs, radius: float):
     t = lmis.scaling
     rows, cols = np.triu_indices(t.size)
     wR = t[rows] * t[cols]
-    parts = [
-        cp.multiply(wR, lmis.R[rows, cols]),
-        cp.multiply(1.0 / wR, lmis.S[rows, cols]),
-    ]
+    parts = [cp.multiply(wR, R[rows, cols]) for R in lmis.Rs or (lmis.R,)]
+    parts += [cp.multiply(1.0 / wR, S[rows, cols]) for S in lmis.Ss or (lmis.S,)]
     if isinstance(lmis.gamma, cp.Variable):
         parts.append(cp.reshape(lmis.gamma, (1,), order="C"))
     x = cp.hstack(parts)
@@ -280,61 +362,87 @@ def _radius_block(lmis: HinfLMIs, radius: float):
     return cp.bmat([[radius * np.eye(n), col], [col.T, np.reshape(radius, (1, 1))]]) >> 0
 
 
-def lmi_max_eigenvalues(plants: PlantsLike, R, S, gamma: float, delta=None) -> np.ndarray:
+def lmi_max_eigenvalues(
+    plants: PlantsLike, R, S, gamma: float, delta=None, basis: LyapunovBasis | None = None
+) -> np.ndarray:
     """λ_max of every block of (13)-(15) at (R, S, γ), computed in the plant's coordinates.
 
     The independent (NumPy) check of a solution: every entry negative means that the
     pair satisfies the strict LMIs at level γ. The blocks come in the order of
-    :func:`hinf_lmis`: (13) and (14) at each grid point, then (15), whose entry is
-    ``-λ_min([[R, I], [I, S]])``.
+    :func:`hinf_lmis`: (13) and (14) at each grid point (and rate vertex), then (15),
+    whose entries are ``-λ_min([[R, I], [I, S]])``.
 
     Parameters
     ----------
     plants : GriddedPlant or plant(s)
         The gridded plant.
-    R, S : array_like, shape (n_x, n_x)
-        The Lyapunov pair (plant coordinates).
+    R, S : array_like, shape (n_x, n_x), or (K, n_x, n_x) with a basis
+        The Lyapunov pair (plant coordinates), or its coefficients R_k, S_k.
     gamma : float
         The level γ.
     delta : array_like, shape (p,), optional
         Uncertainty value; None = Δ = 0.
+    basis : LyapunovBasis, optional
+        The basis of a parameter-dependent pair (see :func:`hinf_lmis`).
 
     Returns
     -------
-    ndarray, shape (2m + 1,)
+    ndarray, shape (n_blocks,)
     """
     gp = as_gridded(plants)
     gamma = positive_float("gamma", gamma)
     nx = gp.plants[0].nominal.n_x
-    R = as_matrix("R", R, (nx, nx))
-    S = as_matrix("S", S, (nx, nx))
+    given = basis
+    basis = _checked_basis(basis, gp)
+    if given is None:
+        Rs = as_matrix("R", R, (nx, nx))[None]
+        Ss = as_matrix("S", S, (nx, nx))[None]
+    else:
+        Rs = _stack("R", R, (basis.K, nx, nx))
+        Ss = _stack("S", S, (basis.K, nx, nx))
     out = []
-    for plant in gp.plants:
+    for j, plant in enumerate(gp.plants):
+        Rj, Sj = basis.combine(Rs, j), basis.combine(Ss, j)
         d = (plant.at_zero() if delta is None else plant.at(delta)).matrices()
         NR, NS = null_space_bases(GeneralizedPlant(**d))
         ne, nd = d["C1"].shape[0], d["B1"].shape[1]
         A, B1, C1, D11 = d["A"], d["B1"], d["C1"], d["D11"]
         F13 = np.block(
             [
-                [R @ A.T + A @ R, R @ C1.T, B1],
-                [C1 @ R, -gamma * np.eye(ne), D11],
+                [Rj @ A.T + A @ Rj, Rj @ C1.T, B1],
+                [C1 @ Rj, -gamma * np.eye(ne), D11],
                 [B1.T, D11.T, -gamma * np.eye(nd)],
             ]
         )
         F14 = np.block(
             [
-                [A.T @ S + S @ A, S @ B1, C1.T],
-                [B1.T @ S, -gamma * np.eye(nd), D11.T],
+                [A.T @ Sj + Sj @ A, Sj @ B1, C1.T],
+                [B1.T @ Sj, -gamma * np.eye(nd), D11.T],
                 [C1, D11, -gamma * np.eye(ne)],
             ]
         )
-        for N, F in ((NR, F13), (NS, F14)):
-            G = N.T @ F @ N
-            out.append(float(np.linalg.eigvalsh(0.5 * (G + G.T))[-1]) if G.size else -np.inf)
+        rates = basis.rate_coefficients(j)
+        for N, F, coeffs, sign in ((NR, F13, Rs, -1.0), (NS, F14, Ss, 1.0)):
+            for c in rates:
+                Fv = F.copy()
+                Fv[:nx, :nx] += sign * np.einsum("k,kab->ab", c, coeffs)
+                G = N.T @ Fv @ N
+                out.append(float(np.linalg.eigvalsh(0.5 * (G + G.T))[-1]) if G.size else -np.inf)
     eye = np.eye(nx)
-    coupling = np.block([[R, eye], [eye, S]])
-    out.append(-float(np.linalg.eigvalsh(0.5 * (coupling + coupling.T))[0]))
+    for j in range(1 if basis.is_constant else gp.n_points):
+        coupling = np.block([[basis.combine(Rs, j), eye], [eye, basis.combine(Ss, j)]])
+        out.append(-float(np.linalg.eigvalsh(0.5 * (coupling + coupling.T))[0]))
     return np.array(out)
+
+
+def _stack(name: str, value, shape: tuple[int, int, int]) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != shape or not np.all(np.isfinite(arr)):
+        raise InputError(
+            f"{name} must be the {shape[0]} finite coefficient matrices of the basis, shape "
+            f"{shape}; got shape {arr.shape}"
+        )
+    return arr
 
 
 def _pbh_failures(plant: GeneralizedPlant, tol: float = 1e-9) -> list[str]:
@@ -430,8 +538,8 @@ _MARGIN_STEPS = 100.0  # factor by which the margin grows when the self-check fa
 _MARGIN_MAX = 1e-5  # largest margin tried
 
 
-def _solve_min_gamma(gp, t, radius, margin, opts) -> tuple[SDPResult, HinfLMIs]:
-    lmis = hinf_lmis(gp, None, uncertain=False, scaling=t)
+def _solve_min_gamma(gp, t, radius, margin, opts, basis=None) -> tuple[SDPResult, HinfLMIs]:
+    lmis = hinf_lmis(gp, None, uncertain=False, scaling=t, basis=basis)
     blocks, names = list(lmis.blocks), list(lmis.names)
     if radius is not None:
         blocks.append(_radius_block(lmis, radius))
@@ -452,6 +560,7 @@ def nominal_hinf(
     scale: bool = True,
     solver_options: Mapping | None = None,
     verify: bool = True,
+    basis: LyapunovBasis | None = None,
 ) -> NominalHinfResult:
     """Minimum γ subject to LMIs (13)-(15) at Δ = 0 (Clarabel), checked in the plant's coordinates.
 
@@ -480,6 +589,9 @@ def nominal_hinf(
         Check every block of (13)-(15) at the returned (R, S, γ) with NumPy in the
         plant's coordinates (:func:`lmi_max_eigenvalues`), raising the margin until it
         passes. With the defaults the returned pair passes its own robust-LMI test at Δ = 0.
+    basis : LyapunovBasis, optional
+        A parameter-dependent pair with rate bounds (:func:`robustlmi.lpv.lyapunov_basis`);
+        R and S are then returned as their coefficients, shape (K, n_x, n_x).
 
     Returns
     -------
@@ -496,11 +608,11 @@ def nominal_hinf(
     opts = {**DEFAULT_SOLVER_OPTIONS, **dict(solver_options or {})}
     notes: list[str] = []
     while True:
-        sdp, lmis = _solve_min_gamma(gp, t, radius, margin, opts)
+        sdp, lmis = _solve_min_gamma(gp, t, radius, margin, opts, basis)
         result = _nominal_result(gp, sdp, lmis, margin, radius, t)
         if not sdp.success or not verify:
             break
-        lam = lmi_max_eigenvalues(gp, result.R, result.S, result.gamma)
+        lam = lmi_max_eigenvalues(gp, result.R, result.S, result.gamma, basis=basis)
         result.lmi_max_eigenvalues = lam
         result.verified = bool(np.all(lam < 0))
         if result.verified or margin >= _MARGIN_MAX:
@@ -519,8 +631,7 @@ def nominal_hinf(
         return result
     notes.insert(
         0,
-        f"γ = {result.gamma:.8g}, ‖R‖ = {np.linalg.norm(result.R, 2):.3g}, "
-        f"‖S‖ = {np.linalg.norm(result.S, 2):.3g}",
+        f"γ = {result.gamma:.8g}, ‖R‖ = {_norm2(result.R):.3g}, ‖S‖ = {_norm2(result.S):.3g}",
     )
     if sdp.status != st.OPTIMAL:
         notes.append(
@@ -549,6 +660,11 @@ def nominal_hinf(
     return result
 
 
+def _norm2(M: np.ndarray) -> float:
+    """Spectral norm of a matrix, or the largest over a stack of coefficients."""
+    return float(np.max(np.linalg.norm(np.reshape(M, (-1, *M.shape[-2:])), 2, axis=(1, 2))))
+
+
 def _nominal_result(gp, sdp, lmis, margin, radius, t) -> NominalHinfResult:
     result = NominalHinfResult(
         gamma=None,
@@ -565,15 +681,24 @@ def _nominal_result(gp, sdp, lmis, margin, radius, t) -> NominalHinfResult:
     if not sdp.success:
         return result
     gamma = float(sdp.variables[lmis.gamma])
-    Rt, St = sdp.variables[lmis.R], sdp.variables[lmis.S]
+    Rt, St = lmis.values(sdp.variables)
     result.gamma = gamma
     result.R, result.S = lmis.unscale(Rt, St)
-    nx = Rt.shape[0]
-    coupling = np.block([[Rt, np.eye(nx)], [np.eye(nx), St]])
-    result.coupling_min_eig = float(np.linalg.eigvalsh(0.5 * (coupling + coupling.T))[0])
+    nx = Rt.shape[-1]
+    if lmis.basis is None:
+        pairs = [(Rt, St)]
+    else:
+        pairs = list(zip(lmis.basis.at_points(Rt), lmis.basis.at_points(St), strict=True))
+    result.coupling_min_eig = min(
+        float(np.linalg.eigvalsh(np.block([[r, np.eye(nx)], [np.eye(nx), q]]))[0])
+        for r, q in pairs
+    )
     if radius is not None:
         iu = np.triu_indices(nx)
-        x = np.concatenate([result.R[iu], result.S[iu], [gamma]])
+        x = np.concatenate(
+            [np.reshape(result.R, (-1, nx, nx))[:, iu[0], iu[1]].ravel(),
+             np.reshape(result.S, (-1, nx, nx))[:, iu[0], iu[1]].ravel(), [gamma]]
+        )
         result.radius_active = bool(np.linalg.norm(x) >= radius * (1 - 1e-3))
     return result
 
