@@ -120,7 +120,9 @@ class LPVController:
         if self.rate_A is not None:
             rate_A = as_real_array("rate_A", self.rate_A)
             if rate_A.shape != (m, s, nk, nk):
-                raise InputError(f"rate_A must have shape ({m}, {s}, {nk}, {nk}); got {rate_A.shape}")
+                raise InputError(
+                    f"rate_A must have shape ({m}, {s}, {nk}, {nk}); got {rate_A.shape}"
+                )
             self.rate_A = rate_A
         self.points, self.A, self.B, self.C, self.D, self.names = pts, A, B, C, D, names
         self.input_names, self.output_names = inputs, outputs

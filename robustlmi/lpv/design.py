@@ -336,7 +336,8 @@ def _interior_pair(gp_c: GriddedPlant, gamma_c: float, bound: float, opts, basis
     nx = lmis.R.shape[0]
     eye = np.eye(nx)
     blocks = [  # each block is expr ⪰ 0, expr = -F
-        blk.args[0] for blk, name in zip(lmis.blocks, lmis.names, strict=True)
+        blk.args[0]
+        for blk, name in zip(lmis.blocks, lmis.names, strict=True)
         if not name.startswith("(15)")
     ]
     if basis is None:
@@ -602,9 +603,7 @@ def hinfsyn(
     R_ref, S_ref = opt.R, opt.S
     if gamma > _FAR_ABOVE * opt.gamma:
         R_ref, S_ref = _feasible_pair(gp, gamma, opts, (R_ref, S_ref), lyap)
-    cond = Conditioning.build(
-        gp, balancing_transform(*_representative(R_ref, S_ref, lyap)), gamma
-    )
+    cond = Conditioning.build(gp, balancing_transform(*_representative(R_ref, S_ref, lyap)), gamma)
     R_c, S_c = cond.pair_to_conditioned(R_ref, S_ref)
     bound = max(_largest_eig(R_c, lyap), _largest_eig(S_c, lyap))
     R, S, how = _design_pair(gp, cond, gamma, bound, opts, (opt.R, opt.S), lyap)

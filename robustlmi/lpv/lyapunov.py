@@ -186,8 +186,10 @@ def _check_gradient(k: int, pair, rho: np.ndarray, grad: np.ndarray, span: np.nd
         up, down = rho.copy(), rho.copy()
         up[i] += h
         down[i] -= h
-        fd = (float(np.asarray(value_fn(up), dtype=float).reshape(()))
-              - float(np.asarray(value_fn(down), dtype=float).reshape(()))) / (2 * h)
+        fd = (
+            float(np.asarray(value_fn(up), dtype=float).reshape(()))
+            - float(np.asarray(value_fn(down), dtype=float).reshape(()))
+        ) / (2 * h)
         scale = max(abs(fd), abs(grad[i]), 1.0 / span[i])
         if abs(fd - grad[i]) > _FD_RTOL * scale:
             raise InputError(

@@ -175,7 +175,9 @@ def _corner(M, size: int):
     n = M.shape[0]
     if size == n:
         return M
-    return cp.bmat([[M, np.zeros((n, size - n))], [np.zeros((size - n, n)), np.zeros((size - n,) * 2)]])
+    return cp.bmat(
+        [[M, np.zeros((n, size - n))], [np.zeros((size - n, n)), np.zeros((size - n,) * 2)]]
+    )
 
 
 def _checked_basis(basis, gp) -> LyapunovBasis:
@@ -183,7 +185,8 @@ def _checked_basis(basis, gp) -> LyapunovBasis:
         return constant_basis(gp.n_points, gp.points.shape[1])
     if not isinstance(basis, LyapunovBasis):
         raise InputError(
-            f"basis must be a LyapunovBasis (robustlmi.lpv.lyapunov_basis); got {type(basis).__name__}"
+            "basis must be a LyapunovBasis (robustlmi.lpv.lyapunov_basis); got "
+            f"{type(basis).__name__}"
         )
     if basis.gradients.shape[0] != gp.n_points or basis.gradients.shape[2] != gp.points.shape[1]:
         raise InputError(
@@ -305,11 +308,12 @@ def hinf_lmis(
             ("(14)", F14, NS, Ss, 1.0),
         ):
             for v, c in enumerate(rates):
-                Fv = F if not np.any(c) else F + sign * _corner(_weighted_sum(c, coeffs), F.shape[0])
+                Fv = (
+                    F if not np.any(c) else F + sign * _corner(_weighted_sum(c, coeffs), F.shape[0])
+                )
                 blocks.append(N.T @ Fv @ N << 0)
                 names.append(
-                    f"{which_lmi} at point {j}"
-                    + (f", rate vertex {v}" if len(rates) > 1 else "")
+                    f"{which_lmi} at point {j}" + (f", rate vertex {v}" if len(rates) > 1 else "")
                 )
     eye = np.eye(nx)
     for j in range(1 if constant else gp.n_points):
@@ -317,7 +321,17 @@ def hinf_lmis(
         blocks.append(cp.bmat([[R, eye], [eye, S]]) >> 0)
         names.append("(15)" if constant else f"(15) at point {j}")
     return HinfLMIs(
-        blocks, names, Rs[0], Ss[0], gamma, delta, t, phi, derived, Rs, Ss,
+        blocks,
+        names,
+        Rs[0],
+        Ss[0],
+        gamma,
+        delta,
+        t,
+        phi,
+        derived,
+        Rs,
+        Ss,
         None if given is None else basis,
     )
 
@@ -690,14 +704,16 @@ def _nominal_result(gp, sdp, lmis, margin, radius, t) -> NominalHinfResult:
     else:
         pairs = list(zip(lmis.basis.at_points(Rt), lmis.basis.at_points(St), strict=True))
     result.coupling_min_eig = min(
-        float(np.linalg.eigvalsh(np.block([[r, np.eye(nx)], [np.eye(nx), q]]))[0])
-        for r, q in pairs
+        float(np.linalg.eigvalsh(np.block([[r, np.eye(nx)], [np.eye(nx), q]]))[0]) for r, q in pairs
     )
     if radius is not None:
         iu = np.triu_indices(nx)
         x = np.concatenate(
-            [np.reshape(result.R, (-1, nx, nx))[:, iu[0], iu[1]].ravel(),
-             np.reshape(result.S, (-1, nx, nx))[:, iu[0], iu[1]].ravel(), [gamma]]
+            [
+                np.reshape(result.R, (-1, nx, nx))[:, iu[0], iu[1]].ravel(),
+                np.reshape(result.S, (-1, nx, nx))[:, iu[0], iu[1]].ravel(),
+                [gamma],
+            ]
         )
         result.radius_active = bool(np.linalg.norm(x) >= radius * (1 - 1e-3))
     return result
