@@ -5,13 +5,15 @@ rank, D22 by loop shifting), the controller from (R, S) (the paper's (16)-(18) o
 closed-loop LMI), the check (20), and :func:`hinfsyn`, the one call from a plant
 (also a ``control.StateSpace``) to a verified controller.
 
-Modules, in import order (none imports a later one): ``plant`` → ``conditioning`` →
-``synthesis`` → ``reconstruction`` → ``controller`` → ``closedloop`` → ``design`` (:func:`hinfsyn`);
-``norms`` (the independent H∞ norm) and ``example_plants`` (published test plants)
-depend on ``plant`` only.
+Modules, in import order (none imports a later one): ``plant`` → ``lyapunov`` (basis
+functions and rate bounds) → ``conditioning`` → ``synthesis`` → ``reconstruction`` →
+``controller`` → ``closedloop`` → ``analysis`` (:func:`lpvnorm`) → ``design``
+(:func:`hinfsyn`); ``norms`` (the independent H∞ norm) and ``example_plants``
+(published test plants) depend on ``plant`` only.
 """
 
 from . import example_plants
+from .analysis import LPVNormResult, gridded_closed_loops, lpvnorm
 from .closedloop import (
     ClosedLoop,
     ClosedLoopCheck,
@@ -27,6 +29,7 @@ from .closedloop import (
 from .conditioning import Conditioning, balancing_transform, state_scaling
 from .controller import LPVController, synthesize_controller
 from .design import HinfsynResult, hinfsyn
+from .lyapunov import LyapunovBasis, lyapunov_basis
 from .norms import hinf_norm
 from .plant import (
     GeneralizedPlant,
@@ -73,6 +76,8 @@ __all__ = [
     "HinfLMIs",
     "HinfsynResult",
     "LPVController",
+    "LPVNormResult",
+    "LyapunovBasis",
     "NominalHinfResult",
     "NonAffineTerm",
     "RobustHinfProblem",
@@ -91,6 +96,7 @@ __all__ = [
     "coupling_factors",
     "diagnose_infeasible",
     "example_plants",
+    "gridded_closed_loops",
     "hinf_lmis",
     "hinf_norm",
     "hinfsyn",
@@ -99,6 +105,8 @@ __all__ = [
     "lmi20_problem",
     "lmi_max_eigenvalues",
     "loop_shift",
+    "lpvnorm",
+    "lyapunov_basis",
     "lyapunov_matrix",
     "nominal_hinf",
     "null_space_bases",

@@ -258,9 +258,4 @@ def lyapunov_basis(basis, rate_bounds, points, names: Sequence[str] = ()) -> Lya
             "scheduling variable): with arbitrarily fast ρ the terms ρ̇ ∂R/∂ρ are unbounded; "
             "got rate_bounds=None"
         )
-    if np.linalg.matrix_rank(values) < values.shape[1]:
-        raise InputError(
-            f"basis must be linearly independent on the grid: the {len(pairs)} functions take "
-            f"values of rank {np.linalg.matrix_rank(values)} at the {m} points"
-        )
     return LyapunovBasis(values, grads, rb, tuple(pairs))

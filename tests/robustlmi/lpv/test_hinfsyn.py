@@ -17,7 +17,6 @@ from lpv_helpers import dual, gridded_family, independent_norms, random_plant, s
 from references import regularised, riccati_gamma, slicot_achieved
 
 import robustlmi as rl
-from robustlmi.errors import NotYetSupportedError
 from robustlmi.lpv import GriddedPlant, example_plants, hinf_norm, hinfsyn
 
 control = pytest.importorskip("control")
@@ -248,10 +247,8 @@ def test_scheduled_controller_in_input_output_response():
 
 def test_refusals_name_the_argument():
     plant = random_plant(1, 3, 2, 1, 2, 1)
-    with pytest.raises(NotYetSupportedError, match="basis must be None"):
-        hinfsyn(plant, basis=[(lambda r: 1.0, lambda r: np.zeros(1))])
-    with pytest.raises(NotYetSupportedError, match="rate_bounds must be None"):
-        hinfsyn(plant, rate_bounds=[(-1, 1)])
+    with pytest.raises(rl.InputError, match="rate_bounds must be one"):
+        hinfsyn(plant, rate_bounds=[(-1, 1, 2)])
     with pytest.raises(rl.InputError, match="backoff must be >= 1"):
         hinfsyn(plant, backoff=0.9)
     with pytest.raises(rl.InputError, match="give nmeas= and ncon="):

@@ -1,0 +1,271 @@
+"""Parameter-dependent Lyapunov functions with rate bounds in rl.lpv.hinfsyn and lpvnorm.
+
+The test plant turns a fixed 2-state plant by a rotation T(ρ) of its state: every frozen
+plant is the same up to a state transformation, so the frozen (LTI) optimum is one number,
+and ``X(ρ) = T(ρ) X₀ T(ρ)ᵀ`` lies in the span of the basis {1, cos 2ρ, sin 2ρ}. As the
+rate bounds shrink, the rate-bounded optimum must fall to the LTI optimum; as they grow,
+it must rise to the constant-Lyapunov optimum. Every controller is checked by an
+independent closed-loop H∞ norm at the grid points and by the closed-loop bounded-real
+LMI with its own P(ρ) and Ṗ from finite differences of the basis.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+
+import robustlmi as rl
+from robustlmi.lpv import (
+    GeneralizedPlant,
+    GriddedPlant,
+    closed_loop_matrices,
+    coupling_factors,
+    gridded_closed_loops,
+    hinf_norm,
+    hinfsyn,
+    lmi_max_eigenvalues,
+    lpvnorm,
+    lyapunov_basis,
+    nominal_hinf,
+    synthesize_controller,
+)
+
+A0 = np.array([[0.5, 2.0], [0.0, -1.0]])
+B10, B20 = np.array([[1.0], [0.0]]), np.array([[0.0], [1.0]])
+C10, C20 = np.array([[1.0, 0.0], [0.0, 0.0]]), np.array([[1.0, 1.0]])
+POINTS = np.linspace(0.0, 0.6, 4)
+
+
+def rotation(r):
+    c, s = np.cos(r), np.sin(r)
+    return np.array([[c, -s], [s, c]])
+
+
+def turned_plant(r: float) -> GeneralizedPlant:
+    T = rotation(r)
+    return GeneralizedPlant(
+        A=T @ A0 @ T.T,
+        B1=T @ B10,
+        B2=T @ B20,
+        C1=C10 @ T.T,
+        C2=C20 @ T.T,
+        D11=np.zeros((2, 1)),
+        D12=np.array([[0.0], [1.0]]),
+        D21=np.array([[1.0]]),
+        D22=np.zeros((1, 1)),
+    )
+
+
+GP = GriddedPlant(POINTS.reshape(-1, 1), [turned_plant(r) for r in POINTS], names=("rho",))
+
+
+def harmonic(k: int, phase: str):
+    """cos(kρ) or sin(kρ) with its gradient."""
+    if k == 0:
+        return (lambda r: 1.0, lambda r: np.zeros(1))
+    if phase == "cos":
+        return (lambda r: np.cos(k * r[0]), lambda r: np.array([-k * np.sin(k * r[0])]))
+    return (lambda r: np.sin(k * r[0]), lambda r: np.array([k * np.cos(k * r[0])]))
+
+
+BASIS = [harmonic(0, "cos"), harmonic(2, "cos"), harmonic(2, "sin")]
+RATES = [(-0.5, 2.0)]  # not symmetric: a sign error in ±ρ̇ terms would not cancel
+
+
+def quiet(fn, *args, **kwargs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return fn(*args, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def constant():
+    return quiet(hinfsyn, GP)
+
+
+@pytest.fixture(scope="module")
+def lti():
+    return quiet(hinfsyn, turned_plant(0.0)).gamma_min
+
+
+@pytest.fixture(scope="module")
+def rate_one():
+    return quiet(hinfsyn, GP, basis=BASIS, rate_bounds=RATES)
+
+
+def min_gamma(basis, nu):
+    lyap = lyapunov_basis(basis, [(-nu, nu)], GP.points)
+    return quiet(nominal_hinf, GP, radius=None, basis=lyap)
+
+
+def test_basis_one_without_rates_is_the_constant_design(constant):
+    one = quiet(hinfsyn, GP, basis=[harmonic(0, "cos")])
+    assert constant.success and one.success
+    assert one.gamma_min == pytest.approx(constant.gamma_min, rel=1e-8)
+    assert one.R.shape == (1, 2, 2)
+    assert not one.controller.has_rate_terms
+
+
+def test_rates_to_zero_reach_the_frozen_optimum(lti):
+    res = quiet(hinfsyn, GP, basis=BASIS, rate_bounds=[(-1e-4, 1e-4)])
+    assert res.success, res.message
+    assert lti * (1 - 1e-6) <= res.gamma_min <= lti * (1 + 1e-3)
+
+
+def test_rates_to_infinity_reach_the_constant_optimum(constant, lti):
+    res = quiet(hinfsyn, GP, basis=BASIS, rate_bounds=[(-1e4, 1e4)])
+    assert res.success, res.message
+    assert constant.gamma_min > 1.5 * lti  # the constant pair is conservative here
+    assert res.gamma_min <= constant.gamma_min * (1 + 1e-6)
+    assert res.gamma_min == pytest.approx(constant.gamma_min, rel=1e-4)
+
+
+@given(nu=st.floats(0.05, 20.0), shrink=st.floats(0.1, 0.9))
+@settings(
+    max_examples=3,
+    deadline=None,
+    derandomize=True,
+    phases=(Phase.explicit, Phase.reuse, Phase.generate),
+    suppress_health_check=[HealthCheck.too_slow],
+)
+def test_richer_basis_or_slower_rates_never_raise_gamma(nu, shrink):
+    full = min_gamma(BASIS, nu)
+    fewer = min_gamma(BASIS[:2], nu)
+    slower = min_gamma(BASIS, shrink * nu)
+    assert full.success and fewer.success and slower.success
+    assert full.gamma <= fewer.gamma * (1 + 1e-6)
+    assert slower.gamma <= full.gamma * (1 + 1e-6)
+
+
+def test_frozen_loops_meet_gamma(rate_one, constant, lti):
+    res = rate_one
+    assert res.success and res.verified, res.message
+    assert lti < res.gamma_min < constant.gamma_min
+    assert res.controller.has_rate_terms
+    for j, plant in enumerate(GP.nominal()):
+        K = res.controller.statespace(POINTS[j], rate=[0.0])
+        cl = closed_loop_matrices(plant, K.A, K.B, K.C, K.D)
+        assert hinf_norm(cl.A, cl.B, cl.C, cl.D) <= res.gamma * (1 + 1e-3)
+    # between grid points the frozen norm is reported, not asserted
+    mid = 0.5 * (POINTS[0] + POINTS[1])
+    K = res.controller.statespace(mid)
+    cl = closed_loop_matrices(turned_plant(mid), K.A, K.B, K.C, K.D)
+    print("frozen norm between grid points:", hinf_norm(cl.A, cl.B, cl.C, cl.D), res.gamma)
+
+
+def test_rate_term_enters_a_k_only(rate_one):
+    ctrl = rate_one.controller
+    A0k, B0k, C0k, D0k = ctrl.evaluate(POINTS[1], feedthrough=True)
+    A1k, B1k, C1k, D1k = ctrl.evaluate(POINTS[1], feedthrough=True, rate=[0.7])
+    assert np.allclose(A1k, A0k + 0.7 * ctrl.rate_A[1, 0])
+    assert np.array_equal(B1k, B0k) and np.array_equal(C1k, C0k) and np.array_equal(D1k, D0k)
+
+
+def closed_loop_P(lyap, R, S, M, rho):
+    """P(ρ) = [[S, N], [Nᵀ, -Nᵀ R M⁻ᵀ]] with N = (M⁻¹ (I - R S))ᵀ, from the basis functions."""
+    f, _ = lyap.evaluate(rho)
+    Rr, Sr = np.einsum("k,kab->ab", f, R), np.einsum("k,kab->ab", f, S)
+    Nt = np.linalg.solve(M, np.eye(2) - Rr @ Sr)
+    P22 = -Nt @ Rr @ np.linalg.inv(M).T
+    return np.block([[Sr, Nt.T], [Nt, 0.5 * (P22 + P22.T)]])
+
+
+def test_closed_loop_certificate_with_finite_difference_rates(rate_one):
+    """A_clᵀP + P A_cl + Ṗ with Ṗ from finite differences of the basis: (20) at every vertex."""
+    lyap = lyapunov_basis(BASIS, RATES, GP.points)
+    R, S, gamma = rate_one.R, rate_one.S, rate_one.gamma
+    assert np.all(lmi_max_eigenvalues(GP, R, S, gamma, basis=lyap) < 0)
+    ctrl = quiet(synthesize_controller, GP, R, S, gamma, basis=lyap)  # plant coordinates
+    M = coupling_factors(lyap.mean(R), lyap.mean(S)).M  # the M the docstring names
+    h = 1e-6
+    worst, worst_frozen_ctrl = -np.inf, -np.inf
+    for j, plant in enumerate(GP.nominal()):
+        rho = POINTS[j : j + 1]
+        P = closed_loop_P(lyap, R, S, M, rho)
+        assert np.linalg.eigvalsh(P)[0] > 0
+        dP = (closed_loop_P(lyap, R, S, M, rho + h) - closed_loop_P(lyap, R, S, M, rho - h)) / (
+            2 * h
+        )
+        for v in RATES[0]:
+            for with_rate, record in ((True, "rate"), (False, "frozen")):
+                Ak, Bk, Ck, Dk = ctrl.evaluate(
+                    rho, feedthrough=True, rate=[v] if with_rate else None
+                )
+                cl = closed_loop_matrices(plant, Ak, Bk, Ck, Dk)
+                L = rl.lpv.lmi20(cl, P, gamma)
+                lam = np.linalg.eigvalsh(L + np.pad(v * dP, (0, L.shape[0] - 4)))[-1]
+                if record == "rate":
+                    worst = max(worst, lam)
+                else:
+                    worst_frozen_ctrl = max(worst_frozen_ctrl, lam)
+    assert worst < 0
+    assert worst_frozen_ctrl > 0  # without the ρ̇ term of A_k the certificate breaks
+
+
+def test_lpvnorm_brackets_the_designed_loop(rate_one):
+    loops = gridded_closed_loops(GP, rate_one.controller)
+    # the design's closed-loop P(ρ) is cubic in the basis: harmonics up to 6ρ span it
+    rich = [harmonic(0, "cos")] + [harmonic(k, ph) for k in (2, 4, 6) for ph in ("cos", "sin")]
+    res = quiet(lpvnorm, loops, GP.points, basis=rich, rate_bounds=RATES)
+    assert res.success, res.message
+    assert np.all(res.lmi_max_eigenvalues < 0)
+    assert res.frozen_norms.max() <= res.gamma * (1 + 1e-6)
+    assert res.gamma <= rate_one.gamma * (1 + 1e-4)
+    assert np.allclose(res.frozen_norms, rate_one.closed_loop_norms, rtol=1e-6)
+
+
+def test_lpvnorm_constant_p_of_a_constant_design(constant):
+    loops = [
+        closed_loop_matrices(p, *constant.controller.evaluate(POINTS[j], feedthrough=True))
+        for j, p in enumerate(GP.nominal())
+    ]
+    res = quiet(lpvnorm, loops)
+    assert res.success, res.message
+    assert constant.closed_loop_norms.max() <= res.gamma * (1 + 1e-6)
+    assert res.gamma <= constant.gamma * (1 + 1e-4)
+
+
+def test_gradients_are_checked_against_finite_differences():
+    lyap = lyapunov_basis(BASIS, [(-2.0, 1.0)], GP.points)
+    h = 1e-6
+    for j, rho in enumerate(GP.points):
+        for k, (f, _) in enumerate(BASIS):
+            fd = (f(rho + h) - f(rho - h)) / (2 * h)
+            assert lyap.gradients[j, k, 0] == pytest.approx(fd, rel=1e-6, abs=1e-8)
+    # the LMI's rate term is Σ ρ̇ ∂R/∂ρ: equal to the finite difference of R(ρ) along ρ̇
+    Rk = np.random.default_rng(0).standard_normal((3, 2, 2))
+    for j, rho in enumerate(GP.points):
+        f_up, _ = lyap.evaluate(rho + h)
+        f_dn, _ = lyap.evaluate(rho - h)
+        fd = np.einsum("k,kab->ab", (f_up - f_dn) / (2 * h), Rk)
+        assert np.allclose(lyap.derivative(Rk, j, [1.0]), fd, atol=1e-7)
+    assert {tuple(v) for v in lyap.rate_vertices()} == {(-2.0,), (1.0,)}
+    wrong = [BASIS[0], (BASIS[1][0], lambda r: np.array([2 * np.sin(2 * r[0])]))]
+    with pytest.raises(rl.InputError, match=r"basis\[1\] gradient_fn disagrees"):
+        lyapunov_basis(wrong, [(-1.0, 1.0)], GP.points)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"basis": BASIS}, "rate_bounds must be given"),
+        ({"basis": BASIS, "rate_bounds": [(-1.0, 1.0), (0.0, 1.0)]}, r"shape \(1, 2\)"),
+        ({"basis": BASIS, "rate_bounds": [(0.5, 1.0)]}, "low <= 0 <= high"),
+        ({"basis": BASIS, "rate_bounds": [(-np.inf, 1.0)]}, "finite"),
+        ({"basis": "1"}, "sequence of"),
+        ({"basis": [lambda r: 1.0]}, r"basis\[0\] must be a pair"),
+        ({"basis": [(lambda r: [1.0, 2.0], lambda r: np.zeros(1))]}, "one finite number"),
+        ({"basis": [(lambda r: 1.0, lambda r: np.zeros(2))]}, "1 finite numbers"),
+        ({"rate_bounds": "fast"}, "rate_bounds must be one"),
+    ],
+)
+def test_bad_basis_and_rate_bounds_are_refused(kwargs, match):
+    with pytest.raises(rl.InputError, match=match):
+        hinfsyn(GP, **kwargs)
+
+
+def test_controller_rate_argument_is_checked(rate_one):
+    with pytest.raises(rl.InputError, match="rate must have 1 entries"):
+        rate_one.controller.statespace(POINTS[0], rate=[0.0, 1.0])
