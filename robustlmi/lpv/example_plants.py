@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-from .plant import GeneralizedPlant
+from .plant import GeneralizedPlant, GriddedPlant
 
 _S2 = 1.0 / np.sqrt(2.0)
 
@@ -677,6 +677,53 @@ def rotation_plant(rho: float) -> GeneralizedPlant:
         D21=D21,
         D22=np.zeros((2, 2)),
     )
+
+
+def _one(rho) -> float:
+    return 1.0
+
+
+def _zero(rho) -> np.ndarray:
+    return np.zeros(1)
+
+
+def _cos(rho) -> float:
+    return float(np.cos(rho[0]))
+
+
+def _minus_sin(rho) -> np.ndarray:
+    return np.array([-np.sin(rho[0])])
+
+
+def _sin(rho) -> float:
+    return float(np.sin(rho[0]))
+
+
+def _cos_gradient(rho) -> np.ndarray:
+    return np.array([np.cos(rho[0])])
+
+
+ROTATION_BASIS = ((_one, _zero), (_cos, _minus_sin), (_sin, _cos_gradient))
+"""The Lyapunov basis {1, cos ρ, sin ρ} of LPVTools' rate-bounded rotation example
+(``Xb = Yb = [basis(1,0); basis(cos ρ,'rho',-sin ρ); basis(sin ρ,'rho',cos ρ)]``), as
+``(value_fn, gradient_fn)`` pairs for :func:`robustlmi.lpv.hinfsyn`."""
+
+ROTATION_RATE_BOUNDS = ((-5.0, 5.0),)
+"""Its rate bounds: ``-5 <= ρ̇ <= 5`` rad/s."""
+
+
+def rotation_gridded(points=None) -> GriddedPlant:
+    """The rotation example of Wu, Yang, Packard & Becker (1996) on a grid of ρ [rad].
+
+    The generalized plant of :func:`rotation_plant` at every point; the default grid is
+    the one of LPVTools' tutorial "Synthesis for gridded LPV systems" (7 points from -π
+    to π), which designs with :data:`ROTATION_BASIS`, :data:`ROTATION_RATE_BOUNDS` and a
+    back-off of 1.02. Every frozen plant is the same up to a rotation of (x3, x4) and of
+    u, so the frozen (LTI) optimum is the same at every ρ (``REFERENCE_GAMMA["ROT"]``).
+    """
+    pts = np.linspace(-np.pi, np.pi, 7) if points is None else np.asarray(points, float)
+    pts = pts.reshape(-1)
+    return GriddedPlant(pts.reshape(-1, 1), [rotation_plant(r) for r in pts], names=("rho",))
 
 
 _RIC = "two-Riccati γ-iteration (Zhou, Doyle & Glover 1996) on the ε-regularised plant, ε = "

@@ -269,3 +269,17 @@ def test_bad_basis_and_rate_bounds_are_refused(kwargs, match):
 def test_controller_rate_argument_is_checked(rate_one):
     with pytest.raises(rl.InputError, match="rate must have 1 entries"):
         rate_one.controller.statespace(POINTS[0], rate=[0.0, 1.0])
+
+
+@pytest.mark.slow
+def test_lpvtools_rotation_example():
+    """LPVTools' "Synthesis for gridded LPV systems" (Wu et al. 1996): 7 points, |ρ̇| <= 5."""
+    from robustlmi.lpv import example_plants as ex
+
+    gp = ex.rotation_gridded()
+    res = quiet(hinfsyn, gp, basis=list(ex.ROTATION_BASIS), rate_bounds=ex.ROTATION_RATE_BOUNDS)
+    assert res.success and res.verified, res.message
+    frozen_optimum = ex.REFERENCE_GAMMA["ROT"][0]  # the same at every ρ
+    assert res.gamma_min >= frozen_optimum * (1 - 1e-6)
+    assert res.closed_loop_norms.max() <= res.gamma * (1 + 1e-3)
+    print("rotation example: γ_min", res.gamma_min, "γ", res.gamma)
