@@ -82,8 +82,9 @@ def test_replace_and_uncertain_at_keep_names():
 
 # The layering of robustlmi.lpv: each module may import only earlier ones, never later.
 ORDER = ["plant", "conditioning", "synthesis", "reconstruction", "controller", "closedloop",
-         "design"]
-LEAVES = {"norms": {"plant"}, "example_plants": {"plant"}, "interpolation": set()}
+         "analysis", "design"]
+LEAVES = {"norms": {"plant"}, "example_plants": {"plant"}, "interpolation": set(),
+          "lyapunov": set()}
 
 
 def _relative_imports(path: Path):
