@@ -36,7 +36,7 @@ from ..errors import InputError, NotAffineError
 from ..problem import InaccurateSolutionWarning, RobustLMI, SDPResult
 from ..uncertainty import Derived, Distribution
 from .conditioning import scaled_matrices, state_scaling
-from .lyapunov import LyapunovBasis, constant_basis
+from .lyapunov import LyapunovBasis, constant_basis, lyapunov_basis
 from .plant import GeneralizedPlant, NonAffineTerm, PlantsLike, as_gridded
 
 # Matrices whose uncertainty would make the null-space bases N_R, N_S depend on Δ.
@@ -726,15 +726,21 @@ class RobustHinfProblem:
     Attributes
     ----------
     problem : RobustLMI
-        The 2m + 1 robust LMI blocks; decision vector x = (svec R, svec S) of
-        length n = n_x² + n_x.
+        The robust LMI blocks; decision vector x = (svec R, svec S) of length
+        n = n_x² + n_x, or (svec R_1, ..., svec R_K, svec S_1, ..., svec S_K) of length
+        K (n_x² + n_x) with a basis of K functions.
     R, S : cvxpy.Variable
         The Lyapunov variables (plant coordinates: no scaling, so that x and an
-        ellipsoid radius mean the same as in the paper).
+        ellipsoid radius mean the same as in the paper); the first coefficients R_1, S_1
+        with a basis.
     gamma : cvxpy.Parameter
         The fixed performance level; change ``gamma.value`` to re-use the problem.
     delta : cvxpy.Parameter or None
         The uncertain scalars Δ, shape (p,).
+    Rs, Ss : tuple of cvxpy.Variable
+        Every coefficient (one each without a basis).
+    basis : LyapunovBasis or None
+        The basis and rate bounds (None: constant R, S).
     """
 
     problem: RobustLMI
@@ -742,30 +748,49 @@ class RobustHinfProblem:
     S: cp.Variable
     gamma: cp.Parameter
     delta: cp.Parameter | None
+    Rs: tuple = ()
+    Ss: tuple = ()
+    basis: LyapunovBasis | None = None
 
     @property
     def n(self) -> int:
-        """Number of decision variables (n_x² + n_x)."""
+        """Number of decision variables (K (n_x² + n_x); K = 1 without a basis)."""
         return self.problem.compile().n
 
     def x0(self, nominal: NominalHinfResult | tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-        """Pack a nominal solution (a :class:`NominalHinfResult` or ``(R, S)``) into x."""
+        """Pack a nominal solution (a :class:`NominalHinfResult` or ``(R, S)``) into x.
+
+        With a basis, R and S are the coefficient stacks, shape (K, n_x, n_x).
+        """
         if isinstance(nominal, NominalHinfResult):
             if nominal.R is None or nominal.S is None:
                 raise InputError(f"nominal has no solution (status {nominal.status!r})")
             R, S = nominal.R, nominal.S
         else:
             R, S = nominal
-        return self.problem.compile().pack({self.R: np.asarray(R), self.S: np.asarray(S)})
+        if self.basis is None:
+            return self.problem.compile().pack({self.R: np.asarray(R), self.S: np.asarray(S)})
+        K, nx = self.basis.K, self.R.shape[0]
+        R = _stack("R", R, (K, nx, nx))
+        S = _stack("S", S, (K, nx, nx))
+        values = {v: R[k] for k, v in enumerate(self.Rs)} | {v: S[k] for k, v in enumerate(self.Ss)}
+        return self.problem.compile().pack(values)
 
     def unpack(self, x) -> tuple[np.ndarray, np.ndarray]:
-        """Return ``(R, S)`` from a decision vector x."""
+        """Return ``(R, S)`` from a decision vector x (coefficient stacks with a basis)."""
         values = self.problem.compile().unpack(x)
-        return values[self.R], values[self.S]
+        if self.basis is None:
+            return values[self.R], values[self.S]
+        return np.stack([values[v] for v in self.Rs]), np.stack([values[v] for v in self.Ss])
 
 
 def robust_hinf_problem(
-    plants: PlantsLike, gamma: float, uncertainty: Distribution | Mapping | None = None
+    plants: PlantsLike,
+    gamma: float,
+    uncertainty: Distribution | Mapping | None = None,
+    *,
+    basis=None,
+    rate_bounds=None,
 ) -> RobustHinfProblem:
     """Build the fixed-γ robust feasibility problem (13)-(15) for the ellipsoid algorithm.
 
@@ -778,6 +803,12 @@ def robust_hinf_problem(
     uncertainty : Distribution or mapping, optional
         Distribution of Δ (e.g. ``rl.Uniform(-1, 1)``, broadcast to shape (p,)),
         or a mapping ``{"delta": distribution}``. Required when the plant is uncertain.
+    basis : None, sequence of (value_fn, gradient_fn) or LyapunovBasis
+        A parameter-dependent pair as in :func:`robustlmi.lpv.hinfsyn`: the blocks are
+        (13)/(14) at every grid point and rate vertex and (15) at every grid point, and
+        the decision vector grows to K (n_x² + n_x).
+    rate_bounds : None or array_like, shape (s, 2)
+        One ``(low, high)`` per scheduling variable (with a varying basis).
 
     Returns
     -------
@@ -785,7 +816,11 @@ def robust_hinf_problem(
     """
     gp = as_gridded(plants)
     gamma = positive_float("gamma", gamma)
-    lmis = hinf_lmis(gp, gamma, uncertain=True)
+    if not isinstance(basis, LyapunovBasis) and (basis is not None or rate_bounds is not None):
+        basis = lyapunov_basis(basis, rate_bounds, gp.points, gp.names)
+        if basis.functions == ():
+            basis = None  # only rate bounds: the constant pair does not see them
+    lmis = hinf_lmis(gp, gamma, uncertain=True, basis=basis)
     mapping = None
     if lmis.delta is not None:
         if isinstance(uncertainty, Mapping):
@@ -803,4 +838,6 @@ def robust_hinf_problem(
     elif uncertainty is not None:
         raise InputError("uncertainty was given but the plants have no uncertain scalars")
     problem = RobustLMI(lmis.blocks, mapping, names=lmis.names)
-    return RobustHinfProblem(problem, lmis.R, lmis.S, lmis.gamma, lmis.delta)
+    return RobustHinfProblem(
+        problem, lmis.R, lmis.S, lmis.gamma, lmis.delta, lmis.Rs, lmis.Ss, lmis.basis
+    )

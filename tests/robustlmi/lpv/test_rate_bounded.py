@@ -283,3 +283,38 @@ def test_lpvtools_rotation_example():
     assert res.gamma_min >= frozen_optimum * (1 - 1e-6)
     assert res.closed_loop_norms.max() <= res.gamma * (1 + 1e-3)
     print("rotation example: γ_min", res.gamma_min, "γ", res.gamma)
+
+
+def uncertain_gp():
+    """The turned plant with a ±10 % uncertain A(1, 1) entry (in the rotated frame)."""
+    plants = []
+    for r in POINTS:
+        T = rotation(r)
+        dA = T @ np.array([[0.05, 0.0], [0.0, 0.0]]) @ T.T
+        plants.append(rl.lpv.UncertainPlant(turned_plant(r), [{"A": dA}]))
+    return GriddedPlant(POINTS.reshape(-1, 1), plants, names=("rho",))
+
+
+def test_randomized_problem_with_a_basis():
+    gp = uncertain_gp()
+    lyap = lyapunov_basis(BASIS, RATES, gp.points)
+    nom = quiet(nominal_hinf, gp, radius=None, basis=lyap)
+    assert nom.success and nom.R.shape == (3, 2, 2)
+    gamma = 1.3 * nom.gamma
+    rob = rl.lpv.robust_hinf_problem(gp, gamma, rl.Uniform(-1, 1), basis=BASIS, rate_bounds=RATES)
+    assert rob.n == 3 * (2 * 2 + 2)  # K (n_x² + n_x)
+    const = rl.lpv.robust_hinf_problem(gp, gamma, rl.Uniform(-1, 1))
+    assert const.n == 2 * 2 + 2
+    aff = rob.problem.compile()
+    x0 = rob.x0(nom)
+    R, S = rob.unpack(x0)
+    assert np.allclose(R, nom.R) and np.allclose(S, nom.S)
+    compiled = aff.block_max_eigenvalues(x0, np.zeros((1, 1)))
+    assert np.all(compiled < 0)
+    # the compiled blocks are the NumPy check's numbers (the coupling's sign aside)
+    own = lmi_max_eigenvalues(gp, nom.R, nom.S, gamma, basis=lyap)
+    n_coupling = gp.n_points
+    assert np.allclose(own[:-n_coupling], np.ravel(compiled)[:-n_coupling], rtol=1e-6, atol=1e-9)
+    res = rl.ellipsoid(aff, x0, 1e3, eps=0.05, delta=1e-3, mu=1e-12, rng=0)
+    assert res.status == "feasible", res.message
+    assert rl.probability_of_feasibility(aff, res.x, 2_000, rng=1).p >= 0.95
