@@ -116,13 +116,13 @@ def _loop(d: dict, Ak, Bk, Ck, Dk) -> ClosedLoop:
     return ClosedLoop(A, B, C, D)
 
 
-def _controller_matrices(controller, rho, plant: GeneralizedPlant):
-    """(A_k, B_k, C_k, D_k) of an LPVController at ρ or of a control.StateSpace."""
+def _controller_matrices(controller, rho, plant: GeneralizedPlant, rate=None):
+    """(A_k, B_k, C_k, D_k) of an LPVController at ρ (and ρ̇) or of a control.StateSpace."""
     if isinstance(controller, LPVController):
-        return controller.evaluate(rho, feedthrough=True)
+        return controller.evaluate(rho, feedthrough=True, rate=rate)
     if is_statespace(controller):
-        if rho is not None:
-            raise InputError("rho must be None for a control.StateSpace controller")
+        if rho is not None or rate is not None:
+            raise InputError("rho and rate must be None for a control.StateSpace controller")
         if controller.ninputs != plant.n_y or controller.noutputs != plant.n_u:
             raise InputError(
                 f"controller must have {plant.n_y} inputs (the plant's measurements) and "
@@ -144,7 +144,7 @@ def _controller_matrices(controller, rho, plant: GeneralizedPlant):
     )
 
 
-def closed_loop(plant, controller, rho=None, *, nmeas=None, ncon=None, delta=None):
+def closed_loop(plant, controller, rho=None, *, nmeas=None, ncon=None, delta=None, rate=None):
     """Closed loop from d to e of ``plant`` with ``controller`` (frozen at ρ) as a StateSpace.
 
     Parameters
@@ -162,6 +162,8 @@ def closed_loop(plant, controller, rho=None, *, nmeas=None, ncon=None, delta=Non
         Partition of a StateSpace plant (python-control's ``hinfsyn`` convention).
     delta : array_like, optional
         Uncertainty value for an UncertainPlant (None = Δ = 0).
+    rate : array_like, shape (s,), optional
+        ρ̇ for a rate-bounded LPVController (None = 0: the frozen loop).
 
     Returns
     -------
@@ -172,7 +174,7 @@ def closed_loop(plant, controller, rho=None, *, nmeas=None, ncon=None, delta=Non
 
     p = as_plant(plant, nmeas=nmeas, ncon=ncon)
     nom = p.at(delta) if isinstance(p, UncertainPlant) else p
-    cl = _loop(nom.matrices(), *_controller_matrices(controller, rho, nom))
+    cl = _loop(nom.matrices(), *_controller_matrices(controller, rho, nom, rate))
     nk = cl.A.shape[0] - nom.n_x
     return control.ss(
         cl.A,
@@ -507,5 +509,6 @@ def probability_lmi20(
         ``.p``, ``.n``, ``.low``, ``.high`` (Clopper-Pearson 95 %).
     """
     problem = lmi20_problem(plants, controller, R, S, uncertainty, gamma)
-    return probability_of_feasibility(problem, np.empty(0), n_samples, rng, samples=samples,
-                                      executor=executor)
+    return probability_of_feasibility(
+        problem, np.empty(0), n_samples, rng, samples=samples, executor=executor
+    )

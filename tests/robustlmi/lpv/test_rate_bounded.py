@@ -318,3 +318,21 @@ def test_randomized_problem_with_a_basis():
     res = rl.ellipsoid(aff, x0, 1e3, eps=0.05, delta=1e-3, mu=1e-12, rng=0)
     assert res.status == "feasible", res.message
     assert rl.probability_of_feasibility(aff, res.x, 2_000, rng=1).p >= 0.95
+
+
+def test_iosystem_takes_the_rates(rate_one):
+    pytest.importorskip("control")
+    ctrl = rate_one.controller
+    ios = ctrl.iosystem()
+    assert ios.input_labels == ["y[0]", "rho", "rho_dot"]
+    x = np.array([0.3, -0.2])
+    u = np.array([0.7, POINTS[2], 1.5])  # y, ρ, ρ̇
+    Ak, Bk, _, _ = ctrl.evaluate(POINTS[2], feedthrough=True, rate=[1.5])
+    assert np.allclose(ios.updfcn(0.0, x, u, {}), Ak @ x + Bk @ u[:1])
+    loop = rl.lpv.closed_loop(GP.plants[2].nominal, ctrl, POINTS[2], rate=[1.5])
+    assert np.allclose(
+        loop.A,
+        closed_loop_matrices(
+            GP.nominal()[2], *ctrl.evaluate(POINTS[2], feedthrough=True, rate=[1.5])
+        ).A,
+    )
