@@ -90,9 +90,12 @@ class HinfsynResult:
     closed_loop_pole_max : float or None
         The closed loops' fastest pole over the grid [rad/s].
     R, S : ndarray or None
-        The pair the controller is built from (level γ, plant coordinates).
+        The pair the controller is built from (level γ, plant coordinates): (n_x, n_x), or
+        the coefficients R_k, S_k, shape (K, n_x, n_x), with a basis.
     R_min, S_min : ndarray or None
-        The pair certifying ``gamma_min``.
+        The pair certifying ``gamma_min`` (same shapes).
+    lyapunov : LyapunovBasis or None
+        The basis and rate bounds used (None: constant R, S).
     infimum_attained : bool or None
         False when ``gamma_min`` is at the solver's resolution of zero (relative to the
         plant's own gain scale): the infimum is then 0 and not attained; any γ > 0 is
@@ -132,6 +135,7 @@ class HinfsynResult:
     conditioning: Conditioning | None = None
     check: ControllerCheck | None = None
     seconds: dict = field(default_factory=dict)
+    lyapunov: LyapunovBasis | None = None
 
 
 def _representative(R: np.ndarray, S: np.ndarray, basis: LyapunovBasis | None):
@@ -562,6 +566,7 @@ def hinfsyn(
         backoff=backoff,
         passes=passes,
         seconds=seconds,
+        lyapunov=lyap,
     )
     if best is None:
         first = passes[0]

@@ -499,7 +499,8 @@ class NominalHinfResult:
     gamma : float or None
         Minimum performance level found (induced L2 gain bound, units of e over d).
     R, S : ndarray or None
-        The Lyapunov pair in the plant's coordinates.
+        The Lyapunov pair in the plant's coordinates; with a basis its coefficients
+        R_k, S_k, shape (K, n_x, n_x).
     status : str
         ``"optimal"``; ``"optimal_inaccurate"`` when Clarabel met only its reduced
         tolerances (γ is then not certified as the optimum: a warning is issued);

@@ -1,0 +1,127 @@
+"""The cost of a parameter-dependent Lyapunov function on the F-16 (issue 11, items 4-5).
+
+1. Rate bounds from the airframe: the constant-Lyapunov ``hinfsyn`` controller flies the
+   nonlinear doublet campaign (``f16.simulate``, 20 Cmq samples); the largest |V̇| [ft/s²]
+   and |α̇| [deg/s] seen, times a margin of 2, are the rate bounds.
+2. Nominal min γ (the reproduction's radius, margin and tolerances) with constant R, S
+   (k = 1, the paper) and with the basis {1, V̂, α̂} (V̂ = (V - 180)/20, α̂ = (α - 35)/10).
+3. The ellipsoid algorithm (the reproduction's ε, δ, μ, radius, central cuts) on the
+   robust problem (13)-(15) at ``gamma_factor`` times each nominal γ, from the nominal
+   pair: iterations, seconds, status, and the Monte Carlo probability of the answer.
+
+Run ``python benchmarks/bench_rate_bounded.py`` (minutes on 2 cores; ``--samples`` sets
+the Monte Carlo size, default 10,000). Prints JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import warnings
+
+import numpy as np
+from machine_info import machine
+
+import robustlmi as rl
+from f16.interconnection import weighted_lpv_plant
+from f16.lpv_model import lpv_model
+from f16.reproduce import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS, ReproduceConfig
+from f16.simulate import simulate
+
+V_MID, V_HALF, A_MID, A_HALF = 180.0, 20.0, 35.0, 10.0
+MARGIN = 2.0
+
+
+def basis():
+    return [
+        (lambda r: 1.0, lambda r: np.zeros(2)),
+        (lambda r: (r[0] - V_MID) / V_HALF, lambda r: np.array([1.0 / V_HALF, 0.0])),
+        (lambda r: (r[1] - A_MID) / A_HALF, lambda r: np.array([0.0, 1.0 / A_HALF])),
+    ]
+
+
+def rate_bounds(gp, out: dict) -> list[tuple[float, float]]:
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        design = rl.lpv.hinfsyn(gp)
+    out["hinfsyn_constant"] = {
+        "gamma_min": design.gamma_min,
+        "status": design.status,
+        "seconds": time.perf_counter() - t0,
+    }
+    sim = simulate(design.controller, 20, rng=0)
+    ok = ~sim.departed
+    V = sim.states[:, ok, 0]
+    alpha = np.degrees(sim.states[:, ok, 1])
+    vdot = float(np.max(np.abs(np.diff(V, axis=0)))) / sim.dt
+    adot = float(np.max(np.abs(np.diff(alpha, axis=0)))) / sim.dt
+    out["doublet_rates"] = {"V_dot_max": vdot, "alpha_dot_max": adot, "n_completed": int(ok.sum())}
+    return [(-MARGIN * vdot, MARGIN * vdot), (-MARGIN * adot, MARGIN * adot)]
+
+
+def nominal(gp, cfg, lyap):
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = rl.lpv.nominal_hinf(
+            gp,
+            radius=cfg.nominal_radius,
+            margin=NOMINAL_MARGIN,
+            solver_options=NOMINAL_SOLVER_OPTIONS,
+            basis=lyap,
+        )
+    return res, time.perf_counter() - t0
+
+
+def randomized(gp, cfg, res, gamma, basis_fns, rates, n_samples):
+    rob = rl.lpv.robust_hinf_problem(
+        gp, gamma, rl.Uniform(-1, 1), basis=basis_fns, rate_bounds=rates
+    )
+    aff = rob.problem.compile()
+    x0 = rob.x0(res)
+    t0 = time.perf_counter()
+    run = rl.ellipsoid(aff, x0, cfg.radius, eps=cfg.eps, delta=cfg.delta, mu=cfg.mu, rng=0)
+    seconds = time.perf_counter() - t0
+    prob = rl.probability_of_feasibility(aff, run.x, n_samples, rng=1)
+    return {
+        "n": aff.n,
+        "blocks": len(rob.problem.blocks),
+        "gamma": gamma,
+        "status": run.status,
+        "iterations": run.iterations,
+        "updates": run.updates,
+        "max_updates": run.max_updates,
+        "seconds": seconds,
+        "probability": {"p": prob.p, "low": prob.low, "high": prob.high, "n": prob.n},
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=10_000)
+    args = parser.parse_args()
+    cfg = ReproduceConfig()
+    gp = weighted_lpv_plant(lpv_model())
+    out: dict = {"machine": machine()}
+    rates = rate_bounds(gp, out)
+    out["rate_bounds"] = rates
+    lyap = rl.lpv.lyapunov_basis(basis(), rates, gp.points, gp.names)
+    for name, lb, fns, rb in (
+        ("k=1", None, None, None),
+        ("{1, V, alpha}", lyap, basis(), rates),
+    ):
+        res, seconds = nominal(gp, cfg, lb)
+        entry = {"nominal_gamma": res.gamma, "nominal_status": res.status, "seconds": seconds}
+        if res.success:
+            entry["ellipsoid"] = randomized(
+                gp, cfg, res, cfg.gamma_factor * res.gamma, fns, rb, args.samples
+            )
+        out[name] = entry
+        print(json.dumps({name: entry}), flush=True)
+    print(json.dumps(out, indent=2, default=float))
+
+
+if __name__ == "__main__":
+    main()
