@@ -3,11 +3,11 @@
 1. Rate bounds from the airframe: the constant-Lyapunov ``hinfsyn`` controller flies the
    nonlinear doublet campaign (``f16.simulate``, 20 Cmq samples); the largest |V̇| [ft/s²]
    and |α̇| [deg/s] seen, times a margin of 2, are the rate bounds.
-2. Nominal min γ (the reproduction's radius, margin and tolerances) with constant R, S
-   (k = 1, the paper) and with the basis {1, V̂, α̂} (V̂ = (V - 180)/20, α̂ = (α - 35)/10).
+2. ``hinfsyn`` (min γ, controller, frozen-loop check) with constant R, S (k = 1, the
+   paper) and with the basis {1, V̂, α̂} (V̂ = (V - 180)/20, α̂ = (α - 35)/10).
 3. The ellipsoid algorithm (the reproduction's ε, δ, μ, radius, central cuts) on the
-   robust problem (13)-(15) at ``gamma_factor`` times each nominal γ, from the nominal
-   pair: iterations, seconds, status, and the Monte Carlo probability of the answer.
+   robust problem (13)-(15) at ``gamma_factor`` times each γ_min, from the pair that
+   certifies γ_min: iterations, seconds, status, and the Monte Carlo probability.
 
 Run ``python benchmarks/bench_rate_bounded.py`` (minutes on 2 cores; ``--samples`` sets
 the Monte Carlo size, default 10,000). Prints JSON.
@@ -26,7 +26,7 @@ from machine_info import machine
 import robustlmi as rl
 from f16.interconnection import weighted_lpv_plant
 from f16.lpv_model import lpv_model
-from f16.reproduce import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS, ReproduceConfig
+from f16.reproduce import ReproduceConfig
 from f16.simulate import simulate
 
 V_MID, V_HALF, A_MID, A_HALF = 180.0, 20.0, 35.0, 10.0
@@ -41,38 +41,24 @@ def basis():
     ]
 
 
-def rate_bounds(gp, out: dict) -> list[tuple[float, float]]:
+def design(gp, **kwargs):
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        design = rl.lpv.hinfsyn(gp)
-    out["hinfsyn_constant"] = {
-        "gamma_min": design.gamma_min,
-        "status": design.status,
-        "seconds": time.perf_counter() - t0,
-    }
-    sim = simulate(design.controller, 20, rng=0)
+        res = rl.lpv.hinfsyn(gp, **kwargs)
+    return res, time.perf_counter() - t0
+
+
+def rate_bounds(res) -> tuple[list[tuple[float, float]], dict]:
+    """Twice the largest |V̇|, |α̇| of the constant design's nonlinear doublet campaign."""
+    sim = simulate(res.controller, 20, rng=0)
     ok = ~sim.departed
     V = sim.states[:, ok, 0]
     alpha = np.degrees(sim.states[:, ok, 1])
     vdot = float(np.max(np.abs(np.diff(V, axis=0)))) / sim.dt
     adot = float(np.max(np.abs(np.diff(alpha, axis=0)))) / sim.dt
-    out["doublet_rates"] = {"V_dot_max": vdot, "alpha_dot_max": adot, "n_completed": int(ok.sum())}
-    return [(-MARGIN * vdot, MARGIN * vdot), (-MARGIN * adot, MARGIN * adot)]
-
-
-def nominal(gp, cfg, lyap):
-    t0 = time.perf_counter()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        res = rl.lpv.nominal_hinf(
-            gp,
-            radius=cfg.nominal_radius,
-            margin=NOMINAL_MARGIN,
-            solver_options=NOMINAL_SOLVER_OPTIONS,
-            basis=lyap,
-        )
-    return res, time.perf_counter() - t0
+    seen = {"V_dot_max": vdot, "alpha_dot_max": adot, "n_completed": int(ok.sum())}
+    return [(-MARGIN * vdot, MARGIN * vdot), (-MARGIN * adot, MARGIN * adot)], seen
 
 
 def randomized(gp, cfg, res, gamma, basis_fns, rates, n_samples):
@@ -105,21 +91,32 @@ def main() -> None:
     cfg = ReproduceConfig()
     gp = weighted_lpv_plant(lpv_model())
     out: dict = {"machine": machine()}
-    rates = rate_bounds(gp, out)
+    runs = {}
+    runs["k=1"] = design(gp)
+    rates, out["doublet_rates"] = rate_bounds(runs["k=1"][0])
     out["rate_bounds"] = rates
-    lyap = rl.lpv.lyapunov_basis(basis(), rates, gp.points, gp.names)
-    for name, lb, fns, rb in (
-        ("k=1", None, None, None),
-        ("{1, V, alpha}", lyap, basis(), rates),
-    ):
-        res, seconds = nominal(gp, cfg, lb)
-        entry = {"nominal_gamma": res.gamma, "nominal_status": res.status, "seconds": seconds}
-        if res.success:
+    runs["{1, V, alpha}"] = design(gp, basis=basis(), rate_bounds=rates)
+    for name, (res, seconds) in runs.items():
+        entry = {
+            "gamma_min": res.gamma_min,
+            "status": res.status,
+            "verified": res.verified,
+            "worst_frozen_norm": None if res.check is None else res.check.worst,
+            "seconds": seconds,
+        }
+        if res.R_min is not None:
+            fns, rb = (None, None) if name == "k=1" else (basis(), rates)
             entry["ellipsoid"] = randomized(
-                gp, cfg, res, cfg.gamma_factor * res.gamma, fns, rb, args.samples
+                gp,
+                cfg,
+                (res.R_min, res.S_min),
+                cfg.gamma_factor * res.gamma_min,
+                fns,
+                rb,
+                args.samples,
             )
         out[name] = entry
-        print(json.dumps({name: entry}), flush=True)
+        print(json.dumps({name: entry}, default=float), flush=True)
     print(json.dumps(out, indent=2, default=float))
 
 

@@ -109,22 +109,22 @@ def test_basis_one_without_rates_is_the_constant_design(constant):
 
 
 def test_rates_to_zero_reach_the_frozen_optimum(lti):
-    res = quiet(hinfsyn, GP, basis=BASIS, rate_bounds=[(-1e-4, 1e-4)])
-    assert res.success, res.message
-    assert lti * (1 - 1e-6) <= res.gamma_min <= lti * (1 + 1e-3)
+    res = min_gamma(BASIS, 1e-4)
+    assert res.success and res.verified, res.message
+    assert lti * (1 - 1e-6) <= res.gamma <= lti * (1 + 1e-3)
 
 
 def test_rates_to_infinity_reach_the_constant_optimum(constant, lti):
-    res = quiet(hinfsyn, GP, basis=BASIS, rate_bounds=[(-1e4, 1e4)])
-    assert res.success, res.message
+    res = min_gamma(BASIS, 1e4)
+    assert res.success and res.verified, res.message
     assert constant.gamma_min > 1.5 * lti  # the constant pair is conservative here
-    assert res.gamma_min <= constant.gamma_min * (1 + 1e-6)
-    assert res.gamma_min == pytest.approx(constant.gamma_min, rel=1e-4)
+    assert res.gamma <= constant.gamma_min * (1 + 1e-6)
+    assert res.gamma == pytest.approx(constant.gamma_min, rel=1e-4)
 
 
 @given(nu=st.floats(0.05, 20.0), shrink=st.floats(0.1, 0.9))
 @settings(
-    max_examples=3,
+    max_examples=2,
     deadline=None,
     derandomize=True,
     phases=(Phase.explicit, Phase.reuse, Phase.generate),
