@@ -336,3 +336,23 @@ def test_iosystem_takes_the_rates(rate_one):
             GP.nominal()[2], *ctrl.evaluate(POINTS[2], feedthrough=True, rate=[1.5])
         ).A,
     )
+
+
+def test_singular_plant_with_feedthrough():
+    """D12 = 0 (an unpenalised control) and D11 ≠ 0: the same LMI builders, verified loops."""
+
+    def singular(r):
+        p = turned_plant(r)
+        C1 = np.array([[1.0, 0.0], [0.0, 0.3]]) @ rotation(r).T
+        return p.replace(D12=np.zeros((2, 1)), D11=np.array([[0.2], [0.0]]), C1=C1)
+
+    gp = GriddedPlant(POINTS.reshape(-1, 1), [singular(r) for r in POINTS])
+    res = quiet(hinfsyn, gp, basis=BASIS, rate_bounds=RATES)
+    assert res.success and res.verified, res.message
+    lti = quiet(hinfsyn, singular(0.0)).gamma_min
+    assert res.gamma_min >= max(0.2, lti) * (1 - 1e-6)  # ‖D11‖ and the frozen optimum
+    assert res.gamma_min <= quiet(hinfsyn, gp).gamma_min * (1 + 1e-6)
+    for j, plant in enumerate(gp.nominal()):
+        K = res.controller.statespace(POINTS[j])
+        cl = closed_loop_matrices(plant, K.A, K.B, K.C, K.D)
+        assert hinf_norm(cl.A, cl.B, cl.C, cl.D) <= res.gamma * (1 + 1e-3)
