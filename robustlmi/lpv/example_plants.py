@@ -722,7 +722,9 @@ None of them comes from the LMIs: a Riccati γ-iteration (on the plant, or on it
 ε-regularisation — D12, D21 augmented by ε·I — whose optimum is an upper bound within
 O(ε) of the singular plant's infimum), or python-control's ``hinfsyn`` (SLICOT SB10AD)
 where its controller achieves the γ it returns. REA4 is left out: its unstable mode
-0.6065 is not stabilizable (no controller exists).
+0.6065 is not stabilizable (no controller exists). With ε ≤ 1e-5 the Riccati test near the
+optimum is decided by rounding, so a recomputation on another machine may differ by a few
+1e-6 relative (4.8e-6 measured for AC6 between an Intel Xeon and an AMD EPYC).
 """
 
 BENCHMARKS: tuple[str, ...] = tuple(REFERENCE_GAMMA)

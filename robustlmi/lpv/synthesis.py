@@ -426,6 +426,20 @@ class NominalHinfResult:
     sdp: SDPResult | None = None
 
 
+_TOLERANCES = ("tol_gap_abs", "tol_gap_rel", "tol_feas")
+_TOLERANCE_LADDER = (1e-9, 1e-8, 3e-8, 1e-7)
+"""Clarabel tolerances tried in turn while it stalls short of them (``optimal_inaccurate``):
+the optimum's large ‖R‖, ‖S‖ make 1e-9 unreachable on some plants and machines (the F-16 stalls
+between 1e-8 and 3e-8 with Clarabel 0.11.1)."""
+
+
+def _looser(opts: Mapping) -> dict | None:
+    """``opts`` with the next tolerance of :data:`_TOLERANCE_LADDER`, or None at its end."""
+    now = max(float(opts[key]) for key in _TOLERANCES)
+    nxt = [tol for tol in _TOLERANCE_LADDER if tol > now * (1 + 1e-9)]
+    return {**opts, **dict.fromkeys(_TOLERANCES, nxt[0])} if nxt else None
+
+
 _MARGIN_STEPS = 100.0  # factor by which the margin grows when the self-check fails
 _MARGIN_MAX = 1e-5  # largest margin tried
 
@@ -475,7 +489,9 @@ def nominal_hinf(
         Balance the states first (:func:`robustlmi.lpv.state_scaling`); R, S are
         returned unscaled.
     solver_options : mapping, optional
-        Clarabel settings, merged over :data:`DEFAULT_SOLVER_OPTIONS`.
+        Clarabel settings, merged over :data:`DEFAULT_SOLVER_OPTIONS`. Without explicit
+        tolerances, a solve that stalls short of them (``optimal_inaccurate``) is repeated
+        with the tolerances loosened step by step (1e-8, 3e-8, 1e-7); the message says so.
     verify : bool
         Check every block of (13)-(15) at the returned (R, S, γ) with NumPy in the
         plant's coordinates (:func:`lmi_max_eigenvalues`), raising the margin until it
@@ -494,9 +510,18 @@ def nominal_hinf(
         raise InputError(f"margin must be a number >= 0; got {margin!r}")
     t = state_scaling(gp) if scale else np.ones(nominal[0].n_x)
     opts = {**DEFAULT_SOLVER_OPTIONS, **dict(solver_options or {})}
+    loosen = not any(key in (solver_options or {}) for key in _TOLERANCES)
     notes: list[str] = []
     while True:
         sdp, lmis = _solve_min_gamma(gp, t, radius, margin, opts)
+        looser = _looser(opts) if loosen and sdp.status == st.OPTIMAL_INACCURATE else None
+        if looser is not None:
+            notes.append(
+                f"Clarabel stalled short of tolerance {opts['tol_gap_rel']:.0e} "
+                f"(optimal_inaccurate): solved again at {looser['tol_gap_rel']:.0e}"
+            )
+            opts = looser
+            continue
         result = _nominal_result(gp, sdp, lmis, margin, radius, t)
         if not sdp.success or not verify:
             break

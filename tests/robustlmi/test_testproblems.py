@@ -95,8 +95,11 @@ def test_lpv_bounded_real_robustly_feasible_at_documented_gamma(p):
     assert sp.problem.n == 15 and sp.parameter.shape == (p,)
     assert sp.gamma == pytest.approx(1.1 * sp.gamma_min)
     res = sp.problem.solve_vertices(sp.objective)
-    assert res.status == "optimal"
+    # Clarabel 0.11.1 may stop at p = 1 with optimal_inaccurate (same value): the certificate
+    # is checked by eigenvalues at the vertices instead of trusting the status word.
+    assert res.success
     aff = sp.problem.compile()  # Δ affine: the vertices certify the box
+    assert np.all(aff.block_max_eigenvalues(res.x, aff.uncertainty.vertices()) < 0)
     assert rl.probability_of_feasibility(aff, res.x, 500, rng=1).p == 1.0
 
 

@@ -80,4 +80,6 @@ def test_reference_levels_recomputed(name):
                               lo=1e-3 * ref, hi=1e3 * ref)
     else:
         value = riccati_gamma(plant, lo=1e-3 * ref, hi=1e3 * ref)
-    assert value == pytest.approx(ref, rel=2e-7)
+    # Near the optimum, with ε ≤ 1e-5, the Riccati test is decided by rounding: the stored
+    # values (an Intel Xeon) and a recomputation on an AMD EPYC differ by up to 4.8e-6 (AC6).
+    assert value == pytest.approx(ref, rel=1e-5)

@@ -84,15 +84,17 @@ def test_every_controller_is_verified_independently(seed, singular, d11, d22, un
 @pytest.mark.parametrize("seed", [1, 2, 7])
 def test_singular_plants_match_the_regularised_riccati_limit(seed):
     # D21 = 0 (noise-free measurements): γ(ε) of the ε-regularised plant, computed by a
-    # two-Riccati γ-iteration (no LMI), decreases to the singular plant's infimum (below
-    # ε = 1e-4 the Riccati test itself becomes unreliable in floating point).
+    # two-Riccati γ-iteration (no LMI), decreases to the singular plant's infimum. For small ε
+    # the Riccati test itself becomes unreliable in floating point, and where depends on the
+    # machine: seed 2 at ε = 1e-4 gave 2.4036 > γ(1e-3) = 2.3583 on an AMD EPYC (impossible:
+    # γ(ε) is non-increasing), while ε = 3e-4 gave 2.35719, consistent on every seed.
     plant = random_plant(seed, 3, 2, 1, 2, 2, unstable=True, singular="21")
-    gammas = [riccati_gamma(regularised(plant, eps)) for eps in (1e-2, 1e-3, 1e-4)]
+    gammas = [riccati_gamma(regularised(plant, eps)) for eps in (1e-2, 1e-3, 3e-4)]
     assert gammas[0] >= gammas[1] * (1 - 1e-9) >= gammas[2] * (1 - 1e-9)
     res = quiet(hinfsyn, plant, backoff=1.05)
     assert_verified(res, plant)
     # gamma_min is a certified level within the solver's tolerance of the LMI optimum, and
-    # γ(1e-4) is within O(ε) above the infimum: both are upper bounds of it.
+    # γ(3e-4) is within O(ε) above the infimum: both are upper bounds of it.
     assert res.gamma_min == pytest.approx(gammas[-1], rel=1e-3)
     assert res.gamma_min <= gammas[-1] * (1 + 1e-4)
     # python-control's controller for the regularised plant achieves an upper bound too.
