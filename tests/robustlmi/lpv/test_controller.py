@@ -155,7 +155,7 @@ def test_closed_loop_statespace_matches_matrices_and_names():
         assert np.allclose(cl(1j * w), lft(1j * w))
     with pytest.raises(rl.InputError, match="controller must have 1 inputs"):
         closed_loop(plant, control.ss([[-1.0]], [[1.0, 1.0]], [[1.0]], [[0.0, 0.0]]))
-    with pytest.raises(rl.InputError, match="rho must be None"):
+    with pytest.raises(rl.InputError, match="rho and rate must be None"):
         closed_loop(plant, K, 0.5)
 
 
