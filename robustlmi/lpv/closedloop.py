@@ -121,10 +121,11 @@ def _controller_matrices(controller, rho, plant: GeneralizedPlant, rate=None):
     if isinstance(controller, LPVController):
         return controller.evaluate(rho, feedthrough=True, rate=rate)
     if is_statespace(controller):
-        if rho is not None:
-            raise InputError("rho must be None for a control.StateSpace controller")
-        if rate is not None:
-            raise InputError("rate must be None for a control.StateSpace controller")
+        if rho is not None or rate is not None:
+            raise InputError(
+                "rho and rate must be None for a control.StateSpace controller; got "
+                f"rho={rho!r}, rate={rate!r}"
+            )
         if controller.ninputs != plant.n_y or controller.noutputs != plant.n_u:
             raise InputError(
                 f"controller must have {plant.n_y} inputs (the plant's measurements) and "
