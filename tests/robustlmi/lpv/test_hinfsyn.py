@@ -17,7 +17,6 @@ from lpv_helpers import dual, gridded_family, independent_norms, random_plant, s
 from references import regularised, riccati_gamma, slicot_achieved
 
 import robustlmi as rl
-from robustlmi.errors import NotYetSupportedError
 from robustlmi.lpv import GriddedPlant, example_plants, hinf_norm, hinfsyn
 
 control = pytest.importorskip("control")
@@ -84,15 +83,17 @@ def test_every_controller_is_verified_independently(seed, singular, d11, d22, un
 @pytest.mark.parametrize("seed", [1, 2, 7])
 def test_singular_plants_match_the_regularised_riccati_limit(seed):
     # D21 = 0 (noise-free measurements): γ(ε) of the ε-regularised plant, computed by a
-    # two-Riccati γ-iteration (no LMI), decreases to the singular plant's infimum (below
-    # ε = 1e-4 the Riccati test itself becomes unreliable in floating point).
+    # two-Riccati γ-iteration (no LMI), decreases to the singular plant's infimum. For small ε
+    # the Riccati test itself becomes unreliable in floating point, and where depends on the
+    # machine: seed 2 at ε = 1e-4 gave 2.4036 > γ(1e-3) = 2.3583 on an AMD EPYC (impossible:
+    # γ(ε) is non-increasing), while ε = 3e-4 gave 2.35719, consistent on every seed.
     plant = random_plant(seed, 3, 2, 1, 2, 2, unstable=True, singular="21")
-    gammas = [riccati_gamma(regularised(plant, eps)) for eps in (1e-2, 1e-3, 1e-4)]
+    gammas = [riccati_gamma(regularised(plant, eps)) for eps in (1e-2, 1e-3, 3e-4)]
     assert gammas[0] >= gammas[1] * (1 - 1e-9) >= gammas[2] * (1 - 1e-9)
     res = quiet(hinfsyn, plant, backoff=1.05)
     assert_verified(res, plant)
     # gamma_min is a certified level within the solver's tolerance of the LMI optimum, and
-    # γ(1e-4) is within O(ε) above the infimum: both are upper bounds of it.
+    # γ(3e-4) is within O(ε) above the infimum: both are upper bounds of it.
     assert res.gamma_min == pytest.approx(gammas[-1], rel=1e-3)
     assert res.gamma_min <= gammas[-1] * (1 + 1e-4)
     # python-control's controller for the regularised plant achieves an upper bound too.
@@ -248,10 +249,8 @@ def test_scheduled_controller_in_input_output_response():
 
 def test_refusals_name_the_argument():
     plant = random_plant(1, 3, 2, 1, 2, 1)
-    with pytest.raises(NotYetSupportedError, match="basis must be None"):
-        hinfsyn(plant, basis=[(lambda r: 1.0, lambda r: np.zeros(1))])
-    with pytest.raises(NotYetSupportedError, match="rate_bounds must be None"):
-        hinfsyn(plant, rate_bounds=[(-1, 1)])
+    with pytest.raises(rl.InputError, match="rate_bounds must be one"):
+        hinfsyn(plant, rate_bounds=[(-1, 1, 2)])
     with pytest.raises(rl.InputError, match="backoff must be >= 1"):
         hinfsyn(plant, backoff=0.9)
     with pytest.raises(rl.InputError, match="give nmeas= and ncon="):
