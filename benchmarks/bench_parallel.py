@@ -14,8 +14,14 @@ processes and on the 2-worker cluster. The implementations are interleaved round
 the best of the repeats is kept; every run must give the same count (asserted). Pools and
 cluster are started before the timing (their start-up is printed apart).
 
-Run ``python benchmarks/bench_parallel.py`` (about 2 min on 2 cores) or ``--quick`` (10⁵
-samples, about 30 s).
+Part 3 (``--campaign N``, run alone) — the nonlinear doublet campaign: ``f16.simulate`` of the
+reproduction's robust (vertex-SDP) controller on N uniform Cmq samples (20-s doublet, recorded
+every 0.1 s) serially, on 1 and on 2 local processes (4 chunks, the default split); the three
+results must be bit-identical (asserted). Pools are warmed up (numba cache loaded in every
+worker) before the timing.
+
+Run ``python benchmarks/bench_parallel.py`` (about 2 min on 2 cores), ``--quick`` (10⁵
+samples, about 30 s), or ``--campaign 10000`` (about 5 min).
 """
 
 from __future__ import annotations
@@ -79,6 +85,39 @@ def monte_carlo(executors: dict, aff, x, n: int, repeats: int) -> dict:
     return {"n_samples": n, "n_feasible": counts["serial"], "seconds": best}
 
 
+def campaign(n: int, seed: int = 2024) -> dict:
+    """Part 3: wall seconds of an n-sample campaign serially and on 1 and 2 processes."""
+    import numpy as np
+    from bench_simulation import build_controllers
+
+    from f16 import simulate
+
+    robust = build_controllers()[2]["robust"]
+    cmq = np.random.default_rng(seed).uniform(-1.0, 1.0, n)
+    seconds, results = {}, {}
+    with ProcessPoolExecutor(1) as one, ProcessPoolExecutor(2) as two:
+        for ex in (None, one, two):  # compile / load the numba cache everywhere first
+            simulate(robust, cmq=cmq[:8], executor=ex, chunk_size=2)
+        for name, ex in (("serial", None), ("1 process", one), ("2 processes", two)):
+            seconds[name], results[name] = _timed(
+                lambda ex=ex: simulate(robust, cmq=cmq, executor=ex, record_every=10))
+    ref = results["serial"]
+    for name, res in results.items():
+        assert np.array_equal(res.states, ref.states, equal_nan=True), name
+        assert np.array_equal(res.departed, ref.departed), name
+    return {"n": n, "seconds": seconds, "departed": int(ref.departed.sum())}
+
+
+def _print_campaign(c: dict, load: tuple[float, float]) -> None:
+    print(f"Doublet campaign of the robust controller, {c['n']:,} samples "
+          f"({c['departed']} departed; bit-identical on every executor):\n")
+    print("| executor | time [s] | speed-up over serial |\n|---|---|---|")
+    for name, seconds in c["seconds"].items():
+        print(f"| {name} | {seconds:.1f} | {c['seconds']['serial'] / seconds:.2f}× |")
+    print(f"\nLoad average (1 min) before and after: {load[0]:.1f}, {load[1]:.1f} on "
+          f"{os.cpu_count()} cores.")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="1e5 samples, 1 repeat")
@@ -87,7 +126,14 @@ def main() -> None:
     ap.add_argument("--tasks", type=int, default=400, help="tasks of the overhead test")
     ap.add_argument("--json", type=Path,
                     default=Path(__file__).parent / "results" / "bench_parallel.json")
+    ap.add_argument("--campaign", type=int, default=0,
+                    help="run only part 3: a doublet campaign of this many samples")
     args = ap.parse_args()
+    if args.campaign:
+        load_before = os.getloadavg()[0]
+        c = campaign(args.campaign)
+        _print_campaign(c, (load_before, os.getloadavg()[0]))
+        return
     n = 100_000 if args.quick else args.samples
     repeats = 1 if args.quick else args.repeats
 
