@@ -28,11 +28,11 @@ import scipy.linalg as sla
 
 from .. import status as st
 from ..errors import InputError
-from .closedloop import ClosedLoop, _loop
+from .closedloop import ClosedLoop, _loop, gridded_with_controller
 from .controller import LPVController
 from .lyapunov import LyapunovBasis, lyapunov_basis
 from .norms import hinf_norm
-from .plant import as_gridded, is_statespace
+from .plant import is_statespace
 from .synthesis import DEFAULT_SOLVER_OPTIONS
 
 _MARGINS = (1e-9, 1e-7, 1e-5)  # strictness margins tried until the NumPy check passes
@@ -118,14 +118,7 @@ def gridded_closed_loops(plants, controller: LPVController) -> list[Callable]:
     list of callable
         ``loops[j](rate) -> ClosedLoop`` at ``ρ_j``.
     """
-    gp = as_gridded(plants)
-    if not isinstance(controller, LPVController):
-        raise InputError(f"controller must be an LPVController; got {type(controller).__name__}")
-    if controller.A.shape[0] != gp.n_points:
-        raise InputError(
-            f"controller must have one entry per grid point ({gp.n_points}); got "
-            f"{controller.A.shape[0]}"
-        )
+    gp = gridded_with_controller(plants, controller)
     return [_PointLoop(controller, j, p.matrices()) for j, p in enumerate(gp.nominal())]
 
 

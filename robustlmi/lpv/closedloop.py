@@ -240,14 +240,7 @@ def verify_controller(
     rtol : float
         Relative slack of ``norm ≤ γ (1 + rtol)``.
     """
-    gp = as_gridded(plants)
-    if not isinstance(controller, LPVController):
-        raise InputError(f"controller must be an LPVController; got {type(controller).__name__}")
-    if controller.A.shape[0] != gp.n_points:
-        raise InputError(
-            f"controller must have one entry per grid point ({gp.n_points}); got "
-            f"{controller.A.shape[0]}"
-        )
+    gp = gridded_with_controller(plants, controller)
     gamma = positive_float("gamma", gamma if gamma is not None else controller.gamma)
     norms = np.empty(gp.n_points)
     fastest = 0.0
@@ -379,8 +372,10 @@ class ClosedLoopCheck:
     holds: np.ndarray
 
 
-def _check_inputs(plants, controller: LPVController, R, S, gamma):
-    gp: GriddedPlant = as_gridded(plants)
+def gridded_with_controller(plants, controller) -> GriddedPlant:
+    """``as_gridded(plants)``, refusing a controller that is not an LPVController with one
+    entry per grid point."""
+    gp = as_gridded(plants)
     if not isinstance(controller, LPVController):
         raise InputError(f"controller must be an LPVController; got {type(controller).__name__}")
     if controller.A.shape[0] != gp.n_points:
@@ -388,6 +383,11 @@ def _check_inputs(plants, controller: LPVController, R, S, gamma):
             f"controller must have one entry per grid point ({gp.n_points}); got "
             f"{controller.A.shape[0]}"
         )
+    return gp
+
+
+def _check_inputs(plants, controller: LPVController, R, S, gamma):
+    gp = gridded_with_controller(plants, controller)
     gamma = positive_float("gamma", gamma if gamma is not None else controller.gamma)
     P = lyapunov_matrix(R, S, controller.factors)
     if P.shape[0] != gp.plants[0].nominal.n_x + controller.n_k:
