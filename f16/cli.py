@@ -190,8 +190,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--gamma-factor", type=gamma_factor, default=None, metavar="F",
                      help="design γ as a multiple F > 1 of the nominal γ* "
                           "(default 60/48.47 = 1.238)")
-    stu = sub.add_parser("study", help="many uncertain coefficients at once (not available yet)")
-    _common(stu, False)
+    stu = sub.add_parser("study", help="many uncertain coefficients at once: randomized vs "
+                                       "deterministic robust design")
+    _common(stu, True)
     stu.add_argument("--coefficients", type=coefficient_names, metavar="NAME,NAME,...",
                      help="the uncertain coefficients to study (default: all)")
     return parser
@@ -264,11 +265,16 @@ def _run_reproduce(args: argparse.Namespace) -> int:
 
 
 def _run_study(args: argparse.Namespace) -> int:
-    """The many-coefficient study (DESIGN.md's CLI contract); its implementation plugs in
-    here with the reproduce command's shape (config, ``out``, ``resume``, ``progress``,
-    ``verbose``, ``workers`` / ``scheduler``)."""
-    raise CommandError("f16-robust study: not available yet (the many-coefficient study is "
-                       "not implemented in this version); nothing was run", EXIT_FAILED)
+    from .study import StudyConfig, study
+
+    parallel = _parallel(args, study)
+    out = check_output_folder(args.out)
+    config = StudyConfig.make(quick=args.quick, seed=args.seed, coefficients=args.coefficients)
+    study(config, out=out, resume=args.resume, progress=not (args.no_progress or args.quiet),
+          verbose=not args.quiet, **parallel)
+    if not args.quiet:
+        print(f"report written to {out / 'report.md'}")
+    return 0
 
 
 COMMANDS = {"reproduce": _run_reproduce, "study": _run_study}

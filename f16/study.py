@@ -1,0 +1,356 @@
+"""Many uncertain coefficients at once: ``f16-robust study``.
+
+For every p of :attr:`StudyConfig.p_values` the first p names of the study's coefficients
+(:data:`f16.UNCERTAIN_COEFFICIENTS`'s order: the eight affine ones, then ``Iyy`` and ``mass``,
+which enter non-affinely) are uncertain together, each δ_k uniform on [−1, 1] (Δ_k = b_k δ_k).
+Each method's minimum γ of (13)-(15) is found (:mod:`f16.study_methods`), and every design is
+tested on ONE common Monte Carlo sample of Δ per p (Clopper–Pearson 95 % interval).
+
+Stages (stored and resumable exactly like ``reproduce``: :class:`f16.reproduce.Context`,
+:class:`f16.stages.StageStore`):
+
+1. ``model`` (not stored) — trim and linearise the 10 grid points with every coefficient.
+2. ``nominal`` — γ* and (R, S) at Δ = 0.
+3. ``p<p>`` for every p — compile (13)-(15) (:class:`f16.study_lmi.GammaFamily`), run every
+   (method, ε) as one task on the executor, then the Monte Carlo probabilities.
+4. ``figures`` (not stored) — γ vs p, cost vs p, γ vs ε.
+
+Rows.  ``method`` names the algorithm, ``eps`` its probability level ε (None for the
+deterministic designs): ``vertex`` (2^p vertices), ``grid`` (k^p points), ``scenario``
+(Campi–Garatti's N for risk 1 − ε), ``scenario_small`` (N samples, no guarantee), ``ellipsoid``
+(Algorithm 1, central cuts) and ``gradient`` (Calafiore–Polyak) by bisection over γ,
+``sequential`` (scenario SDPs of growing size), and ``nominal`` (the Δ = 0 design, for
+reference). A design that would exceed the study's SDP budget is a ``not_run`` row with its
+predicted LMI blocks, memory and time.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import robustlmi as rl
+from robustlmi.errors import InputError
+
+from . import study_methods as sm
+from .reproduce import Context, to_json
+from .stages import StageStore, write_text_atomic
+from .uncertainty import UNCERTAIN_COEFFICIENTS, check_names
+
+STAGE_FORMAT = 1
+"""Bumped whenever a stage's stored content changes, so --resume never mixes formats."""
+
+DETERMINISTIC = ("vertex", "grid", "scenario_small", "scenario", "sequential")
+"""Methods that solve SDPs (``sequential`` too: its scenario SDPs set its cost)."""
+RANDOMIZED = ("ellipsoid", "gradient")
+"""Methods run by bisection over γ."""
+PER_EPS = ("scenario", "sequential", "ellipsoid", "gradient")
+"""Methods that have one row per probability level ε."""
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """Settings of one study run (all saved with every stage).
+
+    Attributes
+    ----------
+    coefficients : tuple of str
+        The uncertain coefficients, in the order they are added.
+    p_values : tuple of int
+        The numbers of coefficients studied (each ≤ len(coefficients)).
+    methods : tuple of str
+        Methods of the study (module docstring).
+    eps_levels : tuple of float
+        Probability levels ε of the per-ε methods.
+    delta : float
+        Confidence parameter δ of the randomized methods and of Campi–Garatti's N.
+    radius, mu : float
+        Ellipsoid: initial ball radius and μ (the paper's 30 and 52.832); the subgradient
+        method's search radius is also ``radius``.
+    inner_radius : float
+        Subgradient method's r.
+    max_iter : int
+        Iteration cap of one randomized run (a capped run counts as infeasible).
+    high_factor, rtol, max_steps, expand : float, float, int, int
+        Bisection over γ: upper end ``high_factor · γ*``, relative tolerance, trials, doublings.
+    grid_k : int
+        Points per axis of the grid SDP.
+    scenario_small_n : int
+        Samples of the small scenario SDP (no guarantee).
+    max_sdp_blocks : int
+        Deterministic SDPs with more LMI blocks are not run (reported with their size).
+    sequential_iterations : int
+        k_t of the sequential method's schedule.
+    n_mc : int
+        Common Monte Carlo samples per p.
+    seed : int
+        Master seed.
+    quick : bool
+        The small configuration.
+    """
+
+    coefficients: tuple[str, ...] = UNCERTAIN_COEFFICIENTS
+    p_values: tuple[int, ...] = (1, 2, 4, 6, 8, 10)
+    methods: tuple[str, ...] = ("vertex", "grid", "scenario_small", "scenario", "ellipsoid",
+                                "gradient", "sequential")
+    eps_levels: tuple[float, ...] = (0.9, 0.99)
+    delta: float = 0.1
+    radius: float = 30.0
+    mu: float = 52.832
+    inner_radius: float = 0.5
+    max_iter: int = 30_000
+    high_factor: float = 1.5
+    rtol: float = 0.02
+    max_steps: int = 6
+    expand: int = 1
+    grid_k: int = 3
+    scenario_small_n: int = 10
+    max_sdp_blocks: int = 321
+    sequential_iterations: int = 10
+    n_mc: int = 10_000
+    seed: int = 2011
+    quick: bool = False
+
+    @classmethod
+    def make(cls, *, quick: bool = False, seed: int = 2011, coefficients=None,
+             **overrides: Any) -> StudyConfig:
+        """The default settings, or the ``--quick`` ones; ``coefficients`` picks the names."""
+        kwargs: dict[str, Any] = {"seed": seed, "quick": quick}
+        if quick:
+            kwargs.update(p_values=(1, 2), rtol=0.05, max_steps=3, n_mc=2000,
+                          max_sdp_blocks=181, scenario_small_n=4,
+                          methods=tuple(m for m in cls.methods if m != "grid"))
+        kwargs.update(overrides)
+        names = UNCERTAIN_COEFFICIENTS if coefficients is None else check_names(
+            coefficients, "coefficients")
+        kwargs["coefficients"] = tuple(names)
+        ps = tuple(p for p in kwargs.get("p_values", cls.p_values) if p <= len(names))
+        if len(names) not in ps and (coefficients is not None or not ps):
+            ps = tuple(sorted({*ps, len(names)}))[-max(1, len(ps)):]
+        kwargs["p_values"] = ps
+        return cls(**kwargs)
+
+    def __post_init__(self) -> None:
+        if not self.p_values or any(p < 1 or p > len(self.coefficients) for p in self.p_values):
+            raise InputError(f"p_values must be in 1..{len(self.coefficients)}; got "
+                             f"{self.p_values}")
+        unknown = sorted(set(self.methods) - set(DETERMINISTIC) - set(RANDOMIZED))
+        if unknown:
+            raise InputError(f"methods must be among {DETERMINISTIC + RANDOMIZED}; got {unknown}")
+
+    def rng(self, stage: str) -> np.random.Generator:
+        """Independent random stream of a stage (same seed → same numbers)."""
+        key = sum(ord(c) * 31**i for i, c in enumerate(stage)) % 2**32
+        return np.random.default_rng([self.seed, key])
+
+
+@dataclass
+class StudyState:
+    """What the p stages carry forward: the largest SDP measured (for time predictions)."""
+
+    largest_sdp: tuple[int, float] | None = None
+    rows: list[dict] = field(default_factory=list)
+
+
+def study(config: StudyConfig | None = None, *, out="out_study", resume: bool = False,
+          progress: bool = True, verbose: bool = True, workers: int | None = None,
+          scheduler: str | None = None) -> dict:
+    """Run the study and write ``report.md``, ``report.json`` and ``figures/`` in ``out``.
+
+    Parameters
+    ----------
+    config : StudyConfig, optional
+        Settings (default: :class:`StudyConfig`).
+    out : path
+        Output directory (created if needed).
+    resume : bool
+        Reuse the stages stored by an earlier run with the same config.
+    progress, verbose : bool
+        Progress bars; stage lines on stderr (as in :func:`f16.reproduce`).
+    workers, scheduler : optional
+        Local processes or a Dask scheduler for the (method, ε) tasks of each p and the
+        Monte Carlo chunks. The report's numbers do not depend on them.
+
+    Returns
+    -------
+    dict
+        The content of ``report.json``.
+    """
+    from .study_report import render_markdown
+
+    config = config or StudyConfig()
+    spec = rl.parallel.executor_spec(workers, scheduler)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    key = asdict(config) | {"stage_format": STAGE_FORMAT}
+    ctx = Context(config, StageStore(out, key, resume=resume), out, progress=progress,
+                  verbose=verbose)
+    ctx.store.log = ctx.say
+    t0 = time.perf_counter()
+    with rl.parallel.open_executor(spec) as executor:
+        ctx.executor = executor
+        report = run_stages(ctx)
+    ctx.timings["total"] = time.perf_counter() - t0
+    report["executor"] = spec.describe()
+    report["timings"] = dict(ctx.timings)
+    report["reused_stages"] = list(ctx.reused)
+    report = to_json(report)
+    write_text_atomic(out / "report.json", json.dumps(report, indent=2, allow_nan=False))
+    write_text_atomic(out / "report.md", render_markdown(report))
+    if resume:
+        ctx.say(f"resume: reused {len(ctx.reused)} stored stage(s) "
+                f"({', '.join(ctx.reused) or 'none'})")
+    return report
+
+
+def run_stages(ctx: Context) -> dict:
+    """Every stage in order; the report dictionary."""
+    from .lpv_model import lpv_model
+    from .study_lmi import nominal_plant, study_plant
+
+    cfg: StudyConfig = ctx.config
+    model = ctx.run("model", lambda: lpv_model(uncertain=cfg.coefficients))
+    gp_nominal = nominal_plant(study_plant(model, cfg.coefficients[:1]))
+    nominal = ctx.cached("nominal", lambda: _nominal_stage(gp_nominal))
+    state = StudyState()
+    for p in cfg.p_values:
+        data = ctx.cached(f"p{p}", lambda p=p: _p_stage(ctx, model, nominal, p, state))
+        state.rows.extend(data["rows"])
+        state.largest_sdp = _largest_sdp(state.rows) or state.largest_sdp
+    figures = ctx.run("figures", lambda: _figures(ctx, state.rows))
+    report = {
+        "config": asdict(cfg), "seed": cfg.seed,
+        "gamma_nominal": nominal["gamma"], "nominal_status": nominal["status"],
+        "n": int(nominal["n"]),
+        "rows": state.rows,
+        "figures": figures,
+        "stages": {name: {"seconds": s, "reused": name in ctx.reused,
+                          "warnings": ctx.warnings.get(name, [])}
+                   for name, s in ctx.timings.items()},
+    }
+    from .study_report import findings
+
+    report["findings"] = findings(report)
+    return report
+
+
+def _nominal_stage(gp_nominal) -> dict:
+    res = sm.min_gamma(gp_nominal)
+    if not res.success:
+        raise rl.errors.SolverError(f"nominal SDP: {res.status}: {res.message}")
+    nx = res.R.shape[0]
+    return {"gamma": float(res.gamma), "R": res.R, "S": res.S, "status": res.status,
+            "n": nx * (nx + 1)}
+
+
+def _largest_sdp(rows: list[dict]) -> tuple[int, float] | None:
+    runs = [(r["n_blocks"], r["seconds"]) for r in rows
+            if r["method"] in DETERMINISTIC and r["status"] != rl.status.NOT_RUN
+            and r["n_blocks"]]
+    return max(runs) if runs else None
+
+
+def _tasks(sh: sm.Shared, cfg: StudyConfig, reference) -> tuple[list, list[dict]]:
+    """(tasks to run, not-run rows) of one p, in the study's method order."""
+    tasks, skipped = [], []
+    for method in cfg.methods:
+        for eps in (cfg.eps_levels if method in PER_EPS else (None,)):
+            if method in RANDOMIZED:
+                tasks.append(("randomized", method, eps, 0))
+                continue
+            n_points = sm.sdp_points(sh, method, eps)
+            predicted = sm.predict(sh.family, n_points, reference)
+            if method != "sequential" and sm.fits(predicted, asdict(cfg)):
+                tasks.append(("sdp", method, eps, n_points))
+                continue
+            what = ("its largest scenario SDP (N = {:,} samples)" if method == "sequential"
+                    else "its SDP ({:,} Δ points)").format(n_points)
+            why = (f"not run: {what} would need {sm.human(predicted)}, above the study's "
+                   f"budget of {cfg.max_sdp_blocks:,} blocks" if not sm.fits(predicted,
+                                                                           asdict(cfg))
+                   else f"not run: {what} ({sm.human(predicted)}) needs the CVXPY form of "
+                        "the problem at every γ; the study runs the scenario rows instead")
+            skipped.append(sm.not_run_row(sh, method, eps, why, predicted))
+    return tasks, skipped
+
+
+def _task(sh: sm.Shared, kind: str, method: str, eps, n_points: int, rng):
+    """One (method, ε) of one p (a task of :func:`robustlmi.parallel.map_shared`)."""
+    if kind == "sdp":
+        return sm.run_sdp(sh, method, eps, n_points, rng)
+    return sm.run_randomized(sh, method, eps, rng)
+
+
+def _p_stage(ctx: Context, model, nominal: dict, p: int, state: StudyState) -> dict:
+    from .study_lmi import GammaFamily, study_plant
+
+    cfg: StudyConfig = ctx.config
+    names = cfg.coefficients[:p]
+    gp = study_plant(model, names)
+    t0 = time.perf_counter()
+    family = GammaFamily.build(gp, nominal["gamma"])
+    compile_seconds = time.perf_counter() - t0
+    ref = family.reference
+    x0 = ref.pack(dict(zip(ref.variables, (nominal["R"], nominal["S"]), strict=True)))
+    sh = sm.Shared(p, tuple(names), gp, family, float(nominal["gamma"]), x0, asdict(cfg))
+    tasks, skipped = _tasks(sh, cfg, state.largest_sdp)
+    streams = rl.parallel.spawn_generators(cfg.rng(f"p{p}"), max(1, len(tasks)))
+    ctx.say(f"stage p{p}: compiled in {compile_seconds:.1f} s ({len(ref.sizes)} blocks, "
+            f"{ref.uncertainty.n_phi - 1} uncertain scalars); {len(tasks)} runs")
+    results = rl.parallel.map_shared(
+        _task, sh, [(*t, g) for t, g in zip(tasks, streams, strict=False)],
+        executor=ctx.executor, progress=ctx.progress, desc=f"p={p}")
+    samples = ref.uncertainty.sample(cfg.n_mc, cfg.rng(f"mc{p}"))
+    rows = [_nominal_row(sh, samples, ctx.executor)]
+    designs = {"nominal": x0}
+    for row, x in results:
+        if x is not None:
+            row["probability"] = sm.probability(sh, x, row["gamma"], samples, ctx.executor)
+            designs[_label(row)] = x
+        rows.append(row)
+    rows.extend(skipped)
+    for row in rows:
+        row["compile_seconds"] = compile_seconds
+        row["n_uncertain_scalars"] = int(ref.uncertainty.n_phi - 1)
+    return {"rows": rows, "designs": designs}
+
+
+def _label(row: dict) -> str:
+    return row["method"] if row["eps"] is None else f"{row['method']}_{row['eps']:g}"
+
+
+def _nominal_row(sh: sm.Shared, samples, executor) -> dict:
+    row = sm.base_row(sh, "nominal", None) | {
+        "status": rl.status.OPTIMAL, "success": True, "gamma": sh.gamma_nominal,
+        "coverage": rl.status.SAMPLED_ONLY, "guarantee": "Δ = 0 only",
+        "message": "the nominal design (Δ = 0), for reference"}
+    row["probability"] = sm.probability(sh, sh.x0, sh.gamma_nominal, samples, executor)
+    return row
+
+
+def _figures(ctx: Context, rows: list[dict]) -> dict[str, str]:
+    from matplotlib.figure import Figure
+
+    from .reproduce import _save_figure
+    from .study_plots import plot_cost_vs_p, plot_gamma_vs_eps, plot_gamma_vs_p
+
+    fig_dir = ctx.out / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    out = {}
+    for name, plot in (("gamma_vs_p", plot_gamma_vs_p), ("cost_vs_p", plot_cost_vs_p),
+                       ("gamma_vs_eps", plot_gamma_vs_eps)):
+        fig = Figure(figsize=(7, 4.2), layout="constrained")
+        plot(rows, ax=fig.subplots())
+        _save_figure(fig, fig_dir / f"{name}.png")
+        out[name] = f"figures/{name}.png"
+    return out
+
+
+def with_overrides(config: StudyConfig, **changes: Any) -> StudyConfig:
+    """A copy of ``config`` with some settings changed (tests, notebooks)."""
+    return replace(config, **changes)
