@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,7 @@ import robustlmi as rl
 from robustlmi.errors import InputError
 
 from . import study_methods as sm
+from .lpv_model import DESIGN_POINTS
 from .reproduce import Context, to_json
 from .stages import StageStore, write_text_atomic
 from .uncertainty import UNCERTAIN_COEFFICIENTS, check_names
@@ -61,6 +63,8 @@ class StudyConfig:
     ----------
     coefficients : tuple of str
         The uncertain coefficients, in the order they are added.
+    points : tuple of (V ft/s, α deg)
+        The LPV grid (default :data:`f16.lpv_model.DESIGN_POINTS`, the 10 points).
     p_values : tuple of int
         The numbers of coefficients studied (each ≤ len(coefficients)).
     methods : tuple of str
@@ -70,8 +74,12 @@ class StudyConfig:
     delta : float
         Confidence parameter δ of the randomized methods and of Campi–Garatti's N.
     radius, mu : float
-        Ellipsoid: initial ball radius and μ (the paper's 30 and 52.832); the subgradient
+        Ellipsoid: initial ball radius (300: the vertex designs of p ≤ 4 lie 76–277 from the
+        nominal point, outside the paper's 30) and μ (the paper's 52.832); the subgradient
         method's search radius is also ``radius``.
+    cut : str
+        Ellipsoid cuts: ``"deep"`` (about a third fewer iterations than the paper's central
+        cuts on this problem, same stopping rule and guarantee).
     inner_radius : float
         Subgradient method's r.
     max_iter : int
@@ -95,21 +103,23 @@ class StudyConfig:
     """
 
     coefficients: tuple[str, ...] = UNCERTAIN_COEFFICIENTS
+    points: tuple[tuple[float, float], ...] = DESIGN_POINTS
     p_values: tuple[int, ...] = (1, 2, 4, 6, 8, 10)
     methods: tuple[str, ...] = ("vertex", "grid", "scenario_small", "scenario", "ellipsoid",
                                 "gradient", "sequential")
     eps_levels: tuple[float, ...] = (0.9, 0.99)
     delta: float = 0.1
-    radius: float = 30.0
+    radius: float = 300.0
     mu: float = 52.832
+    cut: str = "deep"
     inner_radius: float = 0.5
-    max_iter: int = 30_000
+    max_iter: int = 50_000
     high_factor: float = 1.5
-    rtol: float = 0.02
+    rtol: float = 0.03
     max_steps: int = 6
     expand: int = 1
     grid_k: int = 3
-    scenario_small_n: int = 10
+    scenario_small_n: int = 5
     max_sdp_blocks: int = 321
     sequential_iterations: int = 10
     n_mc: int = 10_000
@@ -129,10 +139,10 @@ class StudyConfig:
         names = UNCERTAIN_COEFFICIENTS if coefficients is None else check_names(
             coefficients, "coefficients")
         kwargs["coefficients"] = tuple(names)
-        ps = tuple(p for p in kwargs.get("p_values", cls.p_values) if p <= len(names))
-        if len(names) not in ps and (coefficients is not None or not ps):
-            ps = tuple(sorted({*ps, len(names)}))[-max(1, len(ps)):]
-        kwargs["p_values"] = ps
+        if "p_values" not in overrides:  # the default p, cut to the names, and all of them
+            ps = {p for p in kwargs.get("p_values", cls.p_values) if p <= len(names)}
+            kwargs["p_values"] = tuple(sorted(ps | {len(names)} if coefficients and not quick
+                                              else ps or {len(names)}))
         return cls(**kwargs)
 
     def __post_init__(self) -> None:
@@ -193,6 +203,7 @@ def study(config: StudyConfig | None = None, *, out="out_study", resume: bool = 
     ctx.store.log = ctx.say
     t0 = time.perf_counter()
     with rl.parallel.open_executor(spec) as executor:
+        _start_workers(executor)
         ctx.executor = executor
         report = run_stages(ctx)
     ctx.timings["total"] = time.perf_counter() - t0
@@ -208,13 +219,25 @@ def study(config: StudyConfig | None = None, *, out="out_study", resume: bool = 
     return report
 
 
+def _start_workers(executor) -> None:
+    """Fork a local process pool's workers now, before this process runs any SDP.
+
+    A worker forked after Clarabel has run here hangs on a lock its threads held at the fork
+    (measured: the pool's first SDP task never returns); a ``fork`` pool starts all its
+    workers at its first task, so one trivial task per worker starts them clean.
+    """
+    if isinstance(executor, ProcessPoolExecutor):
+        n = rl.parallel.worker_count(executor)
+        list(executor.map(abs, range(n)))
+
+
 def run_stages(ctx: Context) -> dict:
     """Every stage in order; the report dictionary."""
     from .lpv_model import lpv_model
     from .study_lmi import nominal_plant, study_plant
 
     cfg: StudyConfig = ctx.config
-    model = ctx.run("model", lambda: lpv_model(uncertain=cfg.coefficients))
+    model = ctx.run("model", lambda: lpv_model(cfg.points, uncertain=cfg.coefficients))
     gp_nominal = nominal_plant(study_plant(model, cfg.coefficients[:1]))
     nominal = ctx.cached("nominal", lambda: _nominal_stage(gp_nominal))
     state = StudyState()

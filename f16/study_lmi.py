@@ -48,7 +48,7 @@ def study_plant(model: LPVModel, names) -> GriddedPlant:
         return gp
     terms = weighted_nonaffine_terms(sub)
     plants = [UncertainPlant(pl.nominal, pl.deltas,
-                             tuple(NonAffineTerm(fn, mats, bounds) for fn, mats, bounds in terms[j]))
+                             tuple(NonAffineTerm(fn, mats, b) for fn, mats, b in terms[j]))
               for j, pl in enumerate(gp.plants)]
     return GriddedPlant(gp.points, plants, gp.names)
 
@@ -92,7 +92,8 @@ class GammaFamily:
                       for g in (gamma_ref, gamma_ref + 1.0, 2.0 * gamma_ref + 1.0))
         slope = [b - a for a, b in zip(c1, c2, strict=True)]
         for a, s, c in zip(c1, slope, c3, strict=True):
-            if not np.allclose(a + (gamma_ref + 1.0) * s, c, rtol=0, atol=1e-9 * max(1, np.abs(c).max())):
+            tol = 1e-9 * max(1.0, float(np.abs(c).max()))
+            if not np.allclose(a + (gamma_ref + 1.0) * s, c, rtol=0, atol=tol):
                 raise InputError("the compiled (13)-(15) are not affine in γ")
         slope = [s[0, 0] for s in slope]
         for b, (s, full) in enumerate(zip(slope, aff.coeffs, strict=True)):

@@ -120,19 +120,20 @@ def predict(family: GammaFamily, n_points: float, reference: tuple[int, float] |
 def min_gamma(gp: GriddedPlant):
     """Minimum γ of (13)-(15) over every plant of ``gp`` (radius 10⁴, the paper's).
 
-    With the state scaling first (:func:`robustlmi.lpv.nominal_hinf`'s default); when Clarabel
-    fails on the scaled problem (it does on some vertex sets of this plant), the same SDP
-    without the scaling: both bound ‖(svec R, svec S, γ)‖ by 10⁴ in the plant's coordinates,
+    Without the state scaling first; when Clarabel fails on it (it does on some Δ point sets of
+    this plant, e.g. the p = 1 vertices), the same SDP with
+    :func:`robustlmi.lpv.nominal_hinf`'s state scaling (which fails on others): both bound
+    ‖(svec R, svec S, γ)‖ by 10⁴ in the plant's coordinates,
     so their γ mean the same. The result's message says which was used.
     """
-    res = rl.lpv.nominal_hinf(gp, radius=1e4, margin=NOMINAL_MARGIN,
+    res = rl.lpv.nominal_hinf(gp, radius=1e4, margin=NOMINAL_MARGIN, scale=False,
                               solver_options=SDP_SOLVER_OPTIONS)
     if res.success:
         return res
     first = res.status
-    res = rl.lpv.nominal_hinf(gp, radius=1e4, margin=NOMINAL_MARGIN, scale=False,
+    res = rl.lpv.nominal_hinf(gp, radius=1e4, margin=NOMINAL_MARGIN,
                               solver_options=SDP_SOLVER_OPTIONS)
-    res.message = f"with the state scaling: {first}; without it: {res.message}"
+    res.message = f"without the state scaling: {first}; with it: {res.message}"
     return res
 
 
@@ -202,7 +203,8 @@ def randomized_options(method: str, eps: float, settings: dict) -> dict:
     """Options of one randomized method at probability level ``eps``."""
     common = {"eps": eps, "delta": settings["delta"], "max_iter": settings["max_iter"]}
     if method == "ellipsoid":
-        return common | {"radius": settings["radius"], "mu": settings["mu"]}
+        return common | {"radius": settings["radius"], "mu": settings["mu"],
+                         "cut": settings["cut"]}
     if method == "gradient":
         return common | {"radius": settings["radius"], "inner_radius": settings["inner_radius"]}
     raise ValueError(method)

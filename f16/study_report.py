@@ -69,6 +69,10 @@ def findings(report: dict) -> dict:
     return {"p_star": p_star, "cost": cost, "risk": gains}
 
 
+def _eps(row: dict) -> str:
+    return "" if row.get("eps") is None else f" ε = {row['eps']:g}"
+
+
 def _num(v, fmt: str = ".4g") -> str:
     return "–" if v is None else format(v, fmt)
 
@@ -107,8 +111,9 @@ def _cost_words(f: dict) -> list[str]:
                       "any p studied (measured or predicted vertex cost).")
     else:
         out.insert(0, f"**p\\* = {f['p_star']}**: from p = {f['p_star']} on, the cheapest "
-                      "randomized γ search (the compile of the LMIs plus the whole bisection) took less "
-                      "wall time than the vertex SDP's single min-γ solve (measured, or predicted where it was not run).")
+                      "randomized γ search (the compile of the LMIs plus the whole bisection) "
+                      "took less wall time than the vertex SDP's single min-γ solve (measured, "
+                      "or predicted where it was not run).")
     return out
 
 
@@ -178,7 +183,7 @@ def render_markdown(report: dict) -> str:
         "",
         "## Not run",
         "",
-        *[f"- p = {r['p']}, {r['method']}{'' if r.get('eps') is None else ' ε = %g' % r['eps']}"
+        *[f"- p = {r['p']}, {r['method']}{_eps(r)}"
           f": {r['message']}" for r in report["rows"] if r["status"] == st.NOT_RUN],
         "",
     ]
