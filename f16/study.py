@@ -13,7 +13,9 @@ Stages (stored and resumable exactly like ``reproduce``: :class:`f16.reproduce.C
 2. ``nominal`` — γ* and (R, S) at Δ = 0.
 3. ``p<p>`` for every p — compile (13)-(15) (:class:`f16.study_lmi.GammaFamily`), run every
    (method, ε) as one task on the executor, then the Monte Carlo probabilities.
-4. ``figures`` (not stored) — γ vs p, cost vs p, γ vs ε.
+4. ``doublet`` — the nonlinear doublet campaign of the worst-case and the ε = 0.99 designs
+   (:mod:`f16.study_doublet`).
+5. ``figures`` (not stored) — γ vs p, cost vs p, γ vs ε (and the doublet responses).
 
 Rows.  ``method`` names the algorithm, ``eps`` its probability level ε (None for the
 deterministic designs): ``vertex`` (2^p vertices), ``grid`` (k^p points), ``scenario``
@@ -96,6 +98,8 @@ class StudyConfig:
         k_t of the sequential method's schedule.
     n_mc : int
         Common Monte Carlo samples per p.
+    n_sim, sim_duration : int, float
+        Samples of the doublet campaign (0: no campaign) and simulated time [s].
     seed : int
         Master seed.
     quick : bool
@@ -123,6 +127,8 @@ class StudyConfig:
     max_sdp_blocks: int = 321
     sequential_iterations: int = 10
     n_mc: int = 10_000
+    n_sim: int = 30
+    sim_duration: float = 15.0
     seed: int = 2011
     quick: bool = False
 
@@ -132,7 +138,7 @@ class StudyConfig:
         """The default settings, or the ``--quick`` ones; ``coefficients`` picks the names."""
         kwargs: dict[str, Any] = {"seed": seed, "quick": quick}
         if quick:
-            kwargs.update(p_values=(1, 2), rtol=0.05, max_steps=3, n_mc=2000,
+            kwargs.update(p_values=(1, 2), rtol=0.05, max_steps=3, n_mc=2000, n_sim=6,
                           max_sdp_blocks=181, scenario_small_n=4,
                           methods=tuple(m for m in cls.methods if m != "grid"))
         kwargs.update(overrides)
@@ -241,16 +247,26 @@ def run_stages(ctx: Context) -> dict:
     gp_nominal = nominal_plant(study_plant(model, cfg.coefficients[:1]))
     nominal = ctx.cached("nominal", lambda: _nominal_stage(gp_nominal))
     state = StudyState()
+    designs = {}
     for p in cfg.p_values:
         data = ctx.cached(f"p{p}", lambda p=p: _p_stage(ctx, model, nominal, p, state))
         state.rows.extend(data["rows"])
+        designs[p] = data["designs"]
         state.largest_sdp = _largest_sdp(state.rows) or state.largest_sdp
+    doublet = None
+    if cfg.n_sim:
+        from .study_doublet import doublet_stage
+
+        doublet = ctx.cached("doublet", lambda: doublet_stage(ctx, model, state.rows, designs))
     figures = ctx.run("figures", lambda: _figures(ctx, state.rows))
+    if doublet and doublet.get("figure"):
+        figures["doublets"] = doublet["figure"]
     report = {
         "config": asdict(cfg), "seed": cfg.seed,
         "gamma_nominal": nominal["gamma"], "nominal_status": nominal["status"],
         "n": int(nominal["n"]),
         "rows": state.rows,
+        "doublet": doublet,
         "figures": figures,
         "stages": {name: {"seconds": s, "reused": name in ctx.reused,
                           "warnings": ctx.warnings.get(name, [])}
@@ -319,7 +335,7 @@ def _p_stage(ctx: Context, model, nominal: dict, p: int, state: StudyState) -> d
     family = GammaFamily.build(gp, nominal["gamma"])
     compile_seconds = time.perf_counter() - t0
     ref = family.reference
-    x0 = ref.pack(dict(zip(ref.variables, (nominal["R"], nominal["S"]), strict=True)))
+    x0 = ref.pack({v: nominal[v.name()] for v in ref.variables})
     sh = sm.Shared(p, tuple(names), gp, family, float(nominal["gamma"]), x0, asdict(cfg))
     tasks, skipped = _tasks(sh, cfg, state.largest_sdp)
     streams = rl.parallel.spawn_generators(cfg.rng(f"p{p}"), max(1, len(tasks)))
@@ -330,17 +346,23 @@ def _p_stage(ctx: Context, model, nominal: dict, p: int, state: StudyState) -> d
         executor=ctx.executor, progress=ctx.progress, desc=f"p={p}")
     samples = ref.uncertainty.sample(cfg.n_mc, cfg.rng(f"mc{p}"))
     rows = [_nominal_row(sh, samples, ctx.executor)]
-    designs = {"nominal": x0}
+    designs = {"nominal": _pair(ref, x0)}
     for row, x in results:
         if x is not None:
             row["probability"] = sm.probability(sh, x, row["gamma"], samples, ctx.executor)
-            designs[_label(row)] = x
+            designs[_label(row)] = _pair(ref, x)
         rows.append(row)
     rows.extend(skipped)
     for row in rows:
         row["compile_seconds"] = compile_seconds
         row["n_uncertain_scalars"] = int(ref.uncertainty.n_phi - 1)
     return {"rows": rows, "designs": designs}
+
+
+def _pair(aff, x) -> dict[str, np.ndarray]:
+    """A design's packed x and its (R, S)."""
+    values = {v.name(): val for v, val in aff.unpack(x).items()}
+    return {"x": np.asarray(x, dtype=float), "R": values["R"], "S": values["S"]}
 
 
 def _label(row: dict) -> str:

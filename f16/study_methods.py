@@ -194,8 +194,8 @@ def run_sdp(sh: Shared, method: str, eps: float | None, n_points: int,
     if not res.success:
         return row, None
     row["gamma"] = float(res.gamma)
-    x = sh.family.reference.pack(dict(zip(sh.family.reference.variables, (res.R, res.S),
-                                          strict=True)))
+    pair = {"R": res.R, "S": res.S}
+    x = sh.family.reference.pack({v: pair[v.name()] for v in sh.family.reference.variables})
     return row, x
 
 

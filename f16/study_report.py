@@ -142,6 +142,27 @@ def _risk_words(f: dict) -> list[str]:
     return out
 
 
+def _doublet_words(d: dict | None) -> list[str]:
+    if not d:
+        return []
+    if d.get("status") != "done":
+        return ["## Nonlinear doublets", "", f"Not run: {d.get('message')}.", ""]
+    lines = ["## Nonlinear doublets", "",
+             f"{d['n_samples']} samples of all {d['p']} coefficients (δ uniform), the same for "
+             "every controller:", "",
+             "| design | γ | departed | median RMS error | median max error | median "
+             "overshoot |", "|---|---|---|---|---|---|"]
+    for label, s in d["controllers"].items():
+        g = d["designs"][label]["gamma"]
+        med = s.get("median", {})
+        lines.append(f"| {label} | {_num(g)} | {s['n_departed']} of {s['n_samples']} | "
+                     f"{_num(med.get('rms_error'))} | {_num(med.get('max_error'))} | "
+                     f"{_num(med.get('overshoot'))} |")
+    lines += ["", "Errors of the flight-path angle against the ideal model's, over the samples "
+              "that did not depart (units of f16.metrics)."]
+    return [*lines, "", f"![doublets]({d['figure']})", ""]
+
+
 def render_markdown(report: dict) -> str:
     """The study's report (``report.md``)."""
     f = report["findings"]
@@ -164,6 +185,7 @@ def render_markdown(report: dict) -> str:
         "",
         *_risk_words(f),
         "",
+        *_doublet_words(report.get("doublet")),
         "## Every run",
         "",
         "`method` names the algorithm and `ε` its probability level. Deterministic designs "

@@ -203,12 +203,25 @@ def test_version(capsys):
     assert out.startswith("f16-robust ") and metadata.version("robustlmi") in out
 
 
-def test_study_is_parsed_and_says_it_is_not_available(capsys, tmp_path):
-    status, out, err = run(capsys, "study", "--quick", "--out", str(tmp_path / "s"),
-                           "--coefficients", "Cmq,Czq", "--workers", "2")
-    assert status == cli.EXIT_FAILED and out == ""
-    assert_one_line(err, "not available")
-    assert not (tmp_path / "s").exists()
+def test_study_arguments_reach_the_study(capsys, monkeypatch, tmp_path):
+    import f16.study as study_module
+
+    calls = []
+
+    def fake_study(config, *, out, resume, progress, verbose, workers=None, scheduler=None):
+        calls.append((config, out, resume, progress, verbose, workers, scheduler))
+        return {}
+
+    monkeypatch.setattr(study_module, "study", fake_study)
+    status, out, _ = run(capsys, "study", "--quick", "--out", str(tmp_path / "s"),
+                         "--coefficients", "Cmq,Czq", "--workers", "2", "--seed", "7",
+                         "--resume", "--no-progress")
+    assert status == 0 and "report written" in out
+    config, folder, resume, progress, verbose, workers, scheduler = calls[0]
+    assert config.coefficients == ("Cmq", "Czq") and config.quick and config.seed == 7
+    assert config.p_values == (1, 2)
+    assert (folder, resume, progress, verbose) == (tmp_path / "s", True, False, True)
+    assert (workers, scheduler) == (2, None)
 
 
 def test_parallel_flags_are_refused_while_the_command_does_not_take_them(capsys, recorder,
