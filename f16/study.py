@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import json
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -209,7 +208,6 @@ def study(config: StudyConfig | None = None, *, out="out_study", resume: bool = 
     ctx.store.log = ctx.say
     t0 = time.perf_counter()
     with rl.parallel.open_executor(spec) as executor:
-        _start_workers(executor)
         ctx.executor = executor
         report = run_stages(ctx)
     ctx.timings["total"] = time.perf_counter() - t0
@@ -223,18 +221,6 @@ def study(config: StudyConfig | None = None, *, out="out_study", resume: bool = 
         ctx.say(f"resume: reused {len(ctx.reused)} stored stage(s) "
                 f"({', '.join(ctx.reused) or 'none'})")
     return report
-
-
-def _start_workers(executor) -> None:
-    """Fork a local process pool's workers now, before this process runs any SDP.
-
-    A worker forked after Clarabel has run here hangs on a lock its threads held at the fork
-    (measured: the pool's first SDP task never returns); a ``fork`` pool starts all its
-    workers at its first task, so one trivial task per worker starts them clean.
-    """
-    if isinstance(executor, ProcessPoolExecutor):
-        n = rl.parallel.worker_count(executor)
-        list(executor.map(abs, range(n)))
 
 
 def run_stages(ctx: Context) -> dict:

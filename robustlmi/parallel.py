@@ -42,6 +42,7 @@ from __future__ import annotations
 import contextlib
 import copy
 import itertools
+import multiprocessing
 import os
 import pickle
 import re
@@ -525,7 +526,9 @@ def executor_spec(workers: int | None = None, scheduler: str | None = None) -> E
 def open_executor(spec: ExecutorSpec) -> Iterator[Executor | None]:
     """Start what ``spec`` asks for and yield its executor (None for serial); shut it after.
 
-    ``"processes"`` starts a ``ProcessPoolExecutor`` with ``spec.workers`` processes;
+    ``"processes"`` starts a ``ProcessPoolExecutor`` with ``spec.workers`` processes, started
+    by a ``forkserver`` (a worker forked straight from a process in which Clarabel has run can
+    hang on a lock that one of its threads held at the fork: seen with the F-16 study's SDPs);
     ``"dask"`` connects a ``dask.distributed.Client`` to the running scheduler (Dask is
     imported only here) and yields its ``get_executor()``.
     """
@@ -533,7 +536,8 @@ def open_executor(spec: ExecutorSpec) -> Iterator[Executor | None]:
         yield None
         return
     if spec.kind == "processes":
-        with ProcessPoolExecutor(max_workers=spec.workers) as ex:
+        context = multiprocessing.get_context("forkserver")
+        with ProcessPoolExecutor(max_workers=spec.workers, mp_context=context) as ex:
             yield ex
         return
     try:
