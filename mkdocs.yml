@@ -10,6 +10,7 @@ nav:
   - F-16 reproduction: reproduction.md
   - "P(20) investigation": p20.md
   - Uncertain F-16 model: uncertain_model.md
+  - "Many coefficients: the study": study.md
   - Running on a cluster: cluster.md
   - Benchmarks: benchmarks.md
   - API reference:

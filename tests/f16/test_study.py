@@ -20,7 +20,8 @@ POINTS = DESIGN_POINTS[4:6]
 """Two grid points (180 ft/s at 30° and 40°): the study's pipeline at a small size."""
 
 TINY = dict(points=POINTS, p_values=(1,), methods=("vertex", "ellipsoid", "scenario"),
-            eps_levels=(0.9,), n_mc=400, max_steps=2, max_iter=20_000, scenario_small_n=3)
+            eps_levels=(0.9,), n_mc=400, max_steps=2, max_iter=20_000, scenario_small_n=3,
+            n_sim=3, sim_duration=6.0)
 """A study of one p with the exact design, one randomized design and a not-run row."""
 
 ROW_KEYS = {"p", "coefficients", "method", "status", "gamma", "probability", "seconds",
@@ -111,8 +112,19 @@ def test_not_run_row_carries_the_predicted_size(tiny):
 def test_resume_reuses_every_stage_and_gives_identical_rows(tiny):
     cfg, out, report = tiny
     again = study(cfg, out=out, resume=True, progress=False, verbose=False)
-    assert set(again["reused_stages"]) == {"nominal", "p1"}
+    assert set(again["reused_stages"]) == {"nominal", "p1", "doublet"}
     assert again["rows"] == report["rows"]
+
+
+def test_doublet_campaign_flies_the_worst_case_and_the_randomized_design(tiny):
+    _, out, report = tiny
+    d = report["doublet"]
+    assert d["status"] == "done" and d["p"] == 1 and d["n_samples"] == 3
+    methods = {v["method"] for v in d["designs"].values()}
+    assert methods == {"nominal", "vertex", "ellipsoid"}
+    for label, summary in d["controllers"].items():
+        assert summary["n_samples"] == 3, label
+    assert (out / d["figure"]).stat().st_size > 0
 
 
 def test_two_processes_give_the_serial_rows(tiny, tmp_path):
