@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -381,7 +381,3 @@ def _figures(ctx: Context, rows: list[dict]) -> dict[str, str]:
         out[name] = f"figures/{name}.png"
     return out
 
-
-def with_overrides(config: StudyConfig, **changes: Any) -> StudyConfig:
-    """A copy of ``config`` with some settings changed (tests, notebooks)."""
-    return replace(config, **changes)

@@ -129,6 +129,7 @@ def _risk_words(f: dict) -> list[str]:
         prob = "–" if g["probability"] is None else f"{100 * g['probability']:.2f} %"
         out.append(f"- p = {g['p']}, {g['method']} ε = {g['eps']:g}: γ = {g['gamma']:.4g} "
                    f"({vs}); measured probability {prob}.")
+    out += _eps_pairs(f["risk"])
     lower = [g for g in f["risk"] if (g.get("gamma_change") or 0) < 0]
     if not lower:
         out.insert(0, "Accepting risk bought **no** lower γ than the worst-case design wherever "
@@ -161,6 +162,22 @@ def _doublet_words(d: dict | None) -> list[str]:
     lines += ["", "Errors of the flight-path angle against the ideal model's, over the samples "
               "that did not depart (units of f16.metrics)."]
     return [*lines, "", f"![doublets]({d['figure']})", ""]
+
+
+def _eps_pairs(risk: list[dict]) -> list[str]:
+    """Same p and method at the lowest and highest ε: what the extra risk buys in γ."""
+    out = []
+    keys = sorted({(g["p"], g["method"]) for g in risk})
+    for p, method in keys:
+        got = sorted((g["eps"], g["gamma"]) for g in risk if (g["p"], g["method"]) == (p, method))
+        if len(got) < 2:
+            continue
+        (e_lo, g_lo), (e_hi, g_hi) = got[0], got[-1]
+        change = 100 * (g_lo / g_hi - 1)
+        how = (f"the same γ as ε = {e_hi:g}" if change == 0 else
+               f"γ {abs(change):.1f} % {'lower' if change < 0 else 'higher'} than ε = {e_hi:g}")
+        out.append(f"- p = {p}, {method}: ε = {e_lo:g} gives {how} ({g_lo:.4g} vs {g_hi:.4g}).")
+    return out
 
 
 def render_markdown(report: dict) -> str:
