@@ -134,6 +134,19 @@ def test_two_processes_give_the_serial_rows(tiny, tmp_path):
     assert _stable(parallel["rows"]) == _stable(report["rows"])
 
 
+@pytest.mark.slow
+def test_a_dask_local_cluster_gives_the_serial_rows(tiny, tmp_path):
+    import distributed
+
+    cfg, _, report = tiny
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None) as cluster:
+        dasked = study(cfg, out=tmp_path, progress=False, verbose=False,
+                       scheduler=cluster.scheduler_address)
+    assert dasked["executor"] == f"Dask scheduler {cluster.scheduler_address}"
+    assert _stable(dasked["rows"]) == _stable(report["rows"])
+
+
 def test_bad_coefficients_fail_fast_with_one_line(tmp_path, capsys):
     code = main(["study", "--coefficients", "Cmq,Bogus", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
