@@ -236,6 +236,7 @@ def run_stages(ctx: Context) -> dict:
     designs = {}
     for p in cfg.p_values:
         data = ctx.cached(f"p{p}", lambda p=p: _p_stage(ctx, model, nominal, p, state))
+        _add_norms(data["rows"], data["designs"])
         state.rows.extend(data["rows"])
         designs[p] = data["designs"]
         state.largest_sdp = _largest_sdp(state.rows) or state.largest_sdp
@@ -343,6 +344,19 @@ def _p_stage(ctx: Context, model, nominal: dict, p: int, state: StudyState) -> d
         row["compile_seconds"] = compile_seconds
         row["n_uncertain_scalars"] = int(ref.uncertainty.n_phi - 1)
     return {"rows": rows, "designs": designs}
+
+
+SDP_RADIUS = 1e4
+"""The SDPs' feasibility radius on ‖(svec R, svec S, γ)‖ (the paper's, LMI Lab's)."""
+
+
+def _add_norms(rows: list[dict], designs: dict) -> None:
+    """``radius_norm`` = ‖(svec R, svec S, γ)‖ of every design (the SDPs bound it by 10⁴; the
+    randomized methods search a ball around the nominal point and may leave that bound)."""
+    for row in rows:
+        pair = designs.get(_label(row))
+        if pair is not None and row["gamma"] is not None:
+            row["radius_norm"] = float(np.linalg.norm(np.append(pair["x"], row["gamma"])))
 
 
 def _pair(aff, x) -> dict[str, np.ndarray]:

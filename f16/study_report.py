@@ -12,6 +12,7 @@ from __future__ import annotations
 from robustlmi import status as st
 
 from .study import RANDOMIZED
+from .study import SDP_RADIUS as RADIUS
 
 
 def _rows(report: dict, method: str, p: int, eps=None) -> dict | None:
@@ -60,6 +61,7 @@ def findings(report: dict) -> dict:
                 if r is None or r["gamma"] is None:
                     continue
                 g = {"p": p, "method": method, "eps": eps, "gamma": r["gamma"],
+                     "radius_norm": r.get("radius_norm"),
                      "probability": (r.get("probability") or {}).get("p"),
                      "vertex_gamma": entry["vertex_gamma"],
                      "vertex_probability": ((vertex or {}).get("probability") or {}).get("p")}
@@ -85,15 +87,15 @@ def _prob(r: dict) -> str:
 
 
 def _table(report: dict) -> list[str]:
-    lines = ["| p | method | ε | status | γ | P(13–15) (95 % CI) | s | coverage | blocks |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| p | method | ε | status | γ | P(13–15) (95 % CI) | s | coverage | blocks "
+             "| ‖x‖ |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in report["rows"]:
         sec = _num(r["seconds"], ".1f")
         if r["status"] == st.NOT_RUN and r.get("predicted"):
             sec = f"({_num(r['predicted']['seconds'], '.3g')} predicted)"
         lines.append(f"| {r['p']} | {r['method']} | {_num(r.get('eps'), 'g')} | {r['status']} "
                      f"| {_num(r['gamma'])} | {_prob(r)} | {sec} | {r.get('coverage') or '–'} "
-                     f"| {_num(r.get('n_blocks'), ',')} |")
+                     f"| {_num(r.get('n_blocks'), ',')} | {_num(r.get('radius_norm'), ',.0f')} |")
     return lines
 
 
@@ -136,10 +138,18 @@ def _risk_words(f: dict) -> list[str]:
                       "both were computed.")
     else:
         best = min(lower, key=lambda g: g["gamma_change"])
+        outside = [g for g in lower if (g.get("radius_norm") or 0) > RADIUS * (1 + 1e-6)]
+        note = ""
+        if outside:
+            norms = ", ".join(f"{g['radius_norm']:,.0f}" for g in outside)
+            note = (f" Caveat: {len(outside)} of these {len(lower)} lower-γ designs lie outside "
+                    f"the SDPs' feasibility radius (‖(svec R, svec S, γ)‖ = {norms} > "
+                    f"{RADIUS:,.0f}): the randomized methods search a ball around the nominal "
+                    "point, not that radius, so part of the gap is the radius, not the risk.")
         out.insert(0, f"Accepting risk bought up to {abs(100 * best['gamma_change']):.1f} % "
                       f"lower γ than the vertex design (p = {best['p']}, {best['method']} at "
                       f"ε = {best['eps']:g}, measured probability "
-                      f"{100 * (best['probability'] or 0):.2f} %).")
+                      f"{100 * (best['probability'] or 0):.2f} %).{note}")
     return out
 
 
@@ -211,6 +221,10 @@ def render_markdown(report: dict) -> str:
         f"{cfg['max_iter']:,}). `not_run` rows give the predicted size instead.",
         "",
         *_table(report),
+        "",
+        "‖x‖ = ‖(svec R, svec S, γ)‖ of the design: the SDPs bound it by the paper's "
+        "feasibility radius 10⁴; the randomized methods search a ball of radius "
+        f"{cfg['radius']:g} around the nominal point (‖x‖ ≈ 10⁴) and may leave that bound.",
         "",
         "Coverage: `exact` — the SDP certifies every Δ of the box; `sampled only` — only the "
         "points tried (randomized methods, scenario SDPs, and vertex/grid SDPs once non-affine "

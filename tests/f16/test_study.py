@@ -96,6 +96,7 @@ def test_exact_vertex_design_holds_on_every_sample(tiny):
     assert vertex["success"] and vertex["coverage"] == st.EXACT
     assert vertex["probability"]["p"] == 1.0
     assert vertex["gamma"] >= report["gamma_nominal"]
+    assert vertex["radius_norm"] <= 1e4 * (1 + 1e-6)
     assert rows["nominal"]["probability"]["p"] < 0.5
 
 
