@@ -71,6 +71,11 @@ def findings(report: dict) -> dict:
     return {"p_star": p_star, "cost": cost, "risk": gains}
 
 
+def _stage_seconds(report: dict) -> float:
+    """Seconds of every stage when it was computed (reused ones: by the run that did)."""
+    return sum(s["seconds"] for s in report.get("stages", {}).values())
+
+
 def _eps(row: dict) -> str:
     return "" if row.get("eps") is None else f" ε = {row['eps']:g}"
 
@@ -202,7 +207,10 @@ def render_markdown(report: dict) -> str:
         f"n = {report['n']} decision variables. Every design's probability of (13)–(15) is "
         f"measured on one common Monte Carlo sample of {cfg['n_mc']:,} uniform Δ per p "
         "(Clopper–Pearson 95 %). Ran on: " + str(report.get("executor", "this process")) +
-        f"; total {report.get('timings', {}).get('total', 0):.0f} s.",
+        f"; the stages took {_stage_seconds(report):.0f} s in all (this run "
+        f"{report.get('timings', {}).get('total', 0):.0f} s"
+        + (f", reusing {', '.join(report['reused_stages'])}" if report.get("reused_stages")
+           else "") + ").",
         "",
         "## Where randomized design becomes cheaper",
         "",
