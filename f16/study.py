@@ -45,7 +45,7 @@ from .reproduce import Context, to_json
 from .stages import StageStore, write_text_atomic
 from .uncertainty import UNCERTAIN_COEFFICIENTS, check_names
 
-STAGE_FORMAT = 1
+STAGE_FORMAT = 2
 """Bumped whenever a stage's stored content changes, so --resume never mixes formats."""
 
 DETERMINISTIC = ("vertex", "grid", "scenario_small", "scenario", "sequential")

@@ -27,13 +27,9 @@ from robustlmi import limits
 from robustlmi import status as st
 from robustlmi.lpv import GriddedPlant
 
+from .reproduce import NOMINAL_MARGIN
+from .reproduce import VERTEX_SOLVER_OPTIONS as SDP_SOLVER_OPTIONS
 from .study_lmi import GammaFamily
-
-NOMINAL_MARGIN = 1e-6
-"""Strictness margin of the SDPs (the reproduction's: :data:`f16.reproduce.NOMINAL_MARGIN`)."""
-
-SDP_SOLVER_OPTIONS = {"tol_gap_abs": 1e-8, "tol_gap_rel": 1e-5, "tol_feas": 1e-8}
-"""Clarabel tolerances of the min-γ SDPs (the reproduction's vertex tolerances)."""
 
 SDP_TIME_EXPONENT = 1.5
 """Predicted SDP time grows as (blocks)^1.5 from the largest SDP the study ran (the measured
