@@ -267,18 +267,27 @@ def reproduce(config: ReproduceConfig | None = None, *, out="out", resume: bool 
     dict
         The content of ``report.json``.
     """
-    config = config or ReproduceConfig()
+    return run_command(config or ReproduceConfig(), run_stages, render_markdown, STAGE_FORMAT,
+                       out=out, resume=resume, progress=progress, verbose=verbose,
+                       workers=workers, scheduler=scheduler)
+
+
+def run_command(config, stages, render, stage_format: int, *, out, resume: bool,
+                progress: bool, verbose: bool, workers, scheduler) -> dict:
+    """The driver shared by ``reproduce`` and ``study``: open the executor, run ``stages(ctx)``
+    with a resumable :class:`StageStore` keyed by ``config`` and ``stage_format``, write
+    ``report.json`` (strict JSON) and ``render(report)`` as ``report.md``; return the report."""
     spec = rl.parallel.executor_spec(workers, scheduler)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    key = asdict(config) | {"stage_format": STAGE_FORMAT}
+    key = asdict(config) | {"stage_format": stage_format}
     ctx = Context(config, StageStore(out, key, resume=resume), out, progress=progress,
                   verbose=verbose)
     ctx.store.log = ctx.say
     t0 = time.perf_counter()
     with rl.parallel.open_executor(spec) as executor:
         ctx.executor = executor
-        report = run_stages(ctx)
+        report = stages(ctx)
     ctx.timings["total"] = time.perf_counter() - t0
     report["executor"] = spec.describe()
     report["timings"] = dict(ctx.timings)
@@ -286,14 +295,13 @@ def reproduce(config: ReproduceConfig | None = None, *, out="out", resume: bool 
     report["paths"] = {"report_md": str(out / "report.md"), "report_json": str(out / "report.json")}
     report = to_json(report)
     write_text_atomic(out / "report.json", json.dumps(report, indent=2, allow_nan=False))
-    write_text_atomic(out / "report.md", render_markdown(report))
+    write_text_atomic(out / "report.md", render(report))
     if resume:
         computed = [s for s in ctx.stored if s not in ctx.reused]
         ctx.say(f"resume: reused {len(ctx.reused)} stored stage(s) "
                 f"({', '.join(ctx.reused) or 'none'}); computed {len(computed)} "
                 f"({', '.join(computed) or 'none'})")
     return report
-
 
 def to_json(obj: Any) -> Any:
     """``obj`` with NumPy values as Python ones and every non-finite float as None.

@@ -28,10 +28,8 @@ predicted LMI blocks, memory and time.
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -41,8 +39,7 @@ from robustlmi.errors import InputError
 
 from . import study_methods as sm
 from .lpv_model import DESIGN_POINTS
-from .reproduce import Context, to_json
-from .stages import StageStore, write_text_atomic
+from .reproduce import Context, run_command
 from .uncertainty import UNCERTAIN_COEFFICIENTS, check_names
 
 STAGE_FORMAT = 2
@@ -198,30 +195,9 @@ def study(config: StudyConfig | None = None, *, out="out_study", resume: bool = 
     """
     from .study_report import render_markdown
 
-    config = config or StudyConfig()
-    spec = rl.parallel.executor_spec(workers, scheduler)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    key = asdict(config) | {"stage_format": STAGE_FORMAT}
-    ctx = Context(config, StageStore(out, key, resume=resume), out, progress=progress,
-                  verbose=verbose)
-    ctx.store.log = ctx.say
-    t0 = time.perf_counter()
-    with rl.parallel.open_executor(spec) as executor:
-        ctx.executor = executor
-        report = run_stages(ctx)
-    ctx.timings["total"] = time.perf_counter() - t0
-    report["executor"] = spec.describe()
-    report["timings"] = dict(ctx.timings)
-    report["reused_stages"] = list(ctx.reused)
-    report = to_json(report)
-    write_text_atomic(out / "report.json", json.dumps(report, indent=2, allow_nan=False))
-    write_text_atomic(out / "report.md", render_markdown(report))
-    if resume:
-        ctx.say(f"resume: reused {len(ctx.reused)} stored stage(s) "
-                f"({', '.join(ctx.reused) or 'none'})")
-    return report
-
+    return run_command(config or StudyConfig(), run_stages, render_markdown, STAGE_FORMAT,
+                       out=out, resume=resume, progress=progress, verbose=verbose,
+                       workers=workers, scheduler=scheduler)
 
 def run_stages(ctx: Context) -> dict:
     """Every stage in order; the report dictionary."""
