@@ -101,14 +101,10 @@ def predict(family: GammaFamily, n_points: float, reference: tuple[int, float] |
     blocks^:data:`SDP_TIME_EXPONENT` (the limits' model where nothing was measured yet).
     """
     aff = family.reference
-    per_delta = sum(int(np.count_nonzero(np.any(c != 0, axis=0))) for c in aff.coeffs)
     n_grid = (len(aff.sizes) - 1) // 2
     blocks = sdp_blocks(n_points, n_grid)
-    nnz = n_points * per_delta
-    nbytes = nnz * limits.SDP_BYTES_PER_NONZERO + blocks * limits.SDP_BYTES_PER_BLOCK
-    if reference is None:
-        seconds = nnz * limits.SDP_SECONDS_PER_NONZERO + blocks * limits.SDP_SECONDS_PER_BLOCK
-    else:
+    _, nbytes, seconds = limits.sdp_cost(aff, n_points, blocks)
+    if reference is not None:
         seconds = reference[1] * (blocks / reference[0]) ** SDP_TIME_EXPONENT
     return {"blocks": int(blocks), "memory_bytes": float(nbytes), "seconds": float(seconds)}
 

@@ -59,3 +59,14 @@ COMPILE_SECONDS_PER_EVALUATION: float = 1e-4
 SAMPLE_SECONDS_PER_BLOCK: float = 1e-7
 """Monte Carlo time per sample and LMI block with the Schur reduction (measured 1.6e-7 s
 for rank-one uncertainty, 1e-6 s for 7-row blocks without reduction)."""
+
+
+def sdp_cost(aff, n_points: float, blocks: float) -> tuple[float, float, float]:
+    """``(nonzeros, bytes, seconds)`` predicted for an SDP imposing the blocks of ``aff`` (a
+    compiled :class:`robustlmi.AffineLMI`) at ``n_points`` Δ, with ``blocks`` LMI blocks in all
+    (the SDP cost models above)."""
+    per_delta = sum(int((c != 0).any(axis=0).sum()) for c in aff.coeffs)
+    nnz = n_points * per_delta
+    nbytes = nnz * SDP_BYTES_PER_NONZERO + blocks * SDP_BYTES_PER_BLOCK
+    seconds = nnz * SDP_SECONDS_PER_NONZERO + blocks * SDP_SECONDS_PER_BLOCK
+    return nnz, nbytes, seconds

@@ -402,14 +402,11 @@ class RobustLMI(PackedVariables):
             With the predicted size, before any work on the SDP.
         """
         aff = self.compile()
-        per_delta = sum(int(np.count_nonzero(np.any(c != 0, axis=0))) for c in aff.coeffs)
-        nnz, blocks = n_points * per_delta, n_points * len(aff.sizes)
+        nnz, nbytes, seconds = limits.sdp_cost(aff, n_points, n_points * len(aff.sizes))
         count = f"{n_points:,.0f}" if n_points < 1e15 else f"{n_points:.3g}"
         check_size(
             f"{what}: {len(aff.sizes)} LMI blocks (n = {self.n}) at each of {count} Δ, "
-            f"{nnz:.3g} coefficient nonzeros",
-            nbytes=nnz * limits.SDP_BYTES_PER_NONZERO + blocks * limits.SDP_BYTES_PER_BLOCK,
-            seconds=nnz * limits.SDP_SECONDS_PER_NONZERO + blocks * limits.SDP_SECONDS_PER_BLOCK)
+            f"{nnz:.3g} coefficient nonzeros", nbytes=nbytes, seconds=seconds)
 
     def solve_at(
         self,
