@@ -475,20 +475,15 @@ def synthesize_controller(
         except (InputError, SolverError) as exc:
             raise type(exc)(f"plants[{j}]: {exc}") from exc
         mats.append((Ak, Bk, Ck, Dk))
+    return _assemble(gp, mats, gamma, factors=f)
+
+
+def _assemble(gp: GriddedPlant, mats, gamma: float, **extra) -> LPVController:
+    """The LPVController of per-point ``(A_k, B_k, C_k, D_k)``, named like the plant's signals."""
     A, B, C, D = (np.stack(m) for m in zip(*mats, strict=True))
-    ref = nominal[0]
-    return LPVController(
-        gp.points,
-        A,
-        B,
-        C,
-        gp.names,
-        gamma=gamma,
-        factors=f,
-        D=D,
-        input_names=ref.y_names,
-        output_names=ref.u_names,
-    )
+    ref = gp.nominal()[0]
+    return LPVController(gp.points, A, B, C, gp.names, gamma=gamma, D=D,
+                         input_names=ref.y_names, output_names=ref.u_names, **extra)
 
 
 def _rate_controller(gp, R, S, gamma, method, solver_options, basis) -> LPVController:
@@ -521,17 +516,4 @@ def _rate_controller(gp, R, S, gamma, method, solver_options, basis) -> LPVContr
             raise type(exc)(f"plants[{j}]: {exc}") from exc
         mats.append((Ak, Bk, Ck, Dk))
         rate_A.append(np.stack([rate_term(Sj, dR[i], f) for i in range(s)]))
-    A, B, C, D = (np.stack(m) for m in zip(*mats, strict=True))
-    ref = nominal[0]
-    return LPVController(
-        gp.points,
-        A,
-        B,
-        C,
-        gp.names,
-        gamma=gamma,
-        D=D,
-        input_names=ref.y_names,
-        output_names=ref.u_names,
-        rate_A=np.stack(rate_A),
-    )
+    return _assemble(gp, mats, gamma, rate_A=np.stack(rate_A))
