@@ -85,19 +85,27 @@ def _scenario(problem, **options):
     return problem.solve_scenario(**options)
 
 
+def _matrix_cube(problem, **options):
+    return problem.solve_matrix_cube(**options)
+
+
 METHODS: dict[str, Method] = {
     "nominal": Method("nominal", False, _nominal, "objective, margin, radius, solver_options"),
     "vertices": Method("vertices", False, _vertices,
                        "objective, margin, radius, solver_options"),
     "grid": Method("grid", False, _grid, "k, objective, margin, radius, solver_options"),
     "scenario": Method("scenario", False, _scenario,
-                       "n_samples, objective, rng, margin, radius, solver_options"),
+                       "n_samples, objective, rng, strategy, beta, margin, radius, "
+                       "solver_options"),
     "ellipsoid": Method("ellipsoid", True, ellipsoid,
                         "x0, radius, eps, delta, mu (Algorithm 1; cut='deep' optional)"),
     "gradient": Method("gradient", True, gradient,
                        "x0, radius, inner_radius, eps, delta (Calafiore-Polyak)"),
     "sequential": Method("sequential", True, sequential,
                          "eps, delta, x0, iterations (scenario SDPs + validation)"),
+    # appended last: compare() spawns one stream per method in this order
+    "matrix_cube": Method("matrix_cube", False, _matrix_cube,
+                          "objective, margin, radius, solver_options (Ben-Tal & Nemirovski)"),
 }
 """Every method by name (module-level functions, so a :class:`Method` pickles)."""
 

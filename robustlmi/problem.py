@@ -27,7 +27,7 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
-from . import limits
+from . import cube, limits
 from . import status as st
 from ._checks import (
     as_generator,
@@ -70,7 +70,7 @@ class SDPResult:
     Attributes
     ----------
     method : str
-        ``"nominal"``, ``"vertices"``, ``"grid"`` or ``"scenario"``.
+        ``"nominal"``, ``"vertices"``, ``"grid"``, ``"scenario"`` or ``"matrix_cube"``.
     status : str
         CVXPY's status word (``optimal``, ``optimal_inaccurate``, ``infeasible``,
         ``unbounded``, ...) or ``"solver_error"``.
@@ -96,10 +96,29 @@ class SDPResult:
     seed : int, dict or None
         Seed of the scenario sample.
     coverage : str or None
-        For the vertex and grid methods, what the imposed points cover
+        For the vertex, grid and matrix-cube methods, what the imposed points or box cover
         (:data:`robustlmi.status.COVERAGE`): ``"exact"`` (no derived parameters),
         ``"over-bound"`` (derived parameters treated as independent within their bounds),
         ``"sampled only"`` (derived parameters without bounds: not a certificate).
+    tightness : float or None
+        For ``"matrix_cube"``: Ben-Tal & Nemirovski's ϑ(μ) (:func:`robustlmi.cube.theta`):
+        a point the relaxation rejects fails the robust LMI on the box scaled by ϑ about its
+        centre. 1 means exact.
+    rank : int or None
+        For ``"matrix_cube"``: μ, the generic rank of the uncertain terms F_k(x).
+    strategy : str or None
+        For ``"scenario"``: ``"full"`` or ``"generation"`` (the one that ran).
+    rounds : int or None
+        For a ``"generation"`` scenario: SDPs solved.
+    support : int or None
+        For a scenario program with an objective: the size of the final working set, a
+        support sub-sample (the solution on it satisfies all N samples).
+    risk_bound : float or None
+        For a scenario program with an objective: Garatti & Campi's (2022) a-posteriori bound
+        ε(support) on the violation probability of the solution, at confidence 1 − ``beta``
+        (:func:`robustlmi.scenario.risk_bound`).
+    beta : float or None
+        The confidence parameter of ``risk_bound``.
     """
 
     method: str
@@ -116,6 +135,13 @@ class SDPResult:
     iterations: int | None = None
     seed: int | dict | None = None
     coverage: str | None = None
+    tightness: float | None = None
+    rank: int | None = None
+    strategy: str | None = None
+    rounds: int | None = None
+    support: int | None = None
+    risk_bound: float | None = None
+    beta: float | None = None
 
 
 def _blocks_list(blocks) -> list:
@@ -376,6 +402,67 @@ class RobustLMI(PackedVariables):
         result.coverage = coverage
         return result
 
+    def solve_matrix_cube(self, objective=None, *, margin: float = DEFAULT_MARGIN,
+                          radius: float | None = None,
+                          solver_options: Mapping | None = None) -> SDPResult:
+        """Ben-Tal & Nemirovski's matrix-cube relaxation over the uncertainty box.
+
+        Per block, with the box rescaled to centre ± half-width (:mod:`robustlmi.cube`):
+        ``X_k ⪰ ±F̃_k(x)`` for every uncertain scalar k that enters the block, and
+        ``F̃_0(x) + Σ_k X_k ≼ −margin·I``.  Polynomial size (1 + 2q blocks per block with q
+        terms) and an inner approximation: every accepted x satisfies the robust LMI at every
+        Δ of the box (for the distributions' supports).  Derived parameters are treated as
+        independent within their bounds, as :meth:`solve_vertices` does; ``result.coverage``
+        says so.
+
+        Parameters
+        ----------
+        objective, margin, radius, solver_options
+            As in :meth:`solve_at`.
+
+        Returns
+        -------
+        SDPResult
+            ``method="matrix_cube"``; ``tightness`` = ϑ(μ) and ``rank`` = μ, the generic rank
+            of the F̃_k(x): a point the relaxation rejects fails the robust LMI on the box
+            scaled by ϑ(μ) about its centre (ϑ(1) = 1: exact for rank-one terms).
+
+        Raises
+        ------
+        InputError
+            For a bad argument, or a derived parameter without bounds.
+        TooLargeError
+            If the relaxation would exceed :mod:`robustlmi.limits`.
+        """
+        t0 = time.perf_counter()
+        margin = nonnegative_float("margin", margin)
+        if radius is not None:
+            radius = positive_float("radius", radius)
+        solver_options = _solver_options(solver_options)
+        objective = self._objective(objective)
+        aff = self.compile()
+        centre, half, coverage = cube.intervals(aff)
+        terms = cube.rescaled_terms(aff, centre, half)
+        n_blocks = cube.check_cube_size(aff, terms)
+        xexpr = self._pack_expression()
+        constraints = []
+        for block_terms, m in zip(terms, aff.sizes, strict=True):
+            total = self._block(block_terms[0], m, xexpr)
+            for _, term in block_terms[1:]:
+                X = cp.Variable((m, m), symmetric=True)
+                Fk = self._block(term, m, xexpr)
+                constraints += [Fk - X << 0, -Fk - X << 0]
+                total = total + X
+            constraints.append(total << -margin * np.eye(m))
+        mu = cube.generic_rank(aff, terms)
+        result = SDPResult(method="matrix_cube", status="", success=False, message="",
+                           value=None, n_scenarios=0, n_blocks=n_blocks, coverage=coverage,
+                           tightness=cube.theta(mu), rank=mu)
+        result = self._run_sdp(objective, constraints, xexpr, radius, solver_options, result, t0)
+        if result.success:
+            result.message += f"; rank μ = {mu}, tightness ϑ(μ) = {result.tightness:.4g}"
+        return result
+
     def solve_scenario(self, n_samples: int, objective=None, rng=None, **options) -> SDPResult:
         """Impose every block at ``n_samples`` random Δ (scenario approach).
 
@@ -470,30 +557,36 @@ class RobustLMI(PackedVariables):
         for phi in phis:
             for c, m in zip(aff._flat, aff.sizes, strict=True):
                 H = np.tensordot(phi, c, axes=([0], [0]))  # (n + 1, m*m)
-                flat = H[0] + (H[1:].T @ xexpr if self.n else 0)
-                F = cp.reshape(flat, (m, m), order="C")
-                constraints.append(0.5 * (F + F.T) << -margin * np.eye(m))
+                constraints.append(self._block(H, m, xexpr) << -margin * np.eye(m))
+        result = SDPResult(method=method, status="", success=False, message="", value=None,
+                           n_scenarios=len(phis), n_blocks=len(constraints))
+        return self._run_sdp(objective, constraints, xexpr, radius, solver_options, result, t0)
+
+    def _block(self, H: np.ndarray, m: int, xexpr) -> cp.Expression:
+        """The symmetric m × m expression H[0] + Σ_i x_i H[i] (H of shape (n + 1, m·m))."""
+        flat = H[0] + (H[1:].T @ xexpr if self.n else 0)
+        F = cp.reshape(flat, (m, m), order="C")
+        return 0.5 * (F + F.T)
+
+    def _run_sdp(self, objective, constraints: list, xexpr, radius: float | None,
+                 solver_options: dict, result: SDPResult, t0: float) -> SDPResult:
+        """Solve ``objective`` under ``constraints`` (and ‖x‖ ≤ radius) with Clarabel.
+
+        Fills ``result``'s status, success, message, value, variables (the problem's own
+        variables only), x, times and iterations; never ignores a solver status.
+        """
+        method = result.method
         if radius is not None and self.n:
-            constraints.append(cp.norm(xexpr, 2) <= radius)
+            constraints = [*constraints, cp.norm(xexpr, 2) <= radius]
         prob = cp.Problem(objective, constraints)
         t1 = time.perf_counter()
-        options = {"solver": cp.CLARABEL, **solver_options}
-        result = SDPResult(
-            method=method,
-            status="",
-            success=False,
-            message="",
-            value=None,
-            n_scenarios=len(phis),
-            n_blocks=len(constraints) - (radius is not None and self.n > 0),
-            compile_time=t1 - t0,
-        )
+        result.compile_time = t1 - t0
         try:
             with warnings.catch_warnings():
                 # CVXPY's generic "Solution may be inaccurate" is replaced by the status
                 # (and one InaccurateSolutionWarning below, which says what it means).
                 warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
-                prob.solve(**options)
+                prob.solve(solver=cp.CLARABEL, **solver_options)
         except cp.error.SolverError as exc:
             result.status = st.SOLVER_ERROR
             result.solve_time = time.perf_counter() - t1
@@ -510,7 +603,7 @@ class RobustLMI(PackedVariables):
         result.success = st.is_success(result.status)
         if result.success:
             result.value = float(prob.value)
-            result.variables = {v: np.array(v.value) for v in prob.variables()}
+            result.variables = {v: np.array(v.value) for v in self.variables}
             result.x = pack_values(self.slots, result.variables) if self.n else np.zeros(0)
             result.message = f"{method}: {result.status}, {result.n_blocks} LMI blocks"
             if result.status == st.OPTIMAL_INACCURATE:
@@ -518,7 +611,7 @@ class RobustLMI(PackedVariables):
                     f"{method} SDP solved only to reduced accuracy (optimal_inaccurate); "
                     "check the certificate by eigenvalues before trusting it",
                     InaccurateSolutionWarning,
-                    stacklevel=2,
+                    stacklevel=3,
                 )
         else:
             result.message = f"{method}: {result.status}; no solution returned"
