@@ -1,21 +1,24 @@
 """robustlmi: probabilistic and deterministic robust LMIs on CVXPY.
 
 State a robust LMI symbolically with CVXPY (uncertain ``cp.Parameter``s carry
-distributions), then solve it deterministically with Clarabel (nominal,
-vertices, grid, scenario) or randomly (the ellipsoid algorithm with Oishi's
-stopping rule, central or deep cuts; the Calafiore-Polyak stochastic subgradient
-method; a sequential scenario method), and measure the probability of feasibility
-by Monte Carlo.
+distributions), then solve it deterministically with Clarabel (nominal, vertices,
+grid, Ben-Tal & Nemirovski's polynomial matrix cube, and the scenario program at
+full size by constraint generation with Garatti & Campi's a-posteriori risk) or
+randomly (the ellipsoid algorithm with Oishi's stopping rule, central or deep cuts;
+the Calafiore-Polyak stochastic subgradient method; a sequential scenario method),
+and measure the probability of feasibility by Monte Carlo.
 
 Subpackages and modules: :mod:`robustlmi.lpv` (gridded LPV synthesis),
 :mod:`robustlmi.plotting` (figures; matplotlib is imported on first use),
 :mod:`robustlmi.limits` (the memory and time limits checked before large work),
 :mod:`robustlmi.status` (status words), :mod:`robustlmi.methods` (the methods
-table), :mod:`robustlmi.parallel` (``executor=``: serial, processes or Dask) and
-:mod:`robustlmi.testproblems` (synthetic problems, imported explicitly).
+table), :mod:`robustlmi.cube` (the matrix cube and its ϑ), :mod:`robustlmi.scenario`
+(constraint generation, the risk bound), :mod:`robustlmi.parallel` (``executor=``:
+serial, processes or Dask) and :mod:`robustlmi.testproblems` (synthetic problems,
+imported explicitly).
 """
 
-from . import definiteness, limits, lpv, methods, parallel, plotting, status
+from . import cube, definiteness, limits, lpv, methods, parallel, plotting, scenario, status
 from .affine import AffineLMI, EigenResult
 from .bisection import BisectionResult, BisectionStep, bisect
 from .compare import Comparison, ComparisonRow, compare
@@ -47,6 +50,7 @@ from .probability import (
 )
 from .problem import DEFAULT_MARGIN, InaccurateSolutionWarning, RobustLMI, SDPResult
 from .randomized_loop import CheckpointWarning
+from .scenario import risk_bound as scenario_risk_bound
 from .sequential import SequentialResult, SequentialSchedule, sequential, sequential_schedule
 from .svec import smat, svec
 from .uncertainty import Derived, Distribution, TruncatedNormal, UncertaintySet, Uniform
@@ -83,6 +87,7 @@ __all__ = [
     "bisect",
     "clopper_pearson",
     "compare",
+    "cube",
     "definiteness",
     "ellipsoid",
     "gradient",
@@ -99,6 +104,8 @@ __all__ = [
     "probability_of_feasibility",
     "run_many",
     "run_seeds",
+    "scenario",
+    "scenario_risk_bound",
     "scenario_sample_size",
     "sequential",
     "sequential_schedule",

@@ -28,8 +28,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import cube, limits
+from . import scenario as scen
 from . import status as st
 from ._checks import (
+    as_bool,
     as_generator,
     as_mapping,
     as_names,
@@ -37,6 +39,7 @@ from ._checks import (
     check_size,
     describe,
     nonnegative_float,
+    open_unit_interval,
     positive_float,
     positive_int,
     power,
@@ -463,18 +466,95 @@ class RobustLMI(PackedVariables):
             result.message += f"; rank μ = {mu}, tightness ϑ(μ) = {result.tightness:.4g}"
         return result
 
-    def solve_scenario(self, n_samples: int, objective=None, rng=None, **options) -> SDPResult:
-        """Impose every block at ``n_samples`` random Δ (scenario approach).
+    def solve_scenario(self, n_samples: int, objective=None, rng=None, *,
+                       strategy: str = "auto", beta: float | None = None, initial: int = 5,
+                       add: int = 10, max_rounds: int | None = None,
+                       prune: bool = True, **options) -> SDPResult:
+        """Impose every block at ``n_samples`` random Δ (the scenario program).
 
-        See :func:`robustlmi.scenario_sample_size` for the N that gives a
-        Campi-Garatti guarantee.
+        See :func:`robustlmi.scenario_sample_size` for the N that gives a Campi-Garatti
+        guarantee, and :mod:`robustlmi.scenario` for the strategies and the risk bound.
+
+        Parameters
+        ----------
+        n_samples : int
+            N, the number of samples of Δ.
+        objective : cvxpy objective or None
+            As in :meth:`solve_at`; needed for ``support`` and ``risk_bound``.
+        rng : numpy.random.Generator, int or None
+            Source of the samples (both strategies draw the same N samples).
+        strategy : {"auto", "full", "generation"}
+            ``"full"``: one SDP with every sample.  ``"generation"``: constraint generation
+            (start with the first ``initial`` samples, add the ``add`` most violated of the
+            N per round, re-solve, until all N hold): the same optimal value, proven by the
+            final check over all N.  ``"auto"``: ``"full"`` while N × blocks ≤
+            :data:`robustlmi.scenario.AUTO_FULL_BLOCKS`, else ``"generation"``.
+        beta : float, optional
+            Confidence parameter of ``risk_bound`` (default
+            :data:`robustlmi.scenario.DEFAULT_BETA` = 1e-6).
+        initial, add, max_rounds : int
+            Constraint generation's first working set, samples added per round, and cap on
+            the rounds (None: until all N hold).
+        prune : bool
+            Re-solve on the samples active at the solution (one more, small SDP) and keep
+            that smaller support sub-sample if its solution holds at all N and has the same
+            value (default True: without it, ``"full"``'s working set is all N and its risk
+            bound 1).
+        **options
+            ``margin``, ``radius``, ``solver_options`` of :meth:`solve_at`.
+
+        Returns
+        -------
+        SDPResult
+            ``strategy``, ``rounds``; with an objective and a solution, ``support`` (the size
+            of the final support sub-sample) and ``risk_bound`` = ε(support) at confidence
+            1 − ``beta`` (Garatti & Campi 2022, :func:`robustlmi.scenario.risk_bound`).
+
+        Raises
+        ------
+        TooLargeError
+            Before any work: for ``"full"`` if the SDP with all N samples would not fit; for
+            ``"generation"`` if the N samples or the first round would not (a later round
+            that outgrows the limits raises it then).
         """
         n_samples = positive_int("n_samples", n_samples)
-        self.check_sdp_size(f"solve_scenario({n_samples:,})", n_samples)
+        beta = scen.DEFAULT_BETA if beta is None else open_unit_interval("beta", beta)
+        initial, add = positive_int("initial", initial), positive_int("add", add)
+        if max_rounds is not None:
+            max_rounds = positive_int("max_rounds", max_rounds)
+        aff = self.compile()
+        chosen = scen.choose_strategy(strategy, n_samples, len(aff.sizes))
+        prune = as_bool("prune", prune)
+        margin = nonnegative_float("margin", options.get("margin", DEFAULT_MARGIN))
+        if chosen == "full":
+            self.check_sdp_size(f"solve_scenario({n_samples:,}, strategy='full')", n_samples)
+        else:
+            self.uncertainty.check_sample_size(  # each round tests x on all N samples
+                f"solve_scenario({n_samples:,}, strategy='generation')", n_samples,
+                seconds=n_samples * len(aff.sizes) * limits.SAMPLE_SECONDS_PER_BLOCK)
+            self.check_sdp_size(f"solve_scenario(strategy='generation'): first round of "
+                                f"{min(initial, n_samples)}", min(initial, n_samples))
         gen, seed = as_generator(rng)
         deltas = self.uncertainty.sample(n_samples, gen)
-        result = self.solve_at(deltas, objective, method="scenario", **options)
-        result.seed = seed
+
+        def solve(rows: np.ndarray) -> SDPResult:
+            return self.solve_at(deltas[rows], objective, method="scenario", **options)
+
+        if chosen == "full":
+            result, working = solve(np.arange(n_samples)), np.arange(n_samples)
+            result.strategy, result.rounds = "full", 1
+        else:
+            result, working = scen.generate(solve, aff, deltas, margin, initial=initial,
+                                            add=add, max_rounds=max_rounds)
+        if result.success and prune:
+            result, working = scen.prune(solve, aff, deltas, margin, result, working)
+        result.n_scenarios, result.seed, result.beta = n_samples, seed, beta
+        if result.success and objective is not None:
+            result.support = int(working.size)
+            result.risk_bound = scen.risk_bound(result.support, n_samples, beta)
+            result.message += (f"; support {result.support} of {n_samples}, risk bound "
+                               f"{result.risk_bound:.4g} at confidence 1 - {beta:g} "
+                               "(Garatti & Campi 2022)")
         return result
 
     def check_sdp_size(self, what: str, n_points: float) -> None:

@@ -165,8 +165,12 @@ def test_huge_grid_and_scenario_sdps_are_refused_before_any_work(make_lyapunov, 
     with pytest.raises(rl.TooLargeError, match=r"solve_grid\(k=4000000\).*at each of 4,000,000 "
                                                r"Δ.*MAX_MEMORY_BYTES"):
         problem.solve_grid(4_000_000)
-    with pytest.raises(rl.TooLargeError, match=r"solve_scenario\(100,000,000\).*at least"):
-        problem.solve_scenario(10**8, rng=0)
+    with pytest.raises(rl.TooLargeError, match=r"solve_scenario\(100,000,000, strategy='full'"
+                                               r"\).*at least"):
+        problem.solve_scenario(10**8, rng=0, strategy="full")
+    with pytest.raises(rl.TooLargeError, match=r"solve_scenario\(100,000,000,000, "
+                                               r"strategy='generation'\)"):
+        problem.solve_scenario(10**11, rng=0)  # "auto" chooses generation; its samples refused
 
 
 def test_vertices_of_many_parameters_are_refused_before_any_work(no_enumeration):

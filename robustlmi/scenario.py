@@ -1,0 +1,224 @@
+"""The scenario program at full size: constraint generation and the a-posteriori risk.
+
+:meth:`robustlmi.RobustLMI.solve_scenario` imposes every block at N sampled Δ.  With many
+samples the SDP is large, and most samples never bind.  Constraint generation
+(:func:`generate`) solves on a working set W of samples, checks the solution on all N,
+adds the most violated samples and repeats until every sample holds.  The final x is
+optimal on W ⊆ N and feasible on N (to the solver's tolerance), so it is optimal for the
+full program: the same optimal value, proven by that final check.  Where the optimum is
+not unique, its x may differ from the full program's.
+
+The final working set is a *support sub-sample*: the solution computed from it alone
+satisfies every one of the N constraints.  Its size k (the "complexity") gives an
+a-posteriori bound on the violation probability of that solution (:func:`risk_bound`):
+Garatti & Campi, "Risk and complexity in scenario optimization", Math. Programming 191,
+243–279 (2022), Theorem 1, which needs no non-degeneracy assumption (the wait-and-judge
+bound of Campi & Garatti 2018 does):
+
+    P^N { V(x*) > ε(k*) } ≤ β,
+
+where ε(N) = 1 and, for k < N, ε(k) = 1 − t(k) with t(k) the unique root in (0, 1) of
+
+    (β/N) Σ_{i=k}^{N−1} C(i, k) t^(i−k) − C(N, k) t^(N−k) = 0.
+
+Tie-break rule.  The theory needs the scenario decision to be a function of the samples
+that a support sub-sample reproduces.  The decision here is Clarabel's optimum on the
+support sub-sample; no tie-break among optimal points is enforced, so the bound is exact
+where the optimum is unique (e.g. a strictly convex objective, or a linear one whose
+optimal face is a point), and otherwise it is stated for the returned x under that
+assumption.  A feasibility problem (no objective) has no well-defined decision, so no
+support or risk bound is reported.
+
+Names: ``risk_bound`` returns a *violation* probability (as
+:func:`robustlmi.scenario_sample_size` takes one); a probability of *feasibility* ε_f, as
+the F-16 study states its levels, corresponds to the violation level 1 − ε_f.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import optimize, special
+
+from . import status as st
+from ._checks import integer, open_unit_interval, positive_int
+from .errors import InputError
+
+DEFAULT_BETA: float = 1e-6
+"""Confidence parameter β of :func:`risk_bound` when none is given (confidence 1 − 10⁻⁶)."""
+
+AUTO_FULL_BLOCKS: int = 2_000
+"""``strategy="auto"`` imposes every sample at once while N × (blocks per Δ) is at most this,
+and runs constraint generation above it."""
+
+
+def risk_bound(k: int, n_samples: int, beta: float) -> float:
+    """Garatti & Campi's (2022) a-posteriori bound ε(k) on the violation probability.
+
+    Parameters
+    ----------
+    k : int
+        The complexity: size of a support sub-sample, 0 ≤ k ≤ N.
+    n_samples : int
+        N, the number of scenarios.
+    beta : float
+        Confidence parameter in (0, 1): the bound holds with confidence 1 − β.
+
+    Returns
+    -------
+    float
+        ε(k) in (0, 1], increasing in k; ε(N) = 1.
+
+    Notes
+    -----
+    The root t(k) of the module docstring's polynomial is found with scipy's ``brentq`` on
+    u = log t, in logarithms (``gammaln`` and ``logsumexp``), so that N of 10⁵ and more
+    neither overflows nor loses the root near t = 1.  The ratio
+    C(N, k) t^(N−k) / ((β/N) Σ_i C(i, k) t^(i−k)) increases from 0 (t → 0) to
+    N(k + 1)/(β(N − k)) > 1 (t = 1), so the root is unique.
+    """
+    n_samples = positive_int("n_samples", n_samples)
+    k = integer("k", k, minimum=0)
+    if k > n_samples:
+        raise InputError(f"k must be at most n_samples = {n_samples}; got {k}")
+    beta = open_unit_interval("beta", beta)
+    if k == n_samples:
+        return 1.0
+    i = np.arange(k, n_samples)
+    log_binom_i = _log_binom(i, k)
+    log_lhs = _log_binom(n_samples, k) + math.log(n_samples / beta)
+
+    def h(u: float) -> float:  # log(C(N,k) t^(N−k)) − log((β/N) Σ C(i,k) t^(i−k)), t = e^u
+        return log_lhs + (n_samples - k) * u - float(special.logsumexp(log_binom_i + (i - k) * u))
+
+    low = -1.0
+    while h(low) >= 0.0:
+        low *= 2.0
+    u = optimize.brentq(h, low, 0.0, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=500)
+    return float(-math.expm1(u))
+
+
+def _log_binom(n, k):
+    return special.gammaln(np.asarray(n) + 1.0) - special.gammaln(k + 1.0) - special.gammaln(
+        np.asarray(n) - k + 1.0)
+
+
+def choose_strategy(strategy: str, n_samples: int, blocks_per_delta: int) -> str:
+    """``"full"`` or ``"generation"`` for ``strategy`` (``"auto"``: :data:`AUTO_FULL_BLOCKS`)."""
+    if strategy not in ("auto", "full", "generation"):
+        raise InputError(f"strategy must be 'auto', 'full' or 'generation'; got {strategy!r}")
+    if strategy != "auto":
+        return strategy
+    return "full" if n_samples * blocks_per_delta <= AUTO_FULL_BLOCKS else "generation"
+
+
+def violations(aff, x: np.ndarray, deltas: np.ndarray, working: np.ndarray,
+               margin: float) -> np.ndarray:
+    """λ̄[F(x, Δ_s)] + margin for every sample, minus the working set's worst (≤ 0 holds).
+
+    A sample holds when its λ̄ is no larger than max(−margin, the largest λ̄ over the working
+    set): the SDP's own samples meet F ≼ −margin·I only to the solver's tolerance, and the
+    full program would accept the others to the same tolerance.
+    """
+    lam = aff.max_eigenvalue(x, deltas).lam
+    threshold = max(-margin, float(np.max(lam[working])))
+    return lam - threshold
+
+
+def _worst(aff, x: np.ndarray, deltas: np.ndarray) -> float:
+    return float(np.max(aff.max_eigenvalue(x, deltas).lam))
+
+
+def generate(solve, aff, deltas: np.ndarray, margin: float, *, initial: int, add: int,
+             max_rounds: int | None):
+    """Constraint generation over the samples ``deltas`` (see the module docstring).
+
+    Parameters
+    ----------
+    solve : callable
+        ``solve(rows) -> SDPResult``: the SDP imposing the samples ``deltas[rows]``.
+    aff : AffineLMI
+        The compiled problem (for the check on all samples).
+    deltas : ndarray, shape (N, p)
+    margin : float
+        The SDP's margin τ.
+    initial, add : int
+        The first working set (the first ``initial`` samples) and the number of most
+        violated samples added per round.
+    max_rounds : int or None
+        Cap on the SDPs solved (None: until every sample holds; each round adds at least
+        one new sample, so at most N rounds).
+
+    Returns
+    -------
+    result : SDPResult
+        The last round's result, with ``rounds``, ``strategy``, summed times, and status
+        ``user_limit`` when the cap stopped it before every sample held.
+    working : ndarray of int
+        The final working set (indices into ``deltas``).
+    """
+    n = deltas.shape[0]
+    working = np.arange(min(initial, n))
+    compile_time = solve_time = 0.0
+    rounds = 0
+    while True:
+        res = solve(working)
+        rounds += 1
+        compile_time += res.compile_time
+        solve_time += res.solve_time
+        res.rounds, res.strategy = rounds, "generation"
+        res.compile_time, res.solve_time = compile_time, solve_time
+        if not res.success:
+            res.message += (f" (constraint generation, round {rounds}, {working.size} of {n} "
+                            "samples; infeasible on a subset proves the full program infeasible)")
+            return res, working
+        excess = violations(aff, res.x, deltas, working, margin)
+        bad = np.flatnonzero(excess > 0)
+        if bad.size == 0:
+            res.message = (f"scenario: {res.status} by constraint generation, {rounds} rounds, "
+                           f"{working.size} of {n} samples in the final working set; the "
+                           f"solution holds at all {n} (largest λ̄ over them "
+                           f"{float(np.max(excess)) + _worst(aff, res.x, deltas[working]):.3e}, "
+                           f"margin {margin:g})")
+            return res, working
+        if max_rounds is not None and rounds >= max_rounds:
+            res.status, res.success = st.USER_LIMIT, False
+            res.message = (f"scenario: constraint generation stopped at max_rounds = "
+                           f"{max_rounds} with {bad.size} of {n} samples still violated")
+            return res, working
+        worst = bad[np.argsort(-excess[bad], kind="stable")[:add]]
+        working = np.sort(np.concatenate([working, worst]))
+
+
+def prune(solve, aff, deltas: np.ndarray, margin: float, res, working: np.ndarray,
+          active_tol: float = 1e-6):
+    """Shrink a support sub-sample to the samples whose constraints are active at ``res.x``.
+
+    The samples at which some Δ-dependent block has λ̄ within ``active_tol`` (relative to
+    max(1, |λ̄|)) of the working set's worst are re-solved alone (one sample if no block
+    depends on Δ); the smaller set is kept only if its solution holds at every
+    sample (so it is a support sub-sample too) and its value equals ``res.value`` to the
+    solver's tolerance. Returns ``(result, working)`` (the inputs when pruning fails).
+    """
+    lam = aff.block_max_eigenvalues(res.x, deltas[working])
+    threshold = max(-margin, float(np.max(lam)))
+    uncertain = np.array([bool(np.any(c[1:])) for c in aff.coeffs])  # blocks that vary with Δ
+    near = lam[:, uncertain] >= threshold - active_tol * max(1.0, abs(threshold))
+    active = working[near.any(axis=1)] if uncertain.any() else working[:1]
+    if active.size == 0 or active.size >= working.size:
+        return res, working
+    small = solve(active)
+    if not small.success or np.any(violations(aff, small.x, deltas, active, margin) > 0):
+        return res, working
+    scale = max(1.0, abs(res.value))
+    if abs(small.value - res.value) > 1e-6 * scale:
+        return res, working
+    small.rounds = (res.rounds or 1) + 1
+    small.strategy, small.n_blocks = res.strategy, res.n_blocks
+    small.message = (f"{res.message}; pruned to the {active.size} active samples (re-solved "
+                     f"alone: value {small.value:.8g} against {res.value:.8g}, and the "
+                     "solution holds at every sample)")
+    small.compile_time += res.compile_time
+    small.solve_time += res.solve_time
+    return small, active
