@@ -40,7 +40,7 @@ from .errors import (
     SolverError,
     TooLargeError,
 )
-from .gradient import GradientResult, gradient
+from .gradient import GradientResult, InnerRadius, gradient, inner_radius, stochastic_subgradient
 from .methods import run_many, run_seeds
 from .probability import (
     ProbabilityResult,
@@ -70,6 +70,7 @@ __all__ = [
     "FileFormatError",
     "GradientResult",
     "InaccurateSolutionWarning",
+    "InnerRadius",
     "InputError",
     "NotAffineError",
     "ParallelError",
@@ -91,6 +92,7 @@ __all__ = [
     "definiteness",
     "ellipsoid",
     "gradient",
+    "inner_radius",
     "kappa",
     "limits",
     "log_ellipsoid_volume",
@@ -111,5 +113,6 @@ __all__ = [
     "sequential_schedule",
     "smat",
     "status",
+    "stochastic_subgradient",
     "svec",
 ]

@@ -30,6 +30,15 @@ so that its answer satisfies Prob{Δ : F(x, Δ) ≺ −τI} > ε; τ = 0 is the 
 
 Each iteration costs the ellipsoid's λ̄ evaluation and one O(n) step (no n × n matrix), through
 the same compiled kernel (:func:`robustlmi.kernels.run_gradient_batch`).
+
+The inner radius r is what makes the method converge: with a valid r (a ball of radius r
+inside {x : F(x, Δ) ≺ −τI for every Δ}) it stops after at most R²/r² updates.
+:func:`inner_radius` estimates a valid r from the problem: at a point x_c with slack
+s = −max_Δ λ̄[F(x_c, Δ)] (e.g. an SDP solution that imposed a larger margin, or a max-margin
+solve), every x with ‖x − x_c‖ ≤ (s − τ)/L is robustly feasible, where L bounds the
+Lipschitz constant of λ̄[F(·, Δ)] in x over the box (Weyl: |λ̄(A + E) − λ̄(A)| ≤ ‖E‖₂ ≤
+‖E‖_F).  The method's public name is :func:`stochastic_subgradient`; :func:`gradient` is the
+same function under its former name.
 """
 
 from __future__ import annotations
@@ -43,15 +52,24 @@ import numpy as np
 from . import kernels as K
 from . import randomized_loop as loop
 from . import status as st
-from ._checks import as_generator, open_unit_interval, positive_float, positive_int
+from ._checks import (
+    as_generator,
+    check_size,
+    nonnegative_float,
+    open_unit_interval,
+    positive_float,
+    positive_int,
+)
+from .cube import intervals
 from .ellipsoid import kappa
 from .errors import InputError
 from .problem import as_affine
+from .uncertainty import deterministic_rows
 
 
 @dataclass
 class GradientResult:
-    """Outcome of :func:`gradient`.
+    """Outcome of :func:`stochastic_subgradient`.
 
     Attributes
     ----------
@@ -130,7 +148,7 @@ def max_steps(radius: float, inner_radius: float) -> int:
     return math.floor(ratio) + 1
 
 
-def gradient(
+def stochastic_subgradient(
     problem,
     x0,
     radius: float,
@@ -164,7 +182,9 @@ def gradient(
     rng : numpy.random.Generator, int or None
         Source of the Δ samples.
     max_iter : int, optional
-        Cap on the iterations (samples).
+        Cap on the iterations (samples).  A cap below l̄ = ⌊R²/r²⌋ + 1 can stop the run
+        before either of its rules holds (status ``"max_iter"``); the message then compares
+        the two.
     early_update : bool
         Step on the first violated block (Remark 1's variant).
     margin : float or array_like, shape (n_blocks,)
@@ -212,6 +232,11 @@ def gradient(
         message = _stop_message(aff, code, state, eps, delta, l_bar, max_iter, radius,
                                 inner_radius)
     message += loop.margin_note(tau)
+    if status == st.MAX_ITER:
+        message += (f"; the cap max_iter = {max_iter:,} is below the convergence bound "
+                    f"l̄ = ⌊(R/r)²⌋ + 1 = {l_bar:,} updates (R = {radius:g}, r = "
+                    f"{inner_radius:g}): a larger cap, a larger valid r (inner_radius()) or "
+                    "a smaller R is needed")
     lam, upd, blk, _ = state.histories()
     return GradientResult(
         x=state.x.copy(), status=status, success=st.is_success(status), message=message,
@@ -237,3 +262,104 @@ def _stop_message(aff, code, state, eps, delta, l_bar, max_iter, radius, inner_r
         return (f"the subgradient vanishes at a violated sample ({where}): no x satisfies "
                 "F(x, Δ(k)) ≺ 0, so the robust LMI has no solution")
     raise AssertionError(f"unknown kernel code {code}")
+
+
+gradient = stochastic_subgradient
+"""The former name of :func:`stochastic_subgradient` (the same function)."""
+
+
+@dataclass(frozen=True)
+class InnerRadius:
+    """A ball B(centre, radius) inside the robust solution set (see :func:`inner_radius`).
+
+    Attributes
+    ----------
+    radius : float
+        r = (slack − margin)/lipschitz (0 when the slack does not exceed the margin).
+    slack : float
+        s = −max λ̄[F(centre, Δ)] over the box.
+    lipschitz : float
+        L ≥ sup over the box and x of the Lipschitz constant of λ̄[F(·, Δ)] (packed x).
+    margin : float
+        τ: the ball lies in {x : F(x, Δ) ≼ −τI for every Δ of the box}.
+    """
+
+    radius: float
+    slack: float
+    lipschitz: float
+    margin: float
+
+    def iteration_bound(self, R: float) -> float:
+        """(R/r)²: the most updates :func:`stochastic_subgradient` makes from within R."""
+        return math.inf if self.radius <= 0 else (positive_float("R", R) / self.radius) ** 2
+
+
+def lipschitz_bound(problem) -> float:
+    """L: a bound on the Lipschitz constant in x of λ̄[F(x, Δ)] over the uncertainty box.
+
+    λ̄ of block b moves by at most ‖Σ_i h_i F_bi(φ)‖_F = ‖M_b(φ) h‖ ≤ σ̄(M_b(φ))‖h‖, where
+    M_b(φ) = Σ_k φ_k M_bk (columns vec F_bki) is affine in φ; with φ_k = c_k + h_k δ_k on
+    the box (derived parameters within their bounds), σ̄(M_b(φ)) ≤ σ̄(Σ_k φc_k M_bk) +
+    Σ_k h_k σ̄(M_bk).  L is the largest bound over the blocks.
+    """
+    aff = as_affine(problem)
+    centre, half, _ = intervals(aff)
+    phi_c = np.concatenate(([1.0], centre))
+    weights = np.concatenate(([0.0], half))
+    bound = 0.0
+    for c in aff.coeffs:
+        M = c[:, 1:].reshape(c.shape[0], c.shape[1] - 1, -1)  # (n_phi, n, m²)
+        value = np.linalg.norm(np.tensordot(phi_c, M, axes=([0], [0])), 2)
+        value += sum(w * np.linalg.norm(M[k], 2) for k, w in enumerate(weights) if w)
+        bound = max(bound, float(value))
+    return bound
+
+
+def worst_over_box(problem, x) -> float:
+    """max λ̄[F(x, φ)] over the vertices of the (Δ, derived) box: the worst case over the
+    box, λ̄ being convex in φ (derived parameters treated as independent within bounds)."""
+    aff = as_affine(problem)
+    x = aff.check_x(x)
+    unc = aff.uncertainty
+    rows, coverage = deterministic_rows(unc, unc.vertices())
+    if unc.derived and coverage != "over-bound":
+        raise InputError("worst_over_box: every derived parameter needs bounds")
+    check_size(f"worst_over_box: {len(rows):,} vertices", nbytes=8.0 * len(rows) * max(
+        m * m for m in aff.sizes))
+    worst = -math.inf
+    for c in aff.coeffs:
+        H = c[:, 0] + np.tensordot(x, c[:, 1:], axes=([0], [1]))  # (n_phi, m, m)
+        mats = np.tensordot(rows, H, axes=([1], [0]))
+        worst = max(worst, float(np.linalg.eigvalsh(mats)[:, -1].max()))
+    return worst
+
+
+def inner_radius(problem, centre, *, margin: float = 0.0, slack: float | None = None
+                 ) -> InnerRadius:
+    """Estimate a valid inner radius r for :func:`stochastic_subgradient` from a point.
+
+    Parameters
+    ----------
+    problem : RobustLMI or AffineLMI
+        The robust LMI.
+    centre : array_like, shape (n,), or mapping {Variable: value}
+        A robustly feasible point, e.g. a vertex, matrix-cube or max-margin SDP solution.
+    margin : float
+        τ of the subgradient run (the ball lies in {F ≼ −τI on the box}).
+    slack : float, optional
+        s = −max λ̄[F(centre, Δ)] over the box, if known (e.g. the margin the SDP imposed,
+        which the matrix cube certifies on the whole box); computed over the box's vertices
+        by :func:`worst_over_box` otherwise (2^p of them).
+
+    Returns
+    -------
+    InnerRadius
+        r = (s − τ)/L with L from :func:`lipschitz_bound`; r = 0 when s ≤ τ.
+    """
+    aff = as_affine(problem)
+    x = aff.pack(centre) if isinstance(centre, Mapping) else aff.check_x(centre, "centre")
+    margin = nonnegative_float("margin", margin)
+    s = -worst_over_box(aff, x) if slack is None else float(slack)
+    L = lipschitz_bound(aff)
+    r = (s - margin) / L if L > 0 and s > margin else 0.0
+    return InnerRadius(radius=r, slack=s, lipschitz=L, margin=margin)

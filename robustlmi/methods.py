@@ -22,7 +22,7 @@ import numpy as np
 from ._checks import as_mapping
 from .ellipsoid import ellipsoid
 from .errors import InputError
-from .gradient import gradient
+from .gradient import stochastic_subgradient
 from .parallel import copy_generators, exclusive, map_shared
 from .sequential import sequential
 
@@ -99,7 +99,7 @@ METHODS: dict[str, Method] = {
                        "solver_options"),
     "ellipsoid": Method("ellipsoid", True, ellipsoid,
                         "x0, radius, eps, delta, mu (Algorithm 1; cut='deep' optional)"),
-    "gradient": Method("gradient", True, gradient,
+    "gradient": Method("gradient", True, stochastic_subgradient,
                        "x0, radius, inner_radius, eps, delta (Calafiore-Polyak)"),
     "sequential": Method("sequential", True, sequential,
                          "eps, delta, x0, iterations (scenario SDPs + validation)"),

@@ -12,6 +12,7 @@ from scipy import stats
 
 import robustlmi as rl
 from robustlmi import testproblems
+from robustlmi.gradient import lipschitz_bound
 
 
 # ---------------------------------------------------------------- stochastic subgradient
@@ -302,3 +303,55 @@ def test_sequential_validates_at_its_margin(make_lyapunov):
         rl.sequential(problem, eps=0.9, delta=0.1, rng=0, margin=[0.1, 0.2])
     with pytest.raises(rl.InputError, match="margin must be finite and >= 0"):
         rl.sequential(problem, eps=0.9, delta=0.1, rng=0, margin=-1.0)
+
+
+# ------------------------------------------------- the inner radius that makes it converge
+def _centred_point(make_lyapunov, sdp_margin=0.5):
+    problem, _, _ = make_lyapunov()
+    centre = problem.solve_vertices(margin=sdp_margin, radius=50.0)
+    assert centre.success
+    return problem, centre.x
+
+
+def test_lipschitz_bound_holds_by_finite_differences(make_random_problem):
+    problem, _, _ = make_random_problem(np.random.default_rng(4))
+    aff = problem.compile()
+    L = lipschitz_bound(aff)
+    rng = np.random.default_rng(0)
+    deltas = aff.uncertainty.sample(200, rng)
+    for _ in range(20):
+        x, h = rng.standard_normal(aff.n), rng.standard_normal(aff.n) * rng.uniform(1e-3, 1)
+        lam0 = aff.block_max_eigenvalues(x, deltas)
+        lam1 = aff.block_max_eigenvalues(x + h, deltas)
+        assert np.all(np.abs(lam1 - lam0) <= L * np.linalg.norm(h) * (1 + 1e-12))
+
+
+def test_inner_radius_ball_lies_in_the_robust_set(make_lyapunov):
+    problem, xc = _centred_point(make_lyapunov)
+    aff = problem.compile()
+    ball = rl.inner_radius(problem, xc, margin=0.1)
+    assert ball.slack >= 0.5 - 1e-6 and ball.radius == pytest.approx(
+        (ball.slack - 0.1) / ball.lipschitz)
+    given = rl.inner_radius(problem, xc, margin=0.1, slack=0.5)  # what the SDP imposed
+    assert given.radius <= ball.radius + 1e-9
+    rng = np.random.default_rng(1)
+    deltas = aff.uncertainty.sample(500, rng)
+    for _ in range(40):  # points on the ball's surface
+        u = rng.standard_normal(aff.n)
+        x = xc + ball.radius * u / np.linalg.norm(u)
+        assert np.all(aff.max_eigenvalue(x, deltas).lam <= -0.1 + 1e-12)
+        assert np.max(aff.max_eigenvalue(x, aff.uncertainty.vertices()).lam) <= -0.1 + 1e-12
+
+
+def test_subgradient_with_the_estimated_radius_converges_within_its_bound(make_lyapunov):
+    problem, xc = _centred_point(make_lyapunov)
+    ball = rl.inner_radius(problem, xc)
+    x0 = problem.compile().pack({v: np.eye(3) for v in problem.variables})  # infeasible start
+    R = float(np.linalg.norm(x0 - xc)) + ball.radius
+    res = rl.stochastic_subgradient(problem, x0, R, ball.radius, eps=0.95, delta=1e-3, rng=0)
+    assert rl.gradient is rl.stochastic_subgradient
+    assert res.status == "feasible" and res.updates <= ball.iteration_bound(R)
+    assert res.max_updates == math.floor(ball.iteration_bound(R)) + 1
+    capped = rl.stochastic_subgradient(problem, x0, R, ball.radius / 1000, eps=0.95,
+                                       delta=1e-3, rng=0, max_iter=3)
+    assert capped.status == "max_iter" and "below the convergence bound" in capped.message
