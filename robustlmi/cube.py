@@ -17,7 +17,8 @@ two inequalities), so every accepted x satisfies F(x, φ) ≼ −τI on the whol
 polynomial: 1 + 2q blocks per block (fewer where F̃_k ≡ 0) against 2^q vertices.
 
 Tightness: if the relaxation is infeasible at x on the box, the robust LMI is infeasible at
-x on the box scaled about its centre by ϑ(μ), μ = max_k rank F̃_k(x).  ϑ (:func:`theta`) is
+x on the box scaled about its centre by ϑ(μ), μ = max_k rank F̃_k(x) over the blocks with two
+or more terms (a block with one term is relaxed exactly).  ϑ (:func:`theta`) is
 
     1/ϑ(μ) = min { E|Σ_i α_i ξ_i²| : α ∈ R^μ, ‖α‖₁ = 1 },   ξ ~ N(0, I_μ),
 
@@ -146,16 +147,20 @@ def rescaled_terms(aff: AffineLMI, centre: np.ndarray, half: np.ndarray) -> list
 
 
 def generic_rank(aff: AffineLMI, terms: list[list], rng=0) -> int:
-    """μ: the largest rank of the F̃_k(x) over blocks and k, at one random x.
+    """μ: the largest rank of the F̃_k(x) over the blocks with two or more terms, at a random x.
 
     The rank of an affine matrix function is maximal, and the same, at almost every x, so a
     standard normal x gives the generic rank with probability one.  The rank tolerance is
-    1e-9 of each matrix's largest singular value.
+    1e-9 of each matrix's largest singular value.  A block with a single uncertain term is
+    relaxed exactly whatever its rank (X = −F̃_0 shows that F̃_0 ± F̃_1 ≼ 0, its two vertices,
+    is all the relaxation asks), so it does not count; μ = 0 when no block has two terms.
     """
     x = np.random.default_rng(rng).standard_normal(aff.n)
     x1 = np.concatenate(([1.0], x))
     mu = 0
     for block_terms, m in zip(terms, aff.sizes, strict=True):
+        if len(block_terms) < 3:  # F̃_0 and at most one term: exact
+            continue
         for _, term in block_terms[1:]:
             mat = (x1 @ term).reshape(m, m)
             sv = np.linalg.svd(0.5 * (mat + mat.T), compute_uv=False)

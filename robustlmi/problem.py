@@ -427,7 +427,8 @@ class RobustLMI(PackedVariables):
         -------
         SDPResult
             ``method="matrix_cube"``; ``tightness`` = ϑ(μ) and ``rank`` = μ, the generic rank
-            of the F̃_k(x): a point the relaxation rejects fails the robust LMI on the box
+            of the F̃_k(x) over the blocks with two or more terms (a block with one term is
+            relaxed exactly): a point the relaxation rejects fails the robust LMI on the box
             scaled by ϑ(μ) about its centre (ϑ(1) = 1: exact for rank-one terms).
 
         Raises

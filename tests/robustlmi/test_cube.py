@@ -84,6 +84,7 @@ def test_one_term_is_exact_and_blocks_are_counted(make_lyapunov):
     # q = 1: X = −F̃_0 shows the relaxation equals F̃_0 ± F̃_1 ≼ 0, the two vertices
     assert res.value == pytest.approx(vert.value, rel=1e-6)
     assert res.n_blocks == 1 + 2 + 1  # Lyapunov block with one term; P > I has none
+    assert res.rank == 0 and res.tightness == 1.0  # one term per block: exact at any rank
     assert set(res.variables) == {P}
 
 
