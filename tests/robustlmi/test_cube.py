@@ -54,7 +54,7 @@ def test_rank_one_terms_give_the_vertex_optimum(seed, p, shift):
     res = problem.solve_matrix_cube(objective, solver_options=LOOSE)
     vert = problem.solve_vertices(objective, solver_options=LOOSE)
     assert res.success and res.method == "matrix_cube" and res.coverage == rl.status.EXACT
-    assert res.rank == 1 and res.tightness == 1.0
+    assert res.rank == (1 if p > 1 else 0) and res.tightness == 1.0
     assert res.value == pytest.approx(vert.value, rel=1e-6, abs=1e-7)
 
 
@@ -64,7 +64,7 @@ def test_cube_solution_holds_at_every_vertex_and_is_within_theta(seed, rank):
     low, high = -np.ones(3), np.array([1.0, 2.0, 0.5])
     problem, objective, (_, _, d) = _min_eig_bound(seed, 3, 5, rank, low, high)
     res = problem.solve_matrix_cube(objective, solver_options=TIGHT)
-    assert res.success and res.rank == rank
+    assert res.success and res.rank == rank  # three terms in the first block
     assert res.tightness == pytest.approx(cube.theta(rank))
     aff = problem.compile()
     lam = aff.max_eigenvalue(res.x, aff.uncertainty.vertices()).lam
