@@ -13,6 +13,7 @@ nav:
   - "Many coefficients: the study": study.md
   - Running on a cluster: cluster.md
   - Benchmarks: benchmarks.md
+  - Layout of f16: layout.md
   - API reference:
       - robustlmi: api/robustlmi.md
       - robustlmi.lpv: api/lpv.md

@@ -294,9 +294,10 @@ def bench_monte_carlo(problem, aff, mc_samples: int, repeats: int, seed: int) ->
 # ---------------------------------------------------------------------------- part 4
 def bench_f16(seeds: int, mc_samples: int, repeats: int) -> dict:
     """Central against deep cuts on the F-16 at the design γ; the LMI (20) Monte Carlo."""
-    from f16.interconnection import weighted_lpv_plant
-    from f16.lpv_model import lpv_model
-    from f16.reproduce import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS, ReproduceConfig
+    from f16.aircraft.lpv_model import lpv_model
+    from f16.control.interconnection import weighted_lpv_plant
+    from f16.control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
+    from f16.paper.config import ReproduceConfig
     from robustlmi.lpv.closedloop import lmi20_problem
 
     cfg = ReproduceConfig()

@@ -23,15 +23,15 @@ import warnings
 from machine_info import machine
 
 import robustlmi as rl
-from f16.interconnection import weighted_lpv_plant
-from f16.lpv_model import lpv_model
-from f16.rate_bounded import doublet_rates, lyapunov_basis_functions, rate_bounds
-from f16.reproduce import ReproduceConfig
-from f16.simulate import simulate
+from f16.aircraft.lpv_model import lpv_model
+from f16.control.interconnection import weighted_lpv_plant
+from f16.paper.config import ReproduceConfig
+from f16.paper.rate_bounded import doublet_rates, lyapunov_basis_functions, rate_bounds
+from f16.sim.simulate import simulate
 
 
 def basis():
-    """The basis {1, V̂, α̂} (one place: :mod:`f16.rate_bounded`)."""
+    """The basis {1, V̂, α̂} (one place: :mod:`f16.paper.rate_bounded`)."""
     return lyapunov_basis_functions()
 
 
@@ -45,7 +45,7 @@ def design(gp, **kwargs):
 
 def airframe_rate_bounds(res) -> tuple[list[tuple[float, float]], dict]:
     """Twice the largest |V̇|, |α̇| of the constant design's nonlinear doublet campaign
-    (:func:`f16.rate_bounded.doublet_rates` and :func:`f16.rate_bounded.rate_bounds`)."""
+    (:func:`f16.sim.metrics.doublet_rates` and :func:`f16.paper.rate_bounded.rate_bounds`)."""
     seen = doublet_rates(simulate(res.controller, 20, rng=0))
     return rate_bounds(seen), seen
 

@@ -23,7 +23,7 @@ Then, in one run, on the default 20-s, ±10° doublet (fixed step 0.01 s):
    process (:mod:`git_package`) — wall and CPU seconds, their ratio and the largest deviation
    between the two; with ``--workers N`` also on a ``ProcessPoolExecutor`` (4 chunks);
 5. the plant's right-hand side alone on the campaign's final states: the compiled kernel
-   (:func:`f16.plant_kernel.plant_rows`) against :func:`f16.state_derivative`, per row.
+   (:func:`f16.aircraft.plant_kernel.plant_rows`) against :func:`f16.state_derivative`, per row.
 
 Prints everything, writes ``benchmarks/results/bench_simulation.json`` and, with
 ``--figure PATH``, Figure 2.
@@ -52,14 +52,14 @@ from machine_info import machine
 
 import robustlmi as rl
 from f16 import UNCERTAIN_COEFFICIENTS, state_derivative
-from f16.command import Doublet
-from f16.interconnection import weighted_lpv_plant
-from f16.metrics import doublet_metrics, summarize
-from f16.plant_kernel import MODEL_CODES, plant_rows
-from f16.plots import plot_doublet_responses
-from f16.reproduce import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
-from f16.simulate import simulate, simulate_controllers, simulate_solve_ivp
-from f16.trim import trim
+from f16.aircraft.plant_kernel import MODEL_CODES, plant_rows
+from f16.aircraft.trim import trim
+from f16.control.command import Doublet
+from f16.control.interconnection import weighted_lpv_plant
+from f16.control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
+from f16.sim.metrics import doublet_metrics, summarize
+from f16.sim.plots import plot_doublet_responses
+from f16.sim.simulate import simulate, simulate_controllers, simulate_solve_ivp
 from robustlmi import lpv
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -101,7 +101,7 @@ def _timed(fn, *args, **kwargs):
 def cold_compile_seconds() -> float:
     """First call of the compiled kernels in a fresh process with an empty numba cache."""
     code = (
-        "import time, numpy as np; from f16.simulate import simulate, Doublet; "
+        "import time, numpy as np; from f16.sim.simulate import simulate, Doublet; "
         "from robustlmi.lpv import LPVController; from f16 import DESIGN_POINTS; "
         "p = np.array(DESIGN_POINTS); m = len(p); "
         "k = LPVController(p, -np.tile(np.eye(2), (m, 1, 1)), np.ones((m, 2, 4)), "

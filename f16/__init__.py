@@ -9,9 +9,32 @@ linearisation (:func:`linearize`), the uncertain quantities (:data:`UNCERTAIN_CO
 :class:`Weights`, :func:`ideal_model`) and Figure 1 (:func:`plot_frequency_responses`).
 """
 
-from .aero import COEFFICIENTS, MODELS, coefficients
-from .dynamics import INPUT_NAMES, STATE_NAMES, state_derivative
-from .interconnection import (
+from .aircraft import (
+    COEFFICIENT_TABLE,
+    COEFFICIENTS,
+    DESIGN_POINT,
+    DESIGN_POINTS,
+    INPUT_NAMES,
+    MODELS,
+    STATE_NAMES,
+    UNCERTAIN_COEFFICIENTS,
+    XCG_STUDY,
+    InverseFactor,
+    Linearization,
+    LPVModel,
+    NonAffineTerm,
+    TrimError,
+    TrimResult,
+    TrimRow,
+    UncertainCoefficient,
+    coefficients,
+    linearize,
+    lpv_model,
+    state_derivative,
+    trim,
+    trim_table,
+)
+from .control import (
     Weights,
     generalized_plant,
     ideal_model,
@@ -20,24 +43,17 @@ from .interconnection import (
     weighted_lpv_plant,
     weighted_nonaffine_terms,
 )
-from .linearize import Linearization, linearize
-from .lpv_model import (
-    DESIGN_POINT,
-    DESIGN_POINTS,
-    XCG_STUDY,
-    InverseFactor,
-    LPVModel,
-    NonAffineTerm,
-    TrimRow,
-    lpv_model,
-    trim_table,
+from .paper import ReproduceConfig, frequency_response_samples, plot_frequency_responses, reproduce
+from .sim import (
+    Doublet,
+    DoubletMetrics,
+    MetricSummary,
+    SimulationResult,
+    doublet_metrics,
+    plot_doublet_responses,
+    simulate,
+    summarize,
 )
-from .metrics import DoubletMetrics, MetricSummary, doublet_metrics, summarize
-from .plots import frequency_response_samples, plot_doublet_responses, plot_frequency_responses
-from .reproduce import ReproduceConfig, reproduce
-from .simulate import Doublet, SimulationResult, simulate
-from .trim import TrimError, TrimResult, trim
-from .uncertainty import COEFFICIENT_TABLE, UNCERTAIN_COEFFICIENTS, UncertainCoefficient
 
 __all__ = [
     "COEFFICIENTS",

@@ -24,8 +24,13 @@ from importlib import metadata
 from pathlib import Path
 
 from robustlmi._checks import nonnegative_int, positive_int
-from robustlmi.errors import InputError
+from robustlmi.errors import InputError, RobustLMIError
 from robustlmi.parallel import executor_spec
+
+from .aircraft.trim import TrimError
+from .aircraft.uncertainty import UNCERTAIN_COEFFICIENTS
+from .paper import pipeline as paper_pipeline
+from .study import pipeline as study_pipeline
 
 EXIT_FAILED = 1
 """Exit status of a run that failed (or a command that is not available)."""
@@ -120,19 +125,11 @@ def coefficient_names(text: str) -> tuple[str, ...]:
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise argparse.ArgumentTypeError(f"each coefficient once; {', '.join(twice)} repeated")
-    known = _known_coefficients()
-    unknown = [n for n in names if known is not None and n not in known]
+    unknown = [n for n in names if n not in UNCERTAIN_COEFFICIENTS]
     if unknown:
-        raise argparse.ArgumentTypeError(
-            f"unknown coefficient(s) {', '.join(unknown)}; known: {', '.join(known)}")
+        raise argparse.ArgumentTypeError(f"unknown coefficient(s) {', '.join(unknown)}; "
+                                         f"known: {', '.join(UNCERTAIN_COEFFICIENTS)}")
     return names
-
-
-def _known_coefficients() -> tuple[str, ...] | None:
-    """``f16.UNCERTAIN_COEFFICIENTS`` where the model defines it (None before)."""
-    import f16
-
-    return getattr(f16, "UNCERTAIN_COEFFICIENTS", None)
 
 
 def out_dir(text: str) -> Path:
@@ -175,8 +172,6 @@ def _common(sub: argparse.ArgumentParser, parallel_available: bool) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line parser (its errors raise :class:`CommandError`)."""
-    from .reproduce import reproduce
-
     parser = _Parser(
         prog="f16-robust",
         description="Probabilistic robust LPV control of the F-16: the paper's section IV "
@@ -186,7 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
                         version=f"%(prog)s {_version()} (robustlmi + f16)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="{reproduce,study}")
     rep = sub.add_parser("reproduce", help="run the section IV pipeline and write a report")
-    _common(rep, {"workers", "scheduler"} <= set(inspect.signature(reproduce).parameters))
+    takes = set(inspect.signature(paper_pipeline.reproduce).parameters)
+    _common(rep, {"workers", "scheduler"} <= takes)
     rep.add_argument("--gamma-factor", type=gamma_factor, default=None, metavar="F",
                      help="design γ as a multiple F > 1 of the nominal γ* "
                           "(default 60/48.47 = 1.238)")
@@ -255,28 +251,27 @@ def _parallel(args: argparse.Namespace, command) -> dict:
 
 
 def _run_reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import ReproduceConfig, reproduce
-
-    parallel = _parallel(args, reproduce)
+    parallel = _parallel(args, paper_pipeline.reproduce)
     out = check_output_folder(args.out)
-    config = ReproduceConfig.make(quick=args.quick, seed=args.seed, gamma_factor=args.gamma_factor,
-                                  rate_bounded=args.rate_bounded)
-    report = reproduce(config, out=out, resume=args.resume,
-                       progress=not (args.no_progress or args.quiet), verbose=not args.quiet,
-                       **parallel)
+    config = paper_pipeline.ReproduceConfig.make(
+        quick=args.quick, seed=args.seed, gamma_factor=args.gamma_factor,
+        rate_bounded=args.rate_bounded)
+    report = paper_pipeline.reproduce(
+        config, out=out, resume=args.resume, progress=not (args.no_progress or args.quiet),
+        verbose=not args.quiet, **parallel)
     if not args.quiet:
         print(f"report written to {report['paths']['report_md']}")
     return 0
 
 
 def _run_study(args: argparse.Namespace) -> int:
-    from .study import StudyConfig, study
-
-    parallel = _parallel(args, study)
+    parallel = _parallel(args, study_pipeline.study)
     out = check_output_folder(args.out)
-    config = StudyConfig.make(quick=args.quick, seed=args.seed, coefficients=args.coefficients)
-    study(config, out=out, resume=args.resume, progress=not (args.no_progress or args.quiet),
-          verbose=not args.quiet, **parallel)
+    config = study_pipeline.StudyConfig.make(quick=args.quick, seed=args.seed,
+                                             coefficients=args.coefficients)
+    study_pipeline.study(config, out=out, resume=args.resume,
+                         progress=not (args.no_progress or args.quiet), verbose=not args.quiet,
+                         **parallel)
     if not args.quiet:
         print(f"report written to {out / 'report.md'}")
     return 0
@@ -288,10 +283,6 @@ COMMANDS = {"reproduce": _run_reproduce, "study": _run_study}
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
-    from robustlmi.errors import RobustLMIError
-
-    from .trim import TrimError
-
     try:
         args = build_parser().parse_args(argv)
         return COMMANDS[args.command](args)

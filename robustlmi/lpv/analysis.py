@@ -28,7 +28,7 @@ import scipy.linalg as sla
 
 from .. import status as st
 from ..errors import InputError
-from .closedloop import ClosedLoop, _loop, gridded_with_controller
+from .closedloop import ClosedLoop, gridded_with_controller, interconnect
 from .conditioning import Conditioning
 from .controller import LPVController
 from .lyapunov import LyapunovBasis, lyapunov_basis
@@ -160,7 +160,7 @@ class _PointLoop:
     def __call__(self, rate) -> ClosedLoop:
         ctrl = self.controller
         mats = ctrl.evaluate(ctrl.points[self.j], feedthrough=True, rate=rate)
-        return _loop(self.plant, *mats)
+        return interconnect(self.plant, *mats)
 
 
 def _balance(mats: list) -> np.ndarray:

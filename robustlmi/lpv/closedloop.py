@@ -91,10 +91,12 @@ def closed_loop_matrices(plant: GeneralizedPlant | dict, Ak, Bk, Ck, Dk=None) ->
     Bk = as_matrix("Bk", Bk, (nk, ny))
     Ck = as_matrix("Ck", Ck, (nu, nk))
     Dk = np.zeros((nu, ny)) if Dk is None else as_matrix("Dk", Dk, (nu, ny))
-    return _loop(d, Ak, Bk, Ck, Dk)
+    return interconnect(d, Ak, Bk, Ck, Dk)
 
 
-def _loop(d: dict, Ak, Bk, Ck, Dk) -> ClosedLoop:
+def interconnect(d: dict, Ak, Bk, Ck, Dk) -> ClosedLoop:
+    """:func:`closed_loop_matrices` of checked arrays: ``d`` the plant's nine matrices, the
+    controller's (A_k, B_k, C_k, D_k) of matching shapes (no input checks here)."""
     ny = d["D22"].shape[0]
     if np.any(Dk) and np.any(d["D22"]):
         E = np.eye(ny) - d["D22"] @ Dk
@@ -178,7 +180,7 @@ def closed_loop(plant, controller, rho=None, *, nmeas=None, ncon=None, delta=Non
 
     p = as_plant(plant, nmeas=nmeas, ncon=ncon)
     nom = p.at(delta) if isinstance(p, UncertainPlant) else p
-    cl = _loop(nom.matrices(), *_controller_matrices(controller, rho, nom, rate))
+    cl = interconnect(nom.matrices(), *_controller_matrices(controller, rho, nom, rate))
     nk = cl.A.shape[0] - nom.n_x
     return control.ss(
         cl.A,
@@ -246,7 +248,7 @@ def verify_controller(
     norms = np.empty(gp.n_points)
     fastest = 0.0
     for j, plant in enumerate(gp.nominal()):
-        cl = _loop(
+        cl = interconnect(
             plant.matrices(), controller.A[j], controller.B[j], controller.C[j], controller.D[j]
         )
         norms[j] = hinf_norm(cl.A, cl.B, cl.C, cl.D)
@@ -306,7 +308,7 @@ def _lmi20_terms(
     only for a product of two uncertain matrices (B2 and C2 both uncertain, or D22
     uncertain with D_k ≠ 0): that is checked at a random point.
     """
-    F0 = _lmi20(_loop(nom, *ctrl), P, gamma, with_gamma=True)
+    F0 = _lmi20(interconnect(nom, *ctrl), P, gamma, with_gamma=True)
     _, Bk, Ck, Dk = ctrl
     if not np.any(Dk):
         Fk = []
@@ -325,7 +327,7 @@ def _lmi20_terms(
         return F0, Fk
 
     def F(d):
-        return _lmi20(_loop(d, *ctrl), P, gamma, with_gamma=True)
+        return _lmi20(interconnect(d, *ctrl), P, gamma, with_gamma=True)
 
     Fk = [F(_shifted(nom, c, 1.0)) - F0 for c in terms]
     if terms:

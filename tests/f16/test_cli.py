@@ -1,6 +1,6 @@
 """The f16-robust command: every flag and the output folder checked before any work, one line.
 
-In-process tests replace ``f16.reproduce.reproduce`` by a recorder, so no stage runs: they
+In-process tests replace ``f16.paper.pipeline.reproduce`` by a recorder, so no stage runs: they
 check what the command refuses (exit status 2, one stderr line, nothing run, no folder made)
 and what it passes on.  A few subprocess runs check the same from a real process.
 """
@@ -17,13 +17,13 @@ import pytest
 
 import robustlmi as rl
 from f16 import cli
-from f16.trim import TrimError
+from f16.aircraft.trim import TrimError
 
-REPRODUCE = importlib.import_module("f16.reproduce")  # the module (f16.reproduce is the function)
+REPRODUCE = importlib.import_module("f16.paper.pipeline")  # the module of f16.reproduce
 
 
 class Recorder:
-    """Stands in for f16.reproduce.reproduce: records its arguments, returns a report."""
+    """Stands in for f16.paper.pipeline.reproduce: records its arguments, returns a report."""
 
     def __init__(self, raises: BaseException | None = None) -> None:
         self.calls: list[tuple] = []
@@ -216,7 +216,7 @@ def test_version(capsys):
 
 
 def test_study_arguments_reach_the_study(capsys, monkeypatch, tmp_path):
-    import f16.study as study_module
+    import f16.study.pipeline as study_module
 
     calls = []
 

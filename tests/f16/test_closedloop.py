@@ -1,4 +1,4 @@
-"""The compiled controller kernels of f16/closedloop.py against NumPy/LAPACK, and their paths.
+"""The compiled controller kernels of f16/sim/closedloop.py against NumPy/LAPACK, and their paths.
 
 The stage kernel must give (a) the solution of the interpolated stage system to round-off
 (checked against ``numpy.linalg.solve`` on well-conditioned random systems that need
@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from f16.closedloop import _LANES, _output, _rhs_stage, _solve_stage
+from f16.sim.closedloop import _LANES, _output, _rhs_stage, _solve_stage
 
 
 def _data(seed, m=6, n=5, ny=3, nu=2, K=3, Q=70, same=False, feed=True):

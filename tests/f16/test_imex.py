@@ -1,4 +1,4 @@
-"""The generic IMEX Runge–Kutta solver (f16/imex.py) on linear problems with exact solutions."""
+"""The generic IMEX Runge–Kutta solver (f16/sim/imex.py) on linear problems with exact solutions."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from f16.imex import ARK436L2SA, ARKTableau, IMEXRungeKutta
+from f16.sim.imex import ARK436L2SA, ARKTableau, IMEXRungeKutta
 from robustlmi.errors import InputError
 
 

@@ -7,8 +7,8 @@ import pytest
 
 import f16
 import robustlmi as rl
-from f16.interconnection import Weights, generalized_plant, ideal_model, weighted_lpv_plant
-from f16.plots import frequency_response_samples, plot_frequency_responses
+from f16.control.interconnection import Weights, generalized_plant, ideal_model, weighted_lpv_plant
+from f16.paper.plots import frequency_response_samples, plot_frequency_responses
 from robustlmi.errors import InputError
 from robustlmi.lpv import GriddedPlant, UncertainPlant
 

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 import f16
-from f16.atmosphere import density
-from f16.dynamics import CBAR, IYY, S
-from f16.linearize import jacobians, linearize
-from f16.lpv_model import DESIGN_POINT, DESIGN_POINTS, THROTTLE_DRY, lpv_model
-from f16.trim import trim
+from f16.aircraft.atmosphere import density
+from f16.aircraft.dynamics import CBAR, IYY, S
+from f16.aircraft.linearize import jacobians, linearize
+from f16.aircraft.lpv_model import DESIGN_POINT, DESIGN_POINTS, THROTTLE_DRY, lpv_model
+from f16.aircraft.trim import trim
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +58,7 @@ def test_known_entries(op_design):
     assert lin.B[4, 0] == pytest.approx(64.94)  # tgear slope below throttle 0.77
     assert np.allclose(lin.C, [[1, 0, 0, 0, 0], [0, 0, 1, 0, 0], [0, -1, 0, 1, 0]])
     # q' = qbar S cbar Cm / Iyy with Cm = ... + (Cmq + Czq (xcgr - xcg)) q cbar/(2V)
-    s = f16.aero.static_coefficients(op_design.alpha, op_design.elevator)
+    s = f16.aircraft.aero.static_coefficients(op_design.alpha, op_design.elevator)
     k = density(op_design.h) * op_design.V * S * CBAR**2 / (4 * IYY)
     assert lin.A[2, 2] == pytest.approx(k * (s.Cmq + s.Czq * (0.35 - 0.30)), rel=1e-6)
     # elevator: positive (trailing edge down) gives a nose-down pitch acceleration
@@ -118,7 +118,7 @@ def test_lpv_grid():
 
 
 def test_design_trim_descends_only_as_much_as_the_dry_throttle_needs():
-    from f16.lpv_model import design_trim
+    from f16.aircraft.lpv_model import design_trim
 
     level = design_trim(180.0, 30.0)
     assert level.gamma == 0.0 and level.throttle < THROTTLE_DRY

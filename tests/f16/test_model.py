@@ -7,16 +7,16 @@ import numpy as np
 import pytest
 
 import f16
-from f16 import aero, engine
-from f16.atmosphere import air_data
-from f16.dynamics import CBAR, IYY, S
+from f16.aircraft import aero, engine
+from f16.aircraft.atmosphere import air_data
+from f16.aircraft.dynamics import CBAR, IYY, S
 from robustlmi.errors import InputError
 
 MORELLI = json.loads(
-    resources.files("f16").joinpath("data", "morelli_polynomials.json").read_text()
+    resources.files("f16.aircraft").joinpath("data", "morelli_polynomials.json").read_text()
 )["check_values_computed"]
 TABLES = json.loads(
-    resources.files("f16")
+    resources.files("f16.aircraft")
     .joinpath("data", "stevens_lewis_longitudinal_aero_tables.json")
     .read_text()
 )

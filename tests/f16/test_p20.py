@@ -1,4 +1,4 @@
-"""The P(20) investigation (f16/p20.py) on the reproduction's F-16 problem, checked by its
+"""The P(20) investigation (f16/paper/p20.py) on the reproduction's F-16 problem, checked by its
 mathematics: the closed-form Δ intervals of (20) against independent eigenvalues and against the
 Monte Carlo sample, the invariance under the factorisation M Nᵀ = I − RS, the bit-for-bit τ = 0
 rerun, strict JSON, and the documented findings."""
@@ -11,9 +11,9 @@ import pytest
 
 import robustlmi as rl
 from f16 import ReproduceConfig, lpv_model, weighted_lpv_plant
-from f16.p20 import P20Settings, lmi20_interval, p20_investigation, render_markdown
-from f16.reproduce import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
-from f16.stages import StageStore
+from f16.control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
+from f16.driver.store import StageStore
+from f16.paper.p20 import P20Settings, lmi20_interval, p20_investigation, render_markdown
 
 MARGIN, OPTIONS = NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS  # the reproduction's nominal SDP
 

@@ -1,6 +1,6 @@
-"""The compiled plant right-hand side (f16/plant_kernel.py) against f16.state_derivative.
+"""The compiled plant right-hand side (f16/aircraft/plant_kernel.py) against f16.state_derivative.
 
-The campaigns integrate the plant through :func:`f16.plant_kernel.plant_rows`; the NumPy
+The campaigns integrate the plant through :func:`f16.aircraft.plant_kernel.plant_rows`; the NumPy
 :func:`f16.state_derivative` is the public reference. They must agree on any state, input and
 uncertainty factors of the envelope (both aerodynamic models, every factor, the elevator
 factor on and off, the extrapolated table cells, above 35,000 ft, both engine regimes), and a
@@ -14,9 +14,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from f16 import UNCERTAIN_COEFFICIENTS, XCG_STUDY, state_derivative
-from f16.dynamics import ELEVATOR_LIMITS_DEG, THROTTLE_LIMITS
-from f16.plant_kernel import MODEL_CODES, plant_rows
-from f16.uncertainty import BOUNDS
+from f16.aircraft.dynamics import ELEVATOR_LIMITS_DEG, THROTTLE_LIMITS
+from f16.aircraft.plant_kernel import MODEL_CODES, plant_rows
+from f16.aircraft.uncertainty import BOUNDS
 
 
 def _random_rows(seed: int, Q: int, elevator_factor: bool):

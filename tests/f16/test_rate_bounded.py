@@ -15,7 +15,7 @@ import pytest
 
 import robustlmi as rl
 from f16.cli import main
-from f16.rate_bounded import (
+from f16.paper.rate_bounded import (
     RATE_MARGIN,
     between_grid_points,
     doublet_rates,
@@ -89,8 +89,8 @@ def test_between_grid_points_against_the_public_closed_loop(hand_controller):
     """Cell centres of the controller's grid; the norms and poles of each frozen loop equal
     those of :func:`robustlmi.lpv.closed_loop` of the plant trimmed there (an independent
     path: the controller interpolated by LPVController itself)."""
-    from f16.interconnection import weighted_lpv_plant
-    from f16.lpv_model import lpv_model
+    from f16.aircraft.lpv_model import lpv_model
+    from f16.control.interconnection import weighted_lpv_plant
 
     k = hand_controller()
     out = between_grid_points({"hand": k}, deltas=(-1.0, 1.0))

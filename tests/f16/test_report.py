@@ -7,12 +7,13 @@ import pytest
 from matplotlib.figure import Figure
 
 import f16
-from f16.metrics import doublet_metrics, summarize
-from f16.plots import plot_doublet_responses
-from f16.report import render_markdown
-from f16.reproduce import Context, ReproduceConfig, to_json
-from f16.simulate import Doublet, SimulationResult
-from f16.stages import StageStore
+from f16.driver import Context, to_json
+from f16.driver.store import StageStore
+from f16.paper.config import ReproduceConfig
+from f16.paper.report import render_markdown
+from f16.sim.metrics import doublet_metrics, summarize
+from f16.sim.plots import plot_doublet_responses
+from f16.sim.simulate import Doublet, SimulationResult
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +111,7 @@ def test_figure2_has_a_panel_and_a_legend_per_controller(op):
 
 
 def test_figure1_draws_gamma_in_degrees():
-    from f16.plots import frequency_response_samples, plot_frequency_responses
+    from f16.paper.plots import frequency_response_samples, plot_frequency_responses
 
     data = frequency_response_samples(3, rng=1, omega=np.logspace(-2, 1, 20))
     fig = Figure()

@@ -10,7 +10,8 @@ import pytest
 
 import robustlmi as rl
 from f16.cli import main
-from f16.reproduce import ReproduceConfig, reproduce
+from f16.paper.config import ReproduceConfig
+from f16.paper.pipeline import reproduce
 
 STORED = ("nominal", "ellipsoid", "ellipsoid_normal", "vertex_baseline", "probability",
           "closed_loop", "p20", "simulation")

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from f16 import UNCERTAIN_COEFFICIENTS, XCG_STUDY, trim
-from f16.command import ideal_response
-from f16.imex import ARK436L2SA
-from f16.interconnection import Weights
-from f16.metrics import doublet_metrics, summarize
-from f16.simulate import (
+from f16.control.command import ideal_response
+from f16.control.interconnection import Weights
+from f16.sim.imex import ARK436L2SA
+from f16.sim.metrics import doublet_metrics, summarize
+from f16.sim.simulate import (
     Doublet,
     FastUnstablePoleWarning,
     SimulationResult,
@@ -399,7 +399,7 @@ def test_metrics_argument_errors(ctrl):
 def test_figure2_panels(op):
     import matplotlib.pyplot as plt
 
-    from f16.plots import plot_doublet_responses
+    from f16.sim.plots import plot_doublet_responses
 
     t = np.arange(201) * 0.1
     g = np.column_stack([np.degrees(Doublet()(t))] * 3)

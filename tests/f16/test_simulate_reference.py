@@ -1,6 +1,6 @@
 """The optimised simulation against the unoptimised one, kept here only as a reference.
 
-This is the time loop of ``f16.simulate.simulate`` before the integrator, the closed loop and
+This is the time loop of ``f16.sim.simulate.simulate`` before the integrator, the closed loop and
 the compiled controller kernel were split out of it (commit e38e1f3): NumPy throughout —
 matrices from :meth:`LPVController.evaluate_batch` (clip=True), one batched
 :func:`numpy.linalg.solve` per implicit stage, ``tensordot`` stage sums — with only the hull
@@ -22,12 +22,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from f16 import XCG_STUDY, aero, trim
-from f16.closedloop import ClosedLoop, delta_cmq
-from f16.dynamics import ELEVATOR_LIMITS_DEG, THROTTLE_LIMITS, state_derivative
-from f16.imex import ARK436L2SA
-from f16.interconnection import Weights
-from f16.simulate import Doublet, simulate, simulate_controllers
+from f16 import XCG_STUDY, trim
+from f16.aircraft import aero
+from f16.aircraft.dynamics import ELEVATOR_LIMITS_DEG, THROTTLE_LIMITS, state_derivative
+from f16.control.interconnection import Weights
+from f16.sim.closedloop import ClosedLoop, delta_cmq
+from f16.sim.imex import ARK436L2SA
+from f16.sim.simulate import Doublet, simulate, simulate_controllers
 from robustlmi.errors import InputError
 from robustlmi.lpv import LPVController
 
@@ -278,8 +279,8 @@ def design_controllers():
     import warnings
 
     import robustlmi as rl
-    from f16.interconnection import weighted_lpv_plant
-    from f16.reproduce import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
+    from f16.control.interconnection import weighted_lpv_plant
+    from f16.control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
     from robustlmi import lpv
 
     gp = weighted_lpv_plant()

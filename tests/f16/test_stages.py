@@ -6,8 +6,9 @@ import zipfile
 import numpy as np
 import pytest
 
-from f16.reproduce import Context, ReproduceConfig
-from f16.stages import STORE_FORMAT, DamagedStageError, StageStore, read_stage
+from f16.driver import Context
+from f16.driver.store import STORE_FORMAT, DamagedStageError, StageStore, read_stage
+from f16.paper.config import ReproduceConfig
 
 
 def _data():

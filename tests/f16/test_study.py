@@ -10,10 +10,10 @@ import pytest
 
 import robustlmi as rl
 from f16 import lpv_model
+from f16.aircraft.lpv_model import DESIGN_POINTS
 from f16.cli import main
-from f16.lpv_model import DESIGN_POINTS
 from f16.study import StudyConfig, study
-from f16.study_lmi import GammaFamily, study_plant
+from f16.study.lmi import GammaFamily, study_plant
 from robustlmi import status as st
 
 POINTS = DESIGN_POINTS[4:6]

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 import f16
-from f16.trim import TrimError
+from f16.aircraft.trim import TrimError
 from robustlmi.errors import InputError
 
 DATA = json.loads(
-    resources.files("f16").joinpath("data", "trim_validation_data.json").read_text()
+    resources.files("f16.aircraft").joinpath("data", "trim_validation_data.json").read_text()
 )
 
 
@@ -51,7 +51,7 @@ def test_table_3_6_2_level_flight(row):
     assert op.theta == pytest.approx(op.alpha)
     assert op.q == 0.0
     # only the 130 ft/s row lies beyond the tables' 45 deg edge
-    assert op.extrapolated == (alpha_deg > f16.aero.ALPHA_RANGE_DEG[1])
+    assert op.extrapolated == (alpha_deg > f16.aircraft.aero.ALPHA_RANGE_DEG[1])
 
 
 def test_130fts_trims_on_the_extrapolated_tables():
@@ -63,8 +63,8 @@ def test_130fts_trims_on_the_extrapolated_tables():
     assert again.h == pytest.approx(0.0, abs=1e-3)
     assert again.elevator == pytest.approx(op.elevator, abs=1e-6)
     # with the look-ups clamped at 45 deg instead, the equations do not balance at that point
-    s = f16.aero.static_coefficients(op.alpha, op.elevator)
-    s45 = f16.aero.static_coefficients(np.radians(45.0), op.elevator)
+    s = f16.aircraft.aero.static_coefficients(op.alpha, op.elevator)
+    s45 = f16.aircraft.aero.static_coefficients(np.radians(45.0), op.elevator)
     assert abs(s.Cm0 - s45.Cm0) > 1e-3 and abs(s.Cz0 - s45.Cz0) > 1e-3
 
 

@@ -12,16 +12,16 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import f16
-from f16.dynamics import MASS, G
-from f16.interconnection import (
+from f16.aircraft.dynamics import MASS, G
+from f16.aircraft.linearize import jacobians
+from f16.aircraft.lpv_model import DESIGN_POINTS
+from f16.aircraft.sensitivity import nonaffine_markdown, sensitivity_markdown, sensitivity_table
+from f16.aircraft.uncertainty import BOUNDS, INDEX, LEGACY_ORDER, NONAFFINE, factors
+from f16.control.interconnection import (
     weighted_affine_plant,
     weighted_lpv_plant,
     weighted_nonaffine_terms,
 )
-from f16.linearize import jacobians
-from f16.lpv_model import DESIGN_POINTS
-from f16.sensitivity import nonaffine_markdown, sensitivity_markdown, sensitivity_table
-from f16.uncertainty import BOUNDS, INDEX, LEGACY_ORDER, NONAFFINE, factors
 from robustlmi.errors import InputError, NotAffineError
 
 NAMES = f16.UNCERTAIN_COEFFICIENTS
@@ -144,18 +144,18 @@ def test_legacy_array_is_the_six_table_factors():
 
 def test_elevator_effectiveness_scales_the_increments():
     a, de, qhat = X[1], U[1], 0.01
-    s = f16.aero.static_coefficients(a, de)
-    s0 = f16.aero.static_coefficients(a, 0.0)
-    base = f16.aero.coefficients(a, de, qhat, xcg=0.30)
-    got = f16.aero.coefficients(a, de, qhat, xcg=0.30, delta={"elevator": 0.3})
+    s = f16.aircraft.aero.static_coefficients(a, de)
+    s0 = f16.aircraft.aero.static_coefficients(a, 0.0)
+    base = f16.aircraft.aero.coefficients(a, de, qhat, xcg=0.30)
+    got = f16.aircraft.aero.coefficients(a, de, qhat, xcg=0.30, delta={"elevator": 0.3})
     dcx, dcz = 0.3 * (s.Cx0 - s0.Cx0), 0.3 * (s.Cz0 - s0.Cz0)
     assert got[0] - base[0] == pytest.approx(dcx, rel=1e-12)
     assert got[1] - base[1] == pytest.approx(dcz, rel=1e-12)
     # Cm: its own increment plus the moment of the changed Cz about the c.g.
     assert got[2] - base[2] == pytest.approx(0.3 * (s.Cm0 - s0.Cm0) + dcz * 0.05, rel=1e-12)
     # nothing to scale at zero elevator
-    zero = f16.aero.coefficients(a, 0.0, qhat, delta={"elevator": 0.3})
-    np.testing.assert_array_equal(zero, f16.aero.coefficients(a, 0.0, qhat))
+    zero = f16.aircraft.aero.coefficients(a, 0.0, qhat, delta={"elevator": 0.3})
+    np.testing.assert_array_equal(zero, f16.aircraft.aero.coefficients(a, 0.0, qhat))
 
 
 def test_mass_inertia_and_thrust_enter_as_their_formulas():
@@ -173,7 +173,7 @@ def test_mass_inertia_and_thrust_enter_as_their_formulas():
     assert fm[1] - ga == pytest.approx((f0[1] - ga) / 0.8, rel=1e-12)
     assert fm[2] == f0[2]
     # thrust along the body x axis
-    T = f16.dynamics.forces(X, U).thrust
+    T = f16.aircraft.dynamics.forces(X, U).thrust
     ft = f16.state_derivative(X, U, delta={"thrust": 0.1}, xcg=0.30)
     assert ft[0] - f0[0] == pytest.approx(0.1 * T * np.cos(alpha) / MASS, rel=1e-9)
     assert ft[1] - f0[1] == pytest.approx(-0.1 * T * np.sin(alpha) / (MASS * V), rel=1e-9)
@@ -446,7 +446,7 @@ def test_docs_tables_are_the_computed_ones(full, table):
             else nonaffine_markdown(full))
     assert found.group(1) == want, (
         f"the {table} table in docs/uncertain_model.md is stale; regenerate it with "
-        "f16.sensitivity (sensitivity_markdown / nonaffine_markdown) of "
+        "f16.aircraft.sensitivity (sensitivity_markdown / nonaffine_markdown) of "
         "f16.lpv_model(uncertain=f16.UNCERTAIN_COEFFICIENTS)"
     )
 

@@ -4,9 +4,11 @@ import numpy as np
 import pytest
 
 import robustlmi as rl
-from f16.report import render_markdown
-from f16.reproduce import Context, ReproduceConfig, RobustProblems, ellipsoid_stage
-from f16.stages import StageStore
+from f16.driver import Context
+from f16.driver.store import StageStore
+from f16.paper.config import ReproduceConfig
+from f16.paper.report import render_markdown
+from f16.paper.stages import RobustProblems, ellipsoid_stage
 from robustlmi.lpv import GeneralizedPlant, GriddedPlant, UncertainPlant
 
 

@@ -228,9 +228,10 @@ def test_feasible_answers_meet_the_guarantee_over_seeds(make_lyapunov, method):
 @pytest.mark.slow
 def test_f16_deep_cuts_stop_sooner_and_their_answer_is_feasible():
     """The F-16 at the reproduction's design γ (as f16-robust reproduce builds it)."""
-    from f16.interconnection import weighted_lpv_plant
-    from f16.lpv_model import lpv_model
-    from f16.reproduce import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS, ReproduceConfig
+    from f16.aircraft.lpv_model import lpv_model
+    from f16.control.interconnection import weighted_lpv_plant
+    from f16.control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
+    from f16.paper.config import ReproduceConfig
 
     cfg = ReproduceConfig()
     gp = weighted_lpv_plant(lpv_model())

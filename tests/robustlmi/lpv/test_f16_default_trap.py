@@ -8,7 +8,7 @@ import robustlmi as rl
 
 @pytest.mark.slow
 def test_f16_nominal_pair_at_defaults_satisfies_its_robust_lmis_at_zero_delta():
-    from f16.interconnection import weighted_lpv_plant
+    from f16.control.interconnection import weighted_lpv_plant
 
     gp = weighted_lpv_plant()
     res = rl.lpv.nominal_hinf(gp)  # radius 1e4, margin 1e-9 requested: raised if needed

@@ -87,15 +87,15 @@ from robustlmi.lpv import LPVController
 from robustlmi.parallel import chunk_slices, map_tasks
 from robustlmi.uncertainty import Distribution, TruncatedNormal, Uniform
 
-from . import aero
+from ..aircraft import aero
+from ..aircraft.dynamics import ELEVATOR_LIMITS_DEG
+from ..aircraft.lpv_model import DESIGN_POINT, XCG_STUDY
+from ..aircraft.trim import TrimResult, trim
+from ..aircraft.uncertainty import INDEX, UNCERTAIN_COEFFICIENTS, check_names, factors
+from ..control.command import Doublet, ideal_response
+from ..control.interconnection import CONTROL_NAMES, MEASUREMENT_NAMES, Weights
 from .closedloop import N_EXPLICIT, SCHEDULING_RATES, ClosedLoop, delta_cmq
-from .command import Doublet, ideal_response
-from .dynamics import ELEVATOR_LIMITS_DEG
 from .imex import ARK436L2SA, IMEXRungeKutta
-from .interconnection import CONTROL_NAMES, MEASUREMENT_NAMES, Weights
-from .lpv_model import DESIGN_POINT, XCG_STUDY
-from .trim import TrimResult, trim
-from .uncertainty import INDEX, UNCERTAIN_COEFFICIENTS, check_names, factors
 
 __all__ = [
     "DISTRIBUTIONS",

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from robustlmi import status as st
 
-from .study import RANDOMIZED
-from .study import SDP_RADIUS as RADIUS
+from .methods import RANDOMIZED
+from .methods import SDP_RADIUS as RADIUS
 
 
 def _rows(report: dict, method: str, p: int, eps=None) -> dict | None:

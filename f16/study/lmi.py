@@ -22,8 +22,8 @@ from robustlmi.errors import InputError
 from robustlmi.lpv import GriddedPlant
 from robustlmi.lpv.plant import NonAffineTerm, UncertainPlant
 
-from .interconnection import weighted_affine_plant, weighted_nonaffine_terms
-from .lpv_model import LPVModel
+from ..aircraft.lpv_model import LPVModel
+from ..control.interconnection import weighted_affine_plant, weighted_nonaffine_terms
 
 
 def study_plant(model: LPVModel, names) -> GriddedPlant:

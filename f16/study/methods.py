@@ -25,11 +25,24 @@ import numpy as np
 import robustlmi as rl
 from robustlmi import limits
 from robustlmi import status as st
+from robustlmi._checks import format_bytes, format_seconds
 from robustlmi.lpv import GriddedPlant
 
-from .reproduce import NOMINAL_MARGIN
-from .reproduce import VERTEX_SOLVER_OPTIONS as SDP_SOLVER_OPTIONS
-from .study_lmi import GammaFamily
+from ..control.settings import NOMINAL_MARGIN
+from ..control.settings import VERTEX_SOLVER_OPTIONS as SDP_SOLVER_OPTIONS
+from .lmi import GammaFamily
+
+DETERMINISTIC = ("vertex", "grid", "scenario_small", "scenario", "sequential")
+"""Methods that solve SDPs (``sequential`` too: its scenario SDPs set its cost)."""
+RANDOMIZED = ("ellipsoid", "gradient")
+"""Methods run by bisection over γ."""
+PER_EPS = ("scenario", "sequential", "ellipsoid", "gradient")
+"""Methods that have one row per probability level ε."""
+
+
+SDP_RADIUS = 1e4
+"""The SDPs' feasibility radius on ‖(svec R, svec S, γ)‖ (the paper's, LMI Lab's)."""
+
 
 SDP_TIME_EXPONENT = 1.5
 """Predicted SDP time grows as (blocks)^1.5 from the largest SDP the study ran (the measured
@@ -261,7 +274,5 @@ def fits(predicted: dict, settings: dict) -> bool:
 
 def human(predicted: dict) -> str:
     """``'10,241 LMI blocks, about 1.2 GiB and 9 min'``."""
-    from robustlmi._checks import format_bytes, format_seconds
-
     return (f"{predicted['blocks']:,} LMI blocks, about {format_bytes(predicted['memory_bytes'])}"
             f" and {format_seconds(predicted['seconds'])}")

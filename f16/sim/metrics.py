@@ -32,16 +32,18 @@ settling of each step is summarised over the samples that settled, with their co
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from robustlmi.errors import InputError
 
-from .dynamics import ELEVATOR_LIMITS_DEG
+from ..aircraft.dynamics import ELEVATOR_LIMITS_DEG
+from .simulate import SimulationResult
 
 __all__ = [
     "METRIC_NAMES", "DoubletMetrics", "MetricSummary", "StepSettling", "doublet_metrics",
-    "summarize",
+    "doublet_rates", "scheduling_history", "summarize",
 ]
 
 METRIC_NAMES: tuple[str, ...] = (
@@ -236,8 +238,6 @@ def doublet_metrics(result, *, band: float = 0.05) -> DoubletMetrics:
     -------
     DoubletMetrics
     """
-    from .simulate import SimulationResult
-
     if not isinstance(result, SimulationResult):
         raise InputError(f"result must be an f16.simulate.SimulationResult; got {type(result)}")
     if not (0 < band < 1):
@@ -320,3 +320,47 @@ def _median_p95(v: np.ndarray) -> tuple[float | None, float | None]:
     if not v.size:
         return None, None
     return float(np.median(v)), float(np.percentile(v, 95))
+
+
+def scheduling_history(result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """ρ = (V, α deg) and its forward-difference rate at the recorded times, completed samples.
+
+    ``result`` is a :class:`~f16.sim.simulate.SimulationResult`.
+
+    Returns ``(rho, rate, dt)``: shapes (n_t − 1, N_ok, 2), (n_t − 1, N_ok, 2) and (n_t − 1,).
+    """
+    ok = ~np.asarray(result.departed, dtype=bool)
+    rho = np.stack([result.states[:, ok, 0], np.degrees(result.states[:, ok, 1])], axis=-1)
+    dt = np.diff(np.asarray(result.t, dtype=float))
+    if dt.size == 0 or not np.all(dt > 0):
+        raise InputError("the simulation must record at least two increasing times")
+    rate = np.diff(rho, axis=0) / dt[:, None, None]
+    return rho[:-1], rate, dt
+
+
+def doublet_rates(result) -> dict[str, Any]:
+    """The largest |V̇| [ft/s²] and |α̇| [deg/s] of the completed samples of a doublet campaign.
+
+    Parameters
+    ----------
+    result : f16.sim.simulate.SimulationResult
+        One controller's campaign (forward differences of the recorded V and α).
+
+    Returns
+    -------
+    dict
+        ``V_dot_max``, ``alpha_dot_max``, ``n_completed`` (samples that did not depart),
+        ``n_samples``.
+
+    Raises
+    ------
+    InputError
+        When every sample departed (no completed trajectory to measure).
+    """
+    n_ok = int(np.sum(~np.asarray(result.departed, dtype=bool)))
+    if n_ok == 0:
+        raise InputError("every sample of the doublet campaign departed: no rates to measure")
+    _, rate, _ = scheduling_history(result)
+    peak = np.max(np.abs(rate), axis=(0, 1))
+    return {"V_dot_max": float(peak[0]), "alpha_dot_max": float(peak[1]),
+            "n_completed": n_ok, "n_samples": int(np.size(result.departed))}

@@ -1,8 +1,8 @@
 """Stevens & Lewis F-16 engine: thrust tables, throttle gearing and power lag.
 
-Data: ``f16/data/engine_thrust_model.json``. Thrust acts along the body x axis. Power ``pow`` is
-in percent (0–100); the commanded power ``tgear(throttle)`` is 64.94 throttle below throttle
-0.77 (50 %) and 217.38 throttle − 117.38 above it.
+Data: ``f16/aircraft/data/engine_thrust_model.json``. Thrust acts along the body x axis.
+Power ``pow`` is in percent (0–100); the commanded power ``tgear(throttle)`` is 64.94 throttle
+below throttle 0.77 (50 %) and 217.38 throttle − 117.38 above it.
 """
 
 from __future__ import annotations

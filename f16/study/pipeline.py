@@ -37,21 +37,18 @@ import numpy as np
 import robustlmi as rl
 from robustlmi.errors import InputError
 
-from . import study_methods as sm
-from .lpv_model import DESIGN_POINTS
-from .reproduce import Context, run_command
-from .uncertainty import UNCERTAIN_COEFFICIENTS, check_names
+from ..aircraft.lpv_model import DESIGN_POINTS, lpv_model
+from ..aircraft.uncertainty import UNCERTAIN_COEFFICIENTS, check_names
+from ..driver import Context, run_command, save_figure
+from . import methods as sm
+from .doublet import doublet_stage
+from .lmi import GammaFamily, nominal_plant, study_plant
+from .methods import DETERMINISTIC, PER_EPS, RANDOMIZED
+from .plots import plot_cost_vs_p, plot_gamma_vs_eps, plot_gamma_vs_p
+from .report import findings, render_markdown
 
 STAGE_FORMAT = 2
 """Bumped whenever a stage's stored content changes, so --resume never mixes formats."""
-
-DETERMINISTIC = ("vertex", "grid", "scenario_small", "scenario", "sequential")
-"""Methods that solve SDPs (``sequential`` too: its scenario SDPs set its cost)."""
-RANDOMIZED = ("ellipsoid", "gradient")
-"""Methods run by bisection over γ."""
-PER_EPS = ("scenario", "sequential", "ellipsoid", "gradient")
-"""Methods that have one row per probability level ε."""
-
 
 @dataclass(frozen=True)
 class StudyConfig:
@@ -101,7 +98,6 @@ class StudyConfig:
     quick : bool
         The small configuration.
     """
-
     coefficients: tuple[str, ...] = UNCERTAIN_COEFFICIENTS
     points: tuple[tuple[float, float], ...] = DESIGN_POINTS
     p_values: tuple[int, ...] = (1, 2, 4, 6, 8, 10)
@@ -164,7 +160,6 @@ class StudyConfig:
 @dataclass
 class StudyState:
     """What the p stages carry forward: the largest SDP measured (for time predictions)."""
-
     largest_sdp: tuple[int, float] | None = None
     rows: list[dict] = field(default_factory=list)
 
@@ -193,17 +188,12 @@ def study(config: StudyConfig | None = None, *, out="out_study", resume: bool = 
     dict
         The content of ``report.json``.
     """
-    from .study_report import render_markdown
-
     return run_command(config or StudyConfig(), run_stages, render_markdown, STAGE_FORMAT,
                        out=out, resume=resume, progress=progress, verbose=verbose,
                        workers=workers, scheduler=scheduler)
 
 def run_stages(ctx: Context) -> dict:
     """Every stage in order; the report dictionary."""
-    from .lpv_model import lpv_model
-    from .study_lmi import nominal_plant, study_plant
-
     cfg: StudyConfig = ctx.config
     model = ctx.run("model", lambda: lpv_model(cfg.points, uncertain=cfg.coefficients))
     gp_nominal = nominal_plant(study_plant(model, cfg.coefficients[:1]))
@@ -218,8 +208,6 @@ def run_stages(ctx: Context) -> dict:
         state.largest_sdp = _largest_sdp(state.rows) or state.largest_sdp
     doublet = None
     if cfg.n_sim:
-        from .study_doublet import doublet_stage
-
         doublet = ctx.cached("doublet", lambda: doublet_stage(ctx, model, state.rows, designs))
     figures = ctx.run("figures", lambda: _figures(ctx, state.rows))
     if doublet and doublet.get("figure"):
@@ -235,7 +223,6 @@ def run_stages(ctx: Context) -> dict:
                           "warnings": ctx.warnings.get(name, [])}
                    for name, s in ctx.timings.items()},
     }
-    from .study_report import findings
 
     report["findings"] = findings(report)
     return report
@@ -289,7 +276,6 @@ def _task(sh: sm.Shared, kind: str, method: str, eps, n_points: int, rng):
 
 
 def _p_stage(ctx: Context, model, nominal: dict, p: int, state: StudyState) -> dict:
-    from .study_lmi import GammaFamily, study_plant
 
     cfg: StudyConfig = ctx.config
     names = cfg.coefficients[:p]
@@ -320,10 +306,6 @@ def _p_stage(ctx: Context, model, nominal: dict, p: int, state: StudyState) -> d
         row["compile_seconds"] = compile_seconds
         row["n_uncertain_scalars"] = int(ref.uncertainty.n_phi - 1)
     return {"rows": rows, "designs": designs}
-
-
-SDP_RADIUS = 1e4
-"""The SDPs' feasibility radius on ‖(svec R, svec S, γ)‖ (the paper's, LMI Lab's)."""
 
 
 def _add_norms(rows: list[dict], designs: dict) -> None:
@@ -357,9 +339,6 @@ def _nominal_row(sh: sm.Shared, samples, executor) -> dict:
 def _figures(ctx: Context, rows: list[dict]) -> dict[str, str]:
     from matplotlib.figure import Figure
 
-    from .reproduce import _save_figure
-    from .study_plots import plot_cost_vs_p, plot_gamma_vs_eps, plot_gamma_vs_p
-
     fig_dir = ctx.out / "figures"
     fig_dir.mkdir(exist_ok=True)
     out = {}
@@ -367,7 +346,7 @@ def _figures(ctx: Context, rows: list[dict]) -> dict[str, str]:
                        ("gamma_vs_eps", plot_gamma_vs_eps)):
         fig = Figure(figsize=(7, 4.2), layout="constrained")
         plot(rows, ax=fig.subplots())
-        _save_figure(fig, fig_dir / f"{name}.png")
+        save_figure(fig, fig_dir / f"{name}.png")
         out[name] = f"figures/{name}.png"
     return out
 

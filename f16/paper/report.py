@@ -80,7 +80,8 @@ def _weights_note(r: dict) -> str:
     return (
         "The weights of the paper's reference [21] (the model-following interconnection) are "
         "not available; the weights here are designed and justified in "
-        "`f16/interconnection.py`. γ is the weighted closed-loop gain, so its absolute value "
+        "`f16/control/interconnection.py`. γ is the weighted closed-loop gain, so its absolute "
+        "value "
         f"depends on the weights: γ* = {r['gamma_nominal']:.4g} here against "
         f"{r['paper']['gamma_nominal']} in the paper. The design γ is γ* times {ratio}."
     )
@@ -114,8 +115,8 @@ def _trim_note(m: dict) -> str:
             f"{high['gain'] / low['gain']:.0f} times larger at full throttle "
             f"({high['throttle']:.2f}, afterburner) than at the grid's largest throttle, "
             f"{low['throttle']:.3f}, and its power lag {high['lag_rate'] / low['lag_rate']:.0f} "
-            "times faster (`f16/lpv_model.py` gives the reasons for keeping the grid out of "
-            "afterburner)."
+            "times faster (`f16/aircraft/lpv_model.py` gives the reasons for keeping the grid out "
+            "of afterburner)."
         )
     alphas = [p["alpha_deg"] for p in pts]
     text += f" The grid spans α = {_span(alphas, 'g')}°"
@@ -235,7 +236,7 @@ def _conditioning_note(r: dict) -> str | None:
         f"{nom['tol_gap_rel']:g}, tol_feas = {nom['tol_feas']:g} (status "
         f"{r['nominal']['status']}), the vertex minimum γ with tol_gap_rel = "
         f"{ver['tol_gap_rel']:g} (status {vb.get('gamma_min_status', '–')}; "
-        "`VERTEX_SOLVER_OPTIONS` in `f16/reproduce.py` records why)."
+        "`VERTEX_SOLVER_OPTIONS` in `f16/control/settings.py` records why)."
         + (f" The minimum-γ solutions {verb} ‖(svec R, svec S, γ)‖ / radius = {shown}."
            if ratios else "")
     )
@@ -246,7 +247,7 @@ def _conditioning_note(r: dict) -> str | None:
         text += (f" The controllers (16)–(18) have poles up to {poles:.1e} rad/s"
                  + (f"; σ_min(I − RS) = {_join(sig)}" if sig else "")
                  + ". The nonlinear simulation integrates the controller states with an "
-                   "L-stable implicit–explicit Runge–Kutta scheme (`f16/simulate.py`).")
+                   "L-stable implicit–explicit Runge–Kutta scheme (`f16/sim/simulate.py`).")
     return text
 
 

@@ -1,4 +1,4 @@
-"""Atomic, resumable, checked storage of the reproduction's stages.
+"""Atomic, resumable, checked storage of a run's stages (both pipelines use it).
 
 Each finished stage is written as one ``.npz`` file under ``<out>/stages/``: its
 arrays, plus one JSON entry ``__meta__`` holding the scalars, the run's

@@ -5,7 +5,8 @@ The one place of the F-16's rate-bounded design data (GitHub issue 11, item 5):
 * :func:`lyapunov_basis_functions` — the basis {1, V̂, α̂}, ``V̂ = (V − 180)/20``,
   ``α̂ = (α − 35)/10`` (V in ft/s, α in deg: the grid's centre and half-widths), so that
   ``R(ρ) = R_1 + V̂ R_2 + α̂ R_3``;
-* :func:`doublet_rates` and :func:`rate_bounds` — the rate bounds from the airframe:
+* :func:`~f16.sim.metrics.doublet_rates` and :func:`rate_bounds` — the rate bounds from the
+  airframe:
   :data:`RATE_MARGIN` times the largest |V̇| [ft/s²] and |α̇| [deg/s] of the completed
   samples of a nonlinear doublet campaign;
 * :func:`dropped_rate_term` — how large ``Σ_i ρ̇_i rate_A_i(ρ)`` is along flown trajectories
@@ -30,6 +31,13 @@ import numpy as np
 import robustlmi as rl
 from robustlmi.errors import InputError
 
+from ..aircraft.lpv_model import lpv_model
+from ..control.interconnection import weighted_lpv_plant
+from ..control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
+from ..sim.metrics import doublet_rates, scheduling_history
+from ..sim.simulate import simulate_controllers
+from .stages import doublet_campaign, doublet_summary, frozen_norms, run_ellipsoid
+
 V_MID, V_HALF = 180.0, 20.0
 """Centre and half-width of the grid's airspeed range [ft/s] (V̂ = (V − V_MID)/V_HALF)."""
 
@@ -41,10 +49,12 @@ RATE_MARGIN = 2.0
 
 FALLBACK_GAP_REL = 1e-3
 """Relative duality gap of the rate-bounded nominal SDP's second attempt, made only when
-Clarabel fails with the nominal stage's tolerances (:data:`f16.reproduce.NOMINAL_SOLVER_OPTIONS`).
+Clarabel fails with the nominal stage's tolerances
+(:data:`f16.control.settings.NOMINAL_SOLVER_OPTIONS`).
 On the reproduction's plant with the basis {1, V̂, α̂} and radius 10⁴ it stops with
 ``NumericalError`` (a step of length 0) at a relative gap of 2.8·10⁻⁴ with primal and dual
-residuals ≤ 2·10⁻¹⁰ (the vertex SDP's stall, see :data:`f16.reproduce.VERTEX_SOLVER_OPTIONS`);
+residuals ≤ 2·10⁻¹⁰ (the vertex SDP's stall, see
+:data:`f16.control.settings.VERTEX_SOLVER_OPTIONS`);
 at 10⁻³ it stops one or two iterations earlier, ``optimal``: γ* certified feasible (the
 NumPy self-check) and minimal to within 0.1 %. Both attempts are reported."""
 
@@ -86,48 +96,6 @@ def lyapunov_basis_functions() -> list[tuple]:
             (_alpha_hat, _alpha_hat_gradient)]
 
 
-def _scheduling(result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """ρ = (V, α deg) and its forward-difference rate at the recorded times, completed samples.
-
-    Returns ``(rho, rate, dt)``: shapes (n_t − 1, N_ok, 2), (n_t − 1, N_ok, 2) and (n_t − 1,).
-    """
-    ok = ~np.asarray(result.departed, dtype=bool)
-    rho = np.stack([result.states[:, ok, 0], np.degrees(result.states[:, ok, 1])], axis=-1)
-    dt = np.diff(np.asarray(result.t, dtype=float))
-    if dt.size == 0 or not np.all(dt > 0):
-        raise InputError("the simulation must record at least two increasing times")
-    rate = np.diff(rho, axis=0) / dt[:, None, None]
-    return rho[:-1], rate, dt
-
-
-def doublet_rates(result) -> dict[str, Any]:
-    """The largest |V̇| [ft/s²] and |α̇| [deg/s] of the completed samples of a doublet campaign.
-
-    Parameters
-    ----------
-    result : f16.simulate.SimulationResult
-        One controller's campaign (forward differences of the recorded V and α).
-
-    Returns
-    -------
-    dict
-        ``V_dot_max``, ``alpha_dot_max``, ``n_completed`` (samples that did not depart),
-        ``n_samples``.
-
-    Raises
-    ------
-    InputError
-        When every sample departed (no completed trajectory to measure).
-    """
-    n_ok = int(np.sum(~np.asarray(result.departed, dtype=bool)))
-    if n_ok == 0:
-        raise InputError("every sample of the doublet campaign departed: no rates to measure")
-    _, rate, _ = _scheduling(result)
-    peak = np.max(np.abs(rate), axis=(0, 1))
-    return {"V_dot_max": float(peak[0]), "alpha_dot_max": float(peak[1]),
-            "n_completed": n_ok, "n_samples": int(np.size(result.departed))}
-
-
 def rate_bounds(seen: dict, margin: float = RATE_MARGIN) -> list[tuple[float, float]]:
     """``±margin ×`` the largest |V̇|, |α̇| of :func:`doublet_rates`: one (low, high) per ρ_i.
 
@@ -162,7 +130,7 @@ def dropped_rate_term(controller, result, chunk: int = 20_000) -> dict[str, Any]
     """
     if not controller.has_rate_terms:
         raise InputError("controller has no rate terms (rate_A): nothing is dropped")
-    rho, rate, _ = _scheduling(result)
+    rho, rate, _ = scheduling_history(result)
     rho, rate = rho.reshape(-1, 2), rate.reshape(-1, 2)
     ratios, terms = [], []
     for i in range(0, rho.shape[0], chunk):
@@ -219,9 +187,6 @@ def between_grid_points(controllers: dict, deltas=(-1.0, 0.0, 1.0), *,
         ``points`` (n, 2), ``delta``, and per controller name ``pole_real_max`` (the
         largest over points and Δ), ``norms`` (n, len(deltas)) and ``worst`` (their max).
     """
-    from .interconnection import weighted_lpv_plant
-    from .lpv_model import lpv_model
-
     first = next(iter(controllers.values()))
     centres = first.cell_centres()
     gp = weighted_lpv_plant(lpv_model(points=centres))
@@ -245,7 +210,7 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
 
     Parameters
     ----------
-    ctx : f16.reproduce.Context
+    ctx : f16.driver.Context
         The run (settings, store, executor).
     gp : robustlmi.lpv.GriddedPlant
         The reproduction's weighted plant (Cmq uncertain).
@@ -260,7 +225,7 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
     Returns
     -------
     dict
-        Every number of the report's section (see :func:`f16.report`); ``success`` False with
+        Every number of the report's section (see :mod:`f16.paper.report`); ``success`` False with
         the failing step's status and message where a solver did not deliver.
 
     Raises
@@ -268,8 +233,6 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
     InputError
         When an input stage lacks what this stage needs.
     """
-    from .reproduce import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS, _run_ellipsoid
-
     FALLBACK_SOLVER_OPTIONS = {**NOMINAL_SOLVER_OPTIONS, "tol_gap_rel": FALLBACK_GAP_REL}
 
     cfg = ctx.config
@@ -315,7 +278,7 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
     rob = rl.lpv.robust_hinf_problem(gp, gamma, rl.Uniform(-1.0, 1.0), basis=lyap)
     aff = rob.problem.compile()
     x0 = rob.x0((nom.R, nom.S))
-    res = _run_ellipsoid(ctx, aff, x0, gamma, "rate_bounded")
+    res = run_ellipsoid(ctx, aff, x0, gamma, "rate_bounded")
     out["n"] = int(aff.n)
     out["n_blocks"] = len(rob.problem.blocks)
     out["ellipsoid"] = {k: getattr(res, k) for k in (
@@ -348,12 +311,11 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
     out["p20_blocks"] = len(lmi20.blocks)
     out["pole_max"] = ctrl.pole_magnitude_max()
     # 4. frozen loops (ρ̇ = 0) at Δ = −1, 0, 1 by independent H∞ norms
-    from .reproduce import _frozen_norms
 
     deltas = np.array([-1.0, 0.0, 1.0])
     frozen = list(zip(ctrl.A, ctrl.B, ctrl.C, ctrl.D, strict=True))
     norms = np.array(rl.parallel.map_tasks(
-        _frozen_norms, [([p.at([d]) for p in gp.plants], frozen) for d in deltas],
+        frozen_norms, [([p.at([d]) for p in gp.plants], frozen) for d in deltas],
         executor=ctx.executor, desc="rate_bounded frozen norms"))
     c = closed["robust"]
     grid = np.asarray(c["delta_grid"])
@@ -370,17 +332,15 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
                                          executor=ctx.executor)
     # 5. the doublet campaign (same samples): the controller given the measured ρ̇ (the
     # design as meant), and beside it the frozen one (ρ̇ = 0: its rate terms dropped)
-    from .reproduce import _doublet_campaign, _doublet_summary
-    from .simulate import simulate_controllers
 
-    cmq, doublet = _doublet_campaign(cfg)
+    cmq, doublet = doublet_campaign(cfg)
     frozen_rate = rl.lpv.LPVController(gp.points, ctrl.A, ctrl.B, ctrl.C, gp.names,
                                        gamma=gamma, D=ctrl.D)
     run, run_frozen = simulate_controllers([ctrl, frozen_rate], cmq=cmq, doublet=doublet,
                                            scheduling_rate="measured", progress=ctx.progress,
                                            executor=ctx.executor)
-    out["simulation"] = _doublet_summary(run)
-    out["simulation_frozen"] = _doublet_summary(run_frozen)
+    out["simulation"] = doublet_summary(run)
+    out["simulation_frozen"] = doublet_summary(run_frozen)
     if np.all(run.departed):  # nothing completed: no rates, no rate term to measure
         out["simulation"]["rates"] = None
         out["dropped_rate_term"] = None

@@ -96,9 +96,9 @@ import numpy as np
 from robustlmi.errors import InputError, NotAffineError
 from robustlmi.lpv import GeneralizedPlant, GriddedPlant, UncertainPlant
 
-from .linearize import Linearization
-from .lpv_model import LPVModel, lpv_model
-from .uncertainty import NONAFFINE
+from ..aircraft.linearize import Linearization
+from ..aircraft.lpv_model import LPVModel, lpv_model
+from ..aircraft.uncertainty import NONAFFINE
 
 STATE_NAMES: tuple[str, ...] = (
     "V", "alpha", "q", "theta", "pow", "elevator", "gamma_id", "gamma_id_dot", "x_We", "x_WV",

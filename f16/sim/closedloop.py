@@ -54,12 +54,12 @@ import numpy as np
 
 from robustlmi.lpv import LPVController
 
-from . import aero
-from .dynamics import ELEVATOR_LIMITS_DEG, THROTTLE_LIMITS
-from .interconnection import Weights
-from .plant_kernel import MODEL_CODES, plant_row, plant_rows
-from .trim import TrimResult
-from .uncertainty import UNCERTAIN_COEFFICIENTS
+from ..aircraft import aero
+from ..aircraft.dynamics import ELEVATOR_LIMITS_DEG, THROTTLE_LIMITS
+from ..aircraft.plant_kernel import MODEL_CODES, plant_row, plant_rows
+from ..aircraft.trim import TrimResult
+from ..aircraft.uncertainty import UNCERTAIN_COEFFICIENTS
+from ..control.interconnection import Weights
 
 __all__ = ["N_EXPLICIT", "SCHEDULING_RATES", "ClosedLoop"]
 

@@ -2,7 +2,7 @@
 
 ``tfac = 1 - 0.703e-5 h``, temperature ``T = 519 tfac`` °R below 35,000 ft and 390 °R above,
 density ``rho = rho0 tfac**4.14``, speed of sound ``sqrt(1.4 * 1716.3 T)``. Data:
-``f16/data/mass_geometry_atmosphere.json``.
+``f16/aircraft/data/mass_geometry_atmosphere.json``.
 """
 
 from __future__ import annotations

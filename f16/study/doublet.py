@@ -4,7 +4,7 @@ At the largest p where the randomized method reached its highest probability lev
 ε = 0.99 design when it exists), the controllers (16)-(18) of that design, of the worst-case
 (vertex) design at the largest p where the vertex SDP ran, and of the nominal design are
 flown through the paper's doublet on the nonlinear F-16 with the same random factors of all p
-coefficients (δ uniform on [−1, 1]^p, Δ_k = b_k δ_k): :func:`f16.simulate.simulate_controllers`,
+coefficients (δ uniform on [−1, 1]^p, Δ_k = b_k δ_k): :func:`f16.sim.simulate.simulate_controllers`,
 one batch.
 """
 
@@ -16,6 +16,13 @@ from dataclasses import asdict
 import numpy as np
 
 import robustlmi as rl
+
+from ..control.command import Doublet
+from ..driver import save_figure
+from ..sim.metrics import doublet_metrics, summarize
+from ..sim.plots import plot_doublet_responses
+from ..sim.simulate import simulate_controllers
+from .lmi import nominal_plant, study_plant
 
 
 def pick_designs(rows: list[dict], eps_levels) -> tuple[int | None, dict[str, dict]]:
@@ -42,12 +49,6 @@ def pick_designs(rows: list[dict], eps_levels) -> tuple[int | None, dict[str, di
 def doublet_stage(ctx, model, rows: list[dict], designs: dict[int, dict]) -> dict:
     """Fly the chosen designs; write ``figures/doublets.png``; return the summaries."""
     from matplotlib.figure import Figure
-
-    from .metrics import doublet_metrics, summarize
-    from .plots import plot_doublet_responses
-    from .reproduce import _save_figure
-    from .simulate import Doublet, simulate_controllers
-    from .study_lmi import nominal_plant, study_plant
 
     cfg = ctx.config
     p, chosen = pick_designs(rows, cfg.eps_levels)
@@ -80,7 +81,7 @@ def doublet_stage(ctx, model, rows: list[dict], designs: dict[int, dict]) -> dic
     for unused in axes[n:]:
         fig.delaxes(unused)
     plot_doublet_responses(runs, ax=axes[:n], titles=list(controllers))
-    _save_figure(fig, fig_dir / "doublets.png")
+    save_figure(fig, fig_dir / "doublets.png")
     return {"status": "done", "p": p, "coefficients": list(names), "n_samples": cfg.n_sim,
             "controllers": summaries, "figure": "figures/doublets.png",
             "designs": {k: {"p": r["p"], "method": r["method"], "eps": r.get("eps"),

@@ -23,7 +23,7 @@ are jointly affine in all the factors. The factors Δ (:mod:`f16.uncertainty`) a
 by name or an array whose last axis follows :data:`COEFFICIENTS` (length 6) or
 :data:`f16.UNCERTAIN_COEFFICIENTS`; the non-aerodynamic factors there (``Iyy``, ``mass``,
 ``thrust``) do not change the coefficients and are applied by :func:`f16.state_derivative`.
-Data: ``f16/data``.
+Data: ``f16/aircraft/data``.
 
 Where the model extrapolates
 ----------------------------

@@ -1,0 +1,21 @@
+"""Loading of the packaged F-16 data files (internal).
+
+The JSON files live in ``f16/aircraft/data`` (copied from the project's reference set, see
+``f16/aircraft/data/SOURCES.md``) and are read through :mod:`importlib.resources`, never from
+outside the package.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import cache
+from importlib import resources
+from typing import Any
+
+
+@cache
+def load(name: str) -> dict[str, Any]:
+    """Return the parsed JSON file ``f16/aircraft/data/<name>.json`` (cached)."""
+    path = resources.files("f16.aircraft").joinpath("data", f"{name}.json")
+    text = path.read_text(encoding="utf-8")
+    return json.loads(text)
