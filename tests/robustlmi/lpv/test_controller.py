@@ -28,7 +28,7 @@ from robustlmi.lpv import (
     probability_lmi20,
     synthesize_controller,
 )
-from robustlmi.lpv.closedloop import _lmi20, _loop
+from robustlmi.lpv.closedloop import _lmi20, interconnect
 from robustlmi.lpv.reconstruction import _sgc_parts, controller_from_hats
 
 # Shrinking a failing synthesis example takes minutes; the failing input is reported as is.
@@ -86,7 +86,7 @@ def test_sgc_form_is_the_congruence_of_lmi20():
         S = np.linalg.inv(R) + Z @ Z.T
         G = rng.normal(size=(6, 6))
         f = rl.lpv.coupling_factors(R, S)
-        F = _lmi20(_loop(p.matrices(), *controller_from_hats(p, R, S, G, f)),
+        F = _lmi20(interconnect(p.matrices(), *controller_from_hats(p, R, S, G, f)),
                    lyapunov_matrix(R, S, f), 1.3, with_gamma=True)
         Pi1 = np.block([[R, np.eye(4)], [f.M.T, np.zeros((4, 4))]])
         T = sla.block_diag(Pi1, np.eye(p.n_d + p.n_e))
