@@ -7,14 +7,13 @@ error) ends it with one line and status 1; Ctrl-C with status 130, keeping the
 stages already finished (``--resume`` reuses them).
 
 ``--workers N`` / ``--scheduler ADDR`` are parsed and checked here and passed on
-to the command as ``workers=`` / ``scheduler=``; a command that does not take them
-yet refuses them in one line instead of ignoring them.
+to the command as ``workers=`` / ``scheduler=``. The two commands write to different
+default folders: ``reproduce`` to ``out``, ``study`` to ``out_study``.
 """
 
 from __future__ import annotations
 
 import argparse
-import inspect
 import math
 import os
 import re
@@ -147,11 +146,11 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
-def _common(sub: argparse.ArgumentParser, parallel_available: bool) -> None:
+def _common(sub: argparse.ArgumentParser, default_out: str) -> None:
     sub.add_argument("--quick", action="store_true",
                      help="smaller Monte Carlo and simulation samples, for a fast check")
-    sub.add_argument("--out", type=out_dir, default=Path("out"),
-                     help="output folder (default: out)")
+    sub.add_argument("--out", type=out_dir, default=Path(default_out),
+                     help=f"output folder (default: {default_out})")
     sub.add_argument("--seed", type=seed, default=2011,
                      help="master random seed, an integer >= 0 (default: 2011)")
     sub.add_argument("--resume", action="store_true",
@@ -161,13 +160,12 @@ def _common(sub: argparse.ArgumentParser, parallel_available: bool) -> None:
                        help="hide the progress bars (the stage lines stay)")
     quiet.add_argument("--quiet", action="store_true",
                        help="print nothing but errors (no bars, no stage lines)")
-    later = "" if parallel_available else " (not available yet)"
     parallel = sub.add_mutually_exclusive_group()
     parallel.add_argument("--workers", type=workers, metavar="N",
-                          help=f"run the parallel parts on N local processes{later}")
+                          help="run the parallel parts on N local processes")
     parallel.add_argument("--scheduler", type=scheduler, metavar="ADDR",
                           help="run the parallel parts on a running Dask scheduler "
-                               f"(tcp://host:port){later}")
+                               "(tcp://host:port)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -181,8 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
                         version=f"%(prog)s {_version()} (robustlmi + f16)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="{reproduce,study}")
     rep = sub.add_parser("reproduce", help="run the section IV pipeline and write a report")
-    takes = set(inspect.signature(paper_pipeline.reproduce).parameters)
-    _common(rep, {"workers", "scheduler"} <= takes)
+    _common(rep, paper_pipeline.DEFAULT_OUT)
     rep.add_argument("--gamma-factor", type=gamma_factor, default=None, metavar="F",
                      help="design γ as a multiple F > 1 of the nominal γ* "
                           "(default 60/48.47 = 1.238)")
@@ -192,7 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "section; minutes)")
     stu = sub.add_parser("study", help="many uncertain coefficients at once: randomized vs "
                                        "deterministic robust design")
-    _common(stu, True)
+    _common(stu, study_pipeline.DEFAULT_OUT)
     stu.add_argument("--coefficients", type=coefficient_names, metavar="NAME,NAME,...",
                      help="the uncertain coefficients to study (default: all)")
     return parser
@@ -238,20 +235,13 @@ def check_output_folder(out: Path) -> Path:
 
 
 # ---------------------------------------------------------------------- the commands
-def _parallel(args: argparse.Namespace, command) -> dict:
-    """``workers=`` / ``scheduler=`` for ``command``, refused if it does not take them."""
-    given = {k: getattr(args, k) for k in ("workers", "scheduler") if getattr(args, k)}
-    accepted = inspect.signature(command).parameters
-    for key in given:
-        if key not in accepted:
-            raise CommandError(
-                f"f16-robust {args.command}: error: --{key} is not available yet (parallel "
-                "execution is not implemented in this version); run without it", EXIT_USAGE)
-    return given
+def _parallel(args: argparse.Namespace) -> dict:
+    """``workers=`` and ``scheduler=`` of the command (None where not given)."""
+    return {"workers": args.workers, "scheduler": args.scheduler}
 
 
 def _run_reproduce(args: argparse.Namespace) -> int:
-    parallel = _parallel(args, paper_pipeline.reproduce)
+    parallel = _parallel(args)
     out = check_output_folder(args.out)
     config = paper_pipeline.ReproduceConfig.make(
         quick=args.quick, seed=args.seed, gamma_factor=args.gamma_factor,
@@ -265,7 +255,7 @@ def _run_reproduce(args: argparse.Namespace) -> int:
 
 
 def _run_study(args: argparse.Namespace) -> int:
-    parallel = _parallel(args, study_pipeline.study)
+    parallel = _parallel(args)
     out = check_output_folder(args.out)
     config = study_pipeline.StudyConfig.make(quick=args.quick, seed=args.seed,
                                              coefficients=args.coefficients)

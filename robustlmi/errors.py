@@ -37,9 +37,5 @@ class FileFormatError(InputError):
     robustlmi, or of another kind (e.g. a checkpoint where a saved result was expected)."""
 
 
-class NotYetSupportedError(RobustLMIError, NotImplementedError):
-    """An option that this version does not support yet (the message says which)."""
-
-
 class ParallelError(RobustLMIError, RuntimeError):
     """A parallel task failed or its worker died; the run produced no partial result."""

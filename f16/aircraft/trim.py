@@ -122,7 +122,8 @@ def _state(V, alpha, h, thtl, gamma):
     return np.array([V, alpha, 0.0, alpha + gamma, float(engine.tgear(thtl)), h])
 
 
-def trim(
+# C901: the two trim problems (level flight; h solved) and their checks, to be split
+def trim(  # noqa: C901
     V: float,
     alpha: float | None = None,
     *,

@@ -333,8 +333,11 @@ def p20_investigation(gp: GriddedPlant, *, gamma: float, x_nominal, x_ellipsoid,
                             ellipsoid_summary, settings or P20Settings(), problem, progress)
 
 
-def _investigate(gp, gamma, x_nominal, x_ellipsoid, x_vertex, config, ellipsoid_summary,
-                 settings, problem, progress) -> dict:
+# C901: every measurement of the investigation in sequence, to be split
+def _investigate(  # noqa: C901
+    gp, gamma, x_nominal, x_ellipsoid, x_vertex, config, ellipsoid_summary, settings, problem,
+    progress,
+) -> dict:
     t_start = time.perf_counter()
     rob = problem if problem is not None else robust_hinf_problem(gp, gamma, UNIFORM)
     if not np.isclose(float(rob.gamma.value), gamma, rtol=1e-12, atol=0.0):

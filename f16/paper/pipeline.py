@@ -64,8 +64,11 @@ from .stages import (
     vertex_stage,
 )
 
+DEFAULT_OUT = "out"
+"""The output folder of ``reproduce`` (and of ``f16-robust reproduce``) when none is given."""
 
-def reproduce(config: ReproduceConfig | None = None, *, out="out", resume: bool = False,
+
+def reproduce(config: ReproduceConfig | None = None, *, out=DEFAULT_OUT, resume: bool = False,
               progress: bool = True, verbose: bool = True, workers: int | None = None,
               scheduler: str | None = None) -> dict:
     """Run the whole pipeline and write ``report.md``, ``report.json`` and ``figures/``.
@@ -75,7 +78,7 @@ def reproduce(config: ReproduceConfig | None = None, *, out="out", resume: bool 
     config : ReproduceConfig, optional
         Settings (default: the paper's).
     out : path
-        Output directory (created if needed).
+        Output directory (created if needed; default ``out``, the study's is ``out_study``).
     resume : bool
         Reuse the stages stored by an earlier (interrupted) run with the same config; the
         stage lines and the report name the reused stages.

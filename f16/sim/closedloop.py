@@ -131,8 +131,9 @@ def _load_rows(q0, nl, idx, w, A, B, n, y, r, hg, M, b, ta, tb):  # pragma: no c
             b[i, s] = r[q, i] + hg * _row_times(tb, i, ny, y, q)
 
 
+# C901: one compiled pass over the lanes, in the bit-for-bit order of the row path
 @numba.njit(cache=True, error_model="numpy")
-def _load_block(q0, idx, w, A, B, n, y, r, hg, M, b, wl, yl, acc, by):  # pragma: no cover
+def _load_block(q0, idx, w, A, B, n, y, r, hg, M, b, wl, yl, acc, by):  # pragma: no cover  # noqa: C901
     """As :func:`_load_rows` for a full block whose rows share their grid points, vectorised
     over the lanes; every lane performs the same operations in the same order, so the
     numbers equal :func:`_load_rows`'s bit for bit."""
@@ -178,8 +179,9 @@ def _load_block(q0, idx, w, A, B, n, y, r, hg, M, b, wl, yl, acc, by):  # pragma
             b[i, s] = r[q0 + s, i] + hg * by[s]
 
 
+# C901: one compiled pass over the lanes, in the bit-for-bit order of the row path
 @numba.njit(cache=True, error_model="numpy")
-def _lu_solve(M, b, n, big, piv, f):  # pragma: no cover - compiled
+def _lu_solve(M, b, n, big, piv, f):  # pragma: no cover - compiled  # noqa: C901
     """Solve every lane's system M x = b in place (x in b): LU with partial pivoting (the
     first largest |pivot| of the column, as LAPACK's ``getrf``), all lanes at once."""
     L = M.shape[1]
@@ -238,8 +240,9 @@ def _lu_solve(M, b, n, big, piv, f):  # pragma: no cover - compiled
             b[i, s] /= M[i * n + i, s]
 
 
+# C901: one compiled pass over the lanes, in the bit-for-bit order of the row path
 @numba.njit(cache=True, error_model="numpy")
-def _output_block(q0, idx, C, D, n, b, wl, yl, u, acc, cz, dy):  # pragma: no cover
+def _output_block(q0, idx, C, D, n, b, wl, yl, u, acc, cz, dy):  # pragma: no cover  # noqa: C901
     """u of a full block whose rows share their grid points (x_k in the lanes of ``b``),
     vectorised over the lanes, bit for bit equal to :func:`_output_row`."""
     L, K = b.shape[1], wl.shape[0]
@@ -318,8 +321,9 @@ def _solve_stage(idx, w, A, B, C, D, n, y, r, hg, z, u):  # pragma: no cover - c
                 _output_row(q0 + s, idx, w, C, D, n, z, y, u, tc, td)
 
 
+# C901: one compiled pass over the lanes, in the bit-for-bit order of the row path
 @numba.njit(cache=True, error_model="numpy")
-def _rhs_block(q0, idx, w, A, B, n, zk, y, fz, wl, yl, zl, acc, fa, fb):  # pragma: no cover
+def _rhs_block(q0, idx, w, A, B, n, zk, y, fz, wl, yl, zl, acc, fa, fb):  # pragma: no cover  # noqa: C901
     """fz of a full block whose rows share their grid points, vectorised over the lanes, bit
     for bit equal to the row path of :func:`_rhs_stage` (same products, same order); leaves
     the block's weights, measurements and states in ``wl``, ``yl``, ``zl``."""

@@ -20,10 +20,10 @@ Stages (stored and resumable exactly like ``reproduce``: :class:`f16.reproduce.C
 Rows.  ``method`` names the algorithm, ``eps`` its probability level ε (None for the
 deterministic designs): ``vertex`` (2^p vertices), ``grid`` (k^p points), ``scenario``
 (Campi–Garatti's N for risk 1 − ε), ``scenario_small`` (N samples, no guarantee), ``ellipsoid``
-(Algorithm 1, central cuts) and ``gradient`` (Calafiore–Polyak) by bisection over γ,
-``sequential`` (scenario SDPs of growing size), and ``nominal`` (the Δ = 0 design, for
-reference). A design that would exceed the study's SDP budget is a ``not_run`` row with its
-predicted LMI blocks, memory and time.
+(Algorithm 1 with the cuts of ``StudyConfig.cut``, deep by default) and ``gradient``
+(Calafiore–Polyak) by bisection over γ, ``sequential`` (scenario SDPs of growing size), and
+``nominal`` (the Δ = 0 design, for reference). A design that would exceed the study's SDP
+budget is a ``not_run`` row with its predicted LMI blocks, memory and time.
 """
 
 from __future__ import annotations
@@ -164,7 +164,12 @@ class StudyState:
     rows: list[dict] = field(default_factory=list)
 
 
-def study(config: StudyConfig | None = None, *, out="out_study", resume: bool = False,
+DEFAULT_OUT = "out_study"
+"""The output folder of ``study`` (and of ``f16-robust study``) when none is given: not
+``reproduce``'s ``out``, so that the two reports never overwrite each other."""
+
+
+def study(config: StudyConfig | None = None, *, out=DEFAULT_OUT, resume: bool = False,
           progress: bool = True, verbose: bool = True, workers: int | None = None,
           scheduler: str | None = None) -> dict:
     """Run the study and write ``report.md``, ``report.json`` and ``figures/`` in ``out``.
@@ -174,7 +179,7 @@ def study(config: StudyConfig | None = None, *, out="out_study", resume: bool = 
     config : StudyConfig, optional
         Settings (default: :class:`StudyConfig`).
     out : path
-        Output directory (created if needed).
+        Output directory (created if needed; default ``out_study``, reproduce's is ``out``).
     resume : bool
         Reuse the stages stored by an earlier run with the same config.
     progress, verbose : bool

@@ -231,17 +231,6 @@ class LPVController:
         return (idx, w, outside) if return_outside else (idx, w)
 
     def _rho(self, rho) -> np.ndarray:
-        arr = as_real_array("rho", rho)
-        s = self.points.shape[1]
-        if arr.ndim == 0 and s == 1:
-            arr = arr.reshape(1, 1)
-        elif arr.ndim == 1:
-            arr = arr.reshape(-1, 1) if s == 1 and arr.size != 1 else arr.reshape(1, -1)
-        if arr.ndim != 2 or arr.shape[1] != s:
-            raise InputError(f"rho must have {s} entries per point; got shape {np.shape(rho)}")
-        return arr
-
-    def _rho(self, rho) -> np.ndarray:
         if rho is None:
             if self.points.shape[0] != 1:
                 raise InputError(

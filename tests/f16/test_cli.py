@@ -8,13 +8,16 @@ and what it passes on.  A few subprocess runs check the same from a real process
 from __future__ import annotations
 
 import importlib
+import inspect
 import os
 import subprocess
 import sys
 from importlib import metadata
+from pathlib import Path
 
 import pytest
 
+import f16
 import robustlmi as rl
 from f16 import cli
 from f16.aircraft.trim import TrimError
@@ -29,8 +32,9 @@ class Recorder:
         self.calls: list[tuple] = []
         self.raises = raises
 
-    def __call__(self, config, *, out, resume, progress, verbose):
+    def __call__(self, config, *, out, resume, progress, verbose, workers, scheduler):
         self.calls.append((config, out, resume, progress, verbose))
+        self.parallel = (workers, scheduler)
         if self.raises is not None:
             raise self.raises
         return {"paths": {"report_md": str(out / "report.md")}}
@@ -176,6 +180,7 @@ def test_defaults(capsys, recorder, tmp_path, monkeypatch):
     assert run(capsys, "reproduce")[0] == 0
     [(config, out_arg, resume, _, _)] = recorder.calls
     assert config == REPRODUCE.ReproduceConfig() and out_arg.name == "out" and not resume
+    assert recorder.parallel == (None, None)  # serial unless asked
     assert config.rate_bounded is False  # the optional stage only on request
 
 
@@ -236,17 +241,20 @@ def test_study_arguments_reach_the_study(capsys, monkeypatch, tmp_path):
     assert (workers, scheduler) == (2, None)
 
 
-def test_parallel_flags_are_refused_while_the_command_does_not_take_them(capsys, recorder,
-                                                                        tmp_path):
-    for flags in (["--workers", "2"], ["--scheduler", "tcp://127.0.0.1:8786"]):
-        status, _, err = run(capsys, "reproduce", "--out", str(tmp_path / "p"), *flags)
-        assert status == cli.EXIT_USAGE
-        assert_one_line(err, flags[0], "not available")
-    assert recorder.calls == [] and not (tmp_path / "p").exists()
+def test_the_two_commands_have_different_default_folders(capsys, monkeypatch, tmp_path):
+    import f16.study.pipeline as study_module
+
+    seen = []
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(study_module, "study", lambda config, *, out, **_: seen.append(out))
+    assert run(capsys, "study", "--quick")[0] == 0
+    assert seen == [Path("out_study")] and (tmp_path / "out_study").is_dir()
+    # the functions' defaults are the commands'
+    assert inspect.signature(f16.study.study).parameters["out"].default == "out_study"
+    assert inspect.signature(f16.reproduce).parameters["out"].default == "out"
 
 
-def test_parallel_flags_are_passed_on_to_a_command_that_takes_them(capsys, monkeypatch,
-                                                                   tmp_path):
+def test_parallel_flags_are_passed_on(capsys, monkeypatch, tmp_path):
     calls = []
 
     def parallel_reproduce(config, *, out, resume, progress, verbose, workers=None,

@@ -139,3 +139,13 @@ def test_no_import_circle():
     for m in F16:
         if m not in state:
             visit(m, [m])
+
+
+def test_the_toolkits_tests_never_import_f16():
+    for path in sorted((ROOT / "tests" / "robustlmi").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text("utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level
+                     else [])
+            assert not [n for n in names if n.split(".")[0] == "f16"], (
+                f"{path.relative_to(ROOT)} imports f16")

@@ -225,29 +225,6 @@ def test_feasible_answers_meet_the_guarantee_over_seeds(make_lyapunov, method):
     assert bad <= stats.binom.ppf(0.999, len(seeds), delta)
 
 
-@pytest.mark.slow
-def test_f16_deep_cuts_stop_sooner_and_their_answer_is_feasible():
-    """The F-16 at the reproduction's design γ (as f16-robust reproduce builds it)."""
-    from f16.aircraft.lpv_model import lpv_model
-    from f16.control.interconnection import weighted_lpv_plant
-    from f16.control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
-    from f16.paper.config import ReproduceConfig
-
-    cfg = ReproduceConfig()
-    gp = weighted_lpv_plant(lpv_model())
-    nominal = rl.lpv.nominal_hinf(gp, radius=cfg.nominal_radius, margin=NOMINAL_MARGIN,
-                                  solver_options=NOMINAL_SOLVER_OPTIONS)
-    rob = rl.lpv.robust_hinf_problem(gp, cfg.gamma_factor * nominal.gamma, rl.Uniform(-1, 1))
-    aff = rob.problem.compile()
-    x0 = rob.x0((nominal.R, nominal.S))
-    runs = {cut: rl.ellipsoid(aff, x0, cfg.radius, eps=cfg.eps, delta=cfg.delta, mu=cfg.mu,
-                              rng=0, cut=cut) for cut in ("central", "deep")}
-    assert runs["deep"].iterations < 0.85 * runs["central"].iterations
-    for res in runs.values():
-        assert res.status == "feasible"
-        assert rl.probability_of_feasibility(aff, res.x, 10_000, rng=1).p >= cfg.eps
-
-
 # ---------------------------------------------------- the margin F ≺ −τI, for every method
 @given(st.integers(0, 10_000), st.floats(0.0, 5.0), st.floats(0.0, 5.0))
 def test_with_margin_shifts_every_block_eigenvalue_by_its_tau(make_random_problem, seed, t0,
