@@ -91,7 +91,8 @@ class SDPResult:
     n_scenarios : int
         Number of Δ values imposed.
     n_blocks : int
-        Number of LMI blocks in the SDP (n_scenarios × blocks per Δ).
+        Number of LMI blocks in the SDP: the Δ-dependent blocks once per Δ, the Δ-free
+        blocks once (for the matrix cube: its relaxation's blocks).
     compile_time, solve_time : float
         Seconds to build the CVXPY problem and to solve it (CVXPY + Clarabel).
     iterations : int or None
@@ -635,10 +636,15 @@ class RobustLMI(PackedVariables):
         aff = self.compile()
         xexpr = self._pack_expression()
         constraints = []
+        varies = [bool(np.any(c[1:])) for c in aff._flat]
+        for c, m, v in zip(aff._flat, aff.sizes, varies, strict=True):
+            if not v:  # a Δ-free block is the same at every Δ: imposed once
+                constraints.append(self._block(c[0], m, xexpr) << -margin * np.eye(m))
         for phi in phis:
-            for c, m in zip(aff._flat, aff.sizes, strict=True):
-                H = np.tensordot(phi, c, axes=([0], [0]))  # (n + 1, m*m)
-                constraints.append(self._block(H, m, xexpr) << -margin * np.eye(m))
+            for c, m, v in zip(aff._flat, aff.sizes, varies, strict=True):
+                if v:
+                    H = np.tensordot(phi, c, axes=([0], [0]))  # (n + 1, m*m)
+                    constraints.append(self._block(H, m, xexpr) << -margin * np.eye(m))
         result = SDPResult(method=method, status="", success=False, message="", value=None,
                            n_scenarios=len(phis), n_blocks=len(constraints))
         return self._run_sdp(objective, constraints, xexpr, radius, solver_options, result, t0)

@@ -19,7 +19,7 @@ def test_vertex_solution_certifies_vertices_and_interior(make_lyapunov):
     # affine in Δ: the vertices certify the whole box
     inside = aff.uncertainty.sample(1000, rng=0)
     assert np.all(aff.max_eigenvalue(res.x, inside).lam < 0)
-    assert res.n_blocks == 2 * 2 and res.n_scenarios == 2
+    assert res.n_blocks == 2 + 1 and res.n_scenarios == 2  # P > I (Δ-free) imposed once
     assert res.solve_time > 0 and res.iterations is not None
 
 
@@ -125,7 +125,7 @@ def test_compare_table(make_lyapunov):
     assert vert.probability.p == 1.0 and vert.worst_vertex < 0
     assert nom.worst_vertex > 0 > vert.worst_vertex
     assert ell.status == "feasible" and ell.probability.p >= 0.9
-    assert table.row("scenario").n_blocks == 2 * rl.scenario_sample_size(0.1, 1e-3, problem.n)
+    assert table.row("scenario").n_blocks == 1 + rl.scenario_sample_size(0.1, 1e-3, problem.n)
 
 
 def test_bisection_restores_the_parameter_value():
@@ -214,3 +214,30 @@ def test_sizes_of_real_work_pass_the_default_limits():
     sp.problem.check_sdp_size("vertices", 2**8)
     with pytest.raises(rl.TooLargeError):
         sp.problem.check_sdp_size("vertices", 2**30)
+
+
+def test_delta_free_blocks_imposed_once_give_the_same_optimum(make_lyapunov):
+    """The deduplicated vertex SDP against every block written out at both vertices."""
+    problem, P, d_param = make_lyapunov()
+    objective = cp.Minimize(cp.trace(P))
+    once = problem.solve_vertices(objective, solver_options={"tol_gap_rel": 1e-9})
+    tau, eye = rl.DEFAULT_MARGIN, np.eye(3)
+    repeated = []
+    lyap = problem.blocks[0].args[0]  # −(A(d)ᵀP + PA(d) + I), affine in the parameter d
+    for d in (-1.0, 1.0):  # the unoptimised path: P > I once per vertex as well
+        d_param.value = d
+        fixed = cp.Constant(0.0) + _frozen(lyap, d_param)
+        repeated += [fixed >> tau * eye, P - eye >> tau * eye]
+    direct = cp.Problem(objective, repeated)
+    direct.solve(solver=cp.CLARABEL, tol_gap_rel=1e-9)
+    assert once.n_blocks == 3 and len(repeated) == 4
+    assert once.value == pytest.approx(direct.value, rel=1e-7)
+
+
+def _frozen(expr, param):
+    """``expr`` with ``param`` replaced by a constant of its current value."""
+    if expr is param:
+        return cp.Constant(param.value)
+    if not expr.args:
+        return expr
+    return expr.copy([_frozen(arg, param) for arg in expr.args])
