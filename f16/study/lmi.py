@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import robustlmi as rl
-from robustlmi.affine import AffineLMI
+from robustlmi.affine import AffineLMI, variable_slots
 from robustlmi.errors import InputError
 from robustlmi.lpv import GriddedPlant
 from robustlmi.lpv.plant import NonAffineTerm, UncertainPlant
@@ -115,3 +115,90 @@ class GammaFamily:
             c[0, 0] += (gamma - self.gamma_ref) * s
             coeffs.append(c)
         return AffineLMI(coeffs, ref.slots, ref.uncertainty, ref.names)
+
+
+FEASIBLE_SET_COORDINATES = "balanced"
+"""The coordinates of every method's feasible set: the states scaled by
+:func:`robustlmi.lpv.state_scaling` of the nominal plant (Osborne balancing, one diagonal
+scaling for every p), x = (svec R̃, svec S̃, γ) of the scaled pair."""
+
+
+@dataclass
+class StudyProblem:
+    """(13)-(15) of one uncertain plant with γ a variable: the one problem of every method.
+
+    The SDP methods (vertex, grid, matrix cube, scenario) minimise γ over
+    :attr:`problem` with ``margin`` and ``radius`` (‖(svec R̃, svec S̃, γ)‖₂ ≤ r, an SOC);
+    the randomized methods solve :meth:`at` (the same compiled LMIs with γ fixed, plus the
+    norm bound as a Δ-free LMI block), and the Monte Carlo test checks :meth:`at` with the
+    margin: one feasible set for every method.
+
+    Attributes
+    ----------
+    problem : robustlmi.RobustLMI
+        The γ-variable problem (δ uniform on [−1, 1]^p, non-affine terms as Derived
+        parameters with their bounds).
+    lmis : robustlmi.lpv.synthesis.HinfLMIs
+        Its blocks and variables (γ, R̃, S̃, the scaling).
+    compiled : AffineLMI
+        ``problem.compile()``.
+    radius, margin : float
+        r and τ of the feasible set.
+    """
+
+    problem: rl.RobustLMI
+    lmis: object
+    compiled: AffineLMI
+    radius: float
+    margin: float
+
+    @classmethod
+    def build(cls, gp: GriddedPlant, scaling: np.ndarray, radius: float, margin: float,
+              *, uncertain: bool = True) -> StudyProblem:
+        """State and compile (13)-(15) of ``gp`` in the scaled coordinates."""
+        lmis = rl.lpv.hinf_lmis(gp, None, uncertain=uncertain, scaling=scaling)
+        unc = {}
+        if lmis.delta is not None:
+            p = lmis.delta.size
+            unc = {lmis.delta: rl.Uniform(-np.ones(p), np.ones(p)), **lmis.derived}
+        problem = rl.RobustLMI(lmis.blocks, unc, names=lmis.names)
+        return cls(problem, lmis, problem.compile(), float(radius), float(margin))
+
+    @property
+    def _gamma_slot(self):
+        return next(s for s in self.compiled.slots if s.variable is self.lmis.gamma)
+
+    def split(self, x: np.ndarray) -> tuple[np.ndarray, float]:
+        """The γ-variable problem's x as (x without γ, γ)."""
+        g = self._gamma_slot.start
+        return np.delete(np.asarray(x, dtype=float), g), float(x[g])
+
+    def at(self, gamma: float) -> AffineLMI:
+        """The compiled LMIs at a fixed γ, with ‖(x, γ)‖ ≤ r as the Δ-free block
+        ``[[ρ, xᵀ], [x, ρI]] ⪰ 0``, ρ = √(r² − γ²) (exact: the data is affine in γ)."""
+        gamma = float(gamma)
+        if not np.isfinite(gamma) or gamma <= 0:
+            raise InputError(f"gamma must be a positive finite number; got {gamma!r}")
+        aff, g = self.compiled, 1 + self._gamma_slot.start
+        coeffs = []
+        for c in aff.coeffs:
+            fixed = np.delete(c, g, axis=1)
+            fixed[:, 0] += gamma * c[:, g]
+            coeffs.append(fixed)
+        slots = variable_slots([v for v in aff.variables if v is not self.lmis.gamma])
+        n = slots[-1].stop
+        rho = np.sqrt(max(self.radius**2 - gamma**2, 0.0))
+        ball = np.zeros((aff.uncertainty.n_phi, n + 1, n + 1, n + 1))
+        ball[0, 0] = -rho * np.eye(n + 1)
+        for i in range(n):
+            ball[0, 1 + i, 0, 1 + i] = ball[0, 1 + i, 1 + i, 0] = -1.0
+        return AffineLMI([*coeffs, ball], slots, aff.uncertainty,
+                         [*aff.names, "‖(x, γ)‖ ≤ r"])
+
+    def pair(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """x (without γ) as the scaled pair and (R, S) in the plant's coordinates."""
+        x = np.asarray(x, dtype=float)
+        slots = variable_slots([v for v in self.compiled.variables if v is not self.lmis.gamma])
+        values = {s.variable.name(): rl.smat(x[s.start:s.stop]) for s in slots}
+        R, S = self.lmis.unscale(values["R"], values["S"])
+        return {"x": x, "R": R, "S": S}

@@ -42,12 +42,12 @@ from ..aircraft.uncertainty import UNCERTAIN_COEFFICIENTS, check_names
 from ..driver import Context, run_command, save_figure
 from . import methods as sm
 from .doublet import doublet_stage
-from .lmi import GammaFamily, nominal_plant, study_plant
+from .lmi import FEASIBLE_SET_COORDINATES, StudyProblem, nominal_plant, study_plant
 from .methods import DETERMINISTIC, PER_EPS, RANDOMIZED
 from .plots import plot_cost_vs_p, plot_gamma_vs_eps, plot_gamma_vs_p
 from .report import findings, render_markdown
 
-STAGE_FORMAT = 2
+STAGE_FORMAT = 3
 """Bumped whenever a stage's stored content changes, so --resume never mixes formats."""
 
 @dataclass(frozen=True)
@@ -68,15 +68,15 @@ class StudyConfig:
         Probability levels ε of the per-ε methods.
     delta : float
         Confidence parameter δ of the randomized methods and of Campi–Garatti's N.
-    radius, mu : float
-        Ellipsoid: initial ball radius (300: the vertex designs of p ≤ 4 lie 76–277 from the
-        nominal point, outside the paper's 30) and μ (the paper's 52.832); the subgradient
-        method's search radius is also ``radius``.
+    radius : float
+        r: every method's feasible set is ‖(svec R̃, svec S̃, γ)‖ ≤ r in balanced coordinates
+        (:mod:`f16.study.methods`); the randomized methods start from the ball of radius
+        r + ‖x0‖ around the nominal x0, which contains it.
+    mu : float
+        Ellipsoid: μ (the paper's 52.832).
     cut : str
         Ellipsoid cuts: ``"deep"`` (about a third fewer iterations than the paper's central
         cuts on this problem, same stopping rule and guarantee).
-    inner_radius : float
-        Subgradient method's r.
     max_iter : int
         Iteration cap of one randomized run (a capped run counts as infeasible).
     high_factor, rtol, max_steps, expand : float, float, int, int
@@ -86,7 +86,8 @@ class StudyConfig:
     scenario_small_n : int
         Samples of the small scenario SDP (no guarantee).
     max_sdp_blocks : int
-        Deterministic SDPs with more LMI blocks are not run (reported with their size).
+        Vertex, grid and small scenario SDPs with more LMI blocks are not run (reported with
+        their size); 1,400 lets the vertex SDP run at p = 6 (1,281 blocks).
     sequential_iterations : int
         k_t of the sequential method's schedule.
     n_mc : int
@@ -101,22 +102,21 @@ class StudyConfig:
     coefficients: tuple[str, ...] = UNCERTAIN_COEFFICIENTS
     points: tuple[tuple[float, float], ...] = DESIGN_POINTS
     p_values: tuple[int, ...] = (1, 2, 4, 6, 8, 10)
-    methods: tuple[str, ...] = ("vertex", "grid", "scenario_small", "scenario", "ellipsoid",
-                                "gradient", "sequential")
+    methods: tuple[str, ...] = ("vertex", "grid", "matrix_cube", "scenario_small", "scenario",
+                                "ellipsoid", "gradient", "sequential")
     eps_levels: tuple[float, ...] = (0.9, 0.99)
     delta: float = 0.1
-    radius: float = 300.0
+    radius: float = sm.SDP_RADIUS
     mu: float = 52.832
     cut: str = "deep"
-    inner_radius: float = 0.5
-    max_iter: int = 50_000
+    max_iter: int = 200_000
     high_factor: float = 1.5
     rtol: float = 0.03
     max_steps: int = 6
     expand: int = 1
     grid_k: int = 3
     scenario_small_n: int = 5
-    max_sdp_blocks: int = 321
+    max_sdp_blocks: int = 1_400
     sequential_iterations: int = 10
     n_mc: int = 10_000
     n_sim: int = 30
@@ -131,7 +131,7 @@ class StudyConfig:
         kwargs: dict[str, Any] = {"seed": seed, "quick": quick}
         if quick:
             kwargs.update(p_values=(1, 2), rtol=0.05, max_steps=3, n_mc=2000, n_sim=6,
-                          max_sdp_blocks=181, scenario_small_n=4,
+                          max_sdp_blocks=181, scenario_small_n=4, max_iter=50_000,
                           methods=tuple(m for m in cls.methods if m != "grid"))
         kwargs.update(overrides)
         names = UNCERTAIN_COEFFICIENTS if coefficients is None else check_names(
@@ -202,7 +202,7 @@ def run_stages(ctx: Context) -> dict:
     cfg: StudyConfig = ctx.config
     model = ctx.run("model", lambda: lpv_model(cfg.points, uncertain=cfg.coefficients))
     gp_nominal = nominal_plant(study_plant(model, cfg.coefficients[:1]))
-    nominal = ctx.cached("nominal", lambda: _nominal_stage(gp_nominal))
+    nominal = ctx.cached("nominal", lambda: _nominal_stage(gp_nominal, cfg.radius))
     state = StudyState()
     designs = {}
     for p in cfg.p_values:
@@ -219,7 +219,10 @@ def run_stages(ctx: Context) -> dict:
         figures["doublets"] = doublet["figure"]
     report = {
         "config": asdict(cfg), "seed": cfg.seed,
+        "feasible_set": {"radius": cfg.radius, "coordinates": FEASIBLE_SET_COORDINATES,
+                         "margin": sm.SDP_MARGIN},
         "gamma_nominal": nominal["gamma"], "nominal_status": nominal["status"],
+        "gamma_nominal_no_radius": nominal["gamma_no_radius"],
         "n": int(nominal["n"]),
         "rows": state.rows,
         "doublet": doublet,
@@ -233,13 +236,19 @@ def run_stages(ctx: Context) -> dict:
     return report
 
 
-def _nominal_stage(gp_nominal) -> dict:
-    res = sm.min_gamma(gp_nominal)
+def _nominal_stage(gp_nominal, radius: float) -> dict:
+    """γ* on the feasible set (and without the radius, for context), the scaling, x0."""
+    scaling = rl.lpv.state_scaling(gp_nominal)
+    sp = StudyProblem.build(gp_nominal, scaling, radius, sm.SDP_MARGIN, uncertain=False)
+    res = sm.min_gamma(sp, radius)
     if not res.success:
         raise rl.errors.SolverError(f"nominal SDP: {res.status}: {res.message}")
-    nx = res.R.shape[0]
-    return {"gamma": float(res.gamma), "R": res.R, "S": res.S, "status": res.status,
-            "n": nx * (nx + 1)}
+    free = sm.min_gamma(sp, None)
+    x, gamma = sp.split(res.x)
+    pair = sp.pair(x)
+    return {"gamma": gamma, "x": x, "R": pair["R"], "S": pair["S"], "status": res.status,
+            "gamma_no_radius": free.value if free.success else None,
+            "status_no_radius": free.status, "scaling": scaling, "n": int(x.size)}
 
 
 def _largest_sdp(rows: list[dict]) -> tuple[int, float] | None:
@@ -258,17 +267,19 @@ def _tasks(sh: sm.Shared, cfg: StudyConfig, reference) -> tuple[list, list[dict]
                 tasks.append(("randomized", method, eps, 0))
                 continue
             n_points = sm.sdp_points(sh, method, eps)
-            predicted = sm.predict(sh.family, n_points, reference)
+            if method in ("matrix_cube", "scenario"):  # polynomial / guarded by the library
+                tasks.append(("sdp", method, eps, n_points))
+                continue
+            predicted = sm.predict(sh.sp, n_points, reference)
             if method != "sequential" and sm.fits(predicted, asdict(cfg)):
                 tasks.append(("sdp", method, eps, n_points))
                 continue
             what = ("its largest scenario SDP (N = {:,} samples)" if method == "sequential"
                     else "its SDP ({:,} Δ points)").format(n_points)
             why = (f"not run: {what} would need {sm.human(predicted)}, above the study's "
-                   f"budget of {cfg.max_sdp_blocks:,} blocks" if not sm.fits(predicted,
-                                                                           asdict(cfg))
-                   else f"not run: {what} ({sm.human(predicted)}) needs the CVXPY form of "
-                        "the problem at every γ; the study runs the scenario rows instead")
+                   f"budget of {cfg.max_sdp_blocks:,} blocks" if method != "sequential"
+                   else f"not run: {what} ({sm.human(predicted)}); the scenario rows give "
+                        "the scenario program at Campi-Garatti's N by constraint generation")
             skipped.append(sm.not_run_row(sh, method, eps, why, predicted))
     return tasks, skipped
 
@@ -281,18 +292,19 @@ def _task(sh: sm.Shared, kind: str, method: str, eps, n_points: int, rng):
 
 
 def _p_stage(ctx: Context, model, nominal: dict, p: int, state: StudyState) -> dict:
-
     cfg: StudyConfig = ctx.config
     names = cfg.coefficients[:p]
     gp = study_plant(model, names)
     t0 = time.perf_counter()
-    family = GammaFamily.build(gp, nominal["gamma"])
+    sp = StudyProblem.build(gp, nominal["scaling"], cfg.radius, sm.SDP_MARGIN)
     compile_seconds = time.perf_counter() - t0
-    ref = family.reference
-    x0 = ref.pack({v: nominal[v.name()] for v in ref.variables})
-    sh = sm.Shared(p, tuple(names), gp, family, float(nominal["gamma"]), x0, asdict(cfg))
+    ball, ball_note = (sm.inner_ball(sp, cfg.radius) if "gradient" in cfg.methods
+                       else (None, ""))
+    x0 = np.asarray(nominal["x"], dtype=float)
+    sh = sm.Shared(p, tuple(names), sp, float(nominal["gamma"]), x0, ball, asdict(cfg))
     tasks, skipped = _tasks(sh, cfg, state.largest_sdp)
     streams = rl.parallel.spawn_generators(cfg.rng(f"p{p}"), max(1, len(tasks)))
+    ref = sp.compiled
     ctx.say(f"stage p{p}: compiled in {compile_seconds:.1f} s ({len(ref.sizes)} blocks, "
             f"{ref.uncertainty.n_phi - 1} uncertain scalars); {len(tasks)} runs")
     results = rl.parallel.map_shared(
@@ -300,11 +312,13 @@ def _p_stage(ctx: Context, model, nominal: dict, p: int, state: StudyState) -> d
         executor=ctx.executor, progress=ctx.progress, desc=f"p={p}")
     samples = ref.uncertainty.sample(cfg.n_mc, cfg.rng(f"mc{p}"))
     rows = [_nominal_row(sh, samples, ctx.executor)]
-    designs = {"nominal": _pair(ref, x0)}
+    designs = {"nominal": sp.pair(x0)}
     for row, x in results:
         if x is not None:
             row["probability"] = sm.probability(sh, x, row["gamma"], samples, ctx.executor)
-            designs[_label(row)] = _pair(ref, x)
+            designs[_label(row)] = sp.pair(x)
+        if row["method"] == "gradient":
+            row["inner_ball"] = ball_note
         rows.append(row)
     rows.extend(skipped)
     for row in rows:
@@ -314,18 +328,11 @@ def _p_stage(ctx: Context, model, nominal: dict, p: int, state: StudyState) -> d
 
 
 def _add_norms(rows: list[dict], designs: dict) -> None:
-    """``radius_norm`` = ‖(svec R, svec S, γ)‖ of every design (the SDPs bound it by 10⁴; the
-    randomized methods search a ball around the nominal point and may leave that bound)."""
+    """``radius_norm`` = ‖(svec R̃, svec S̃, γ)‖ of every design (every method imposes ≤ r)."""
     for row in rows:
         pair = designs.get(_label(row))
         if pair is not None and row["gamma"] is not None:
             row["radius_norm"] = float(np.linalg.norm(np.append(pair["x"], row["gamma"])))
-
-
-def _pair(aff, x) -> dict[str, np.ndarray]:
-    """A design's packed x and its (R, S)."""
-    values = {v.name(): val for v, val in aff.unpack(x).items()}
-    return {"x": np.asarray(x, dtype=float), "R": values["R"], "S": values["S"]}
 
 
 def _label(row: dict) -> str:

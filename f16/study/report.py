@@ -12,7 +12,11 @@ from __future__ import annotations
 from robustlmi import status as st
 
 from .methods import RANDOMIZED
-from .methods import SDP_RADIUS as RADIUS
+
+RISK_METHODS = ("scenario", *RANDOMIZED)
+"""The designs that accept a risk ε (their answer holds with a probability)."""
+CERTIFICATES = ("vertex", "matrix_cube")
+"""The deterministic certificates (every Δ of the box)."""
 
 
 def _rows(report: dict, method: str, p: int, eps=None) -> dict | None:
@@ -32,43 +36,68 @@ def _cost(row: dict | None) -> tuple[float | None, bool]:
     return row["seconds"], False
 
 
+def _certificate(report: dict, p: int) -> tuple[dict | None, float | None, bool]:
+    """(the certificate row with the lowest γ, the cheapest certificate's seconds, predicted?)."""
+    rows = [r for r in (_rows(report, m, p) for m in CERTIFICATES) if r is not None]
+    solved = [r for r in rows if r["success"] and r["gamma"] is not None]
+    best = min(solved, key=lambda r: r["gamma"]) if solved else None
+    costs = [(c, pred) for c, pred in map(_cost, rows) if c is not None]
+    seconds, predicted = min(costs) if costs else (None, False)
+    return best, seconds, predicted
+
+
 def findings(report: dict) -> dict:
-    """p*, the cost comparison per p, and the γ each ε buys (all from the rows)."""
+    """p*, the cost comparison per p, the cube's gap, the γ each ε buys (from the rows)."""
     ps = sorted({r["p"] for r in report["rows"]})
     eps_levels = report["config"]["eps_levels"]
-    cost, gains = [], []
+    cost, gains, cube = [], [], []
     p_star = None
     for p in ps:
-        vertex = _rows(report, "vertex", p)
-        v_sec, v_pred = _cost(vertex)
+        cert, c_sec, c_pred = _certificate(report, p)
+        vertex, mc = _rows(report, "vertex", p), _rows(report, "matrix_cube", p)
+        if mc and mc["gamma"] is not None:
+            vg = vertex["gamma"] if vertex and vertex["gamma"] is not None else None
+            cube.append({"p": p, "gamma": mc["gamma"], "seconds": mc["seconds"],
+                         "vertex_gamma": vg, "vertex_seconds": _cost(vertex)[0],
+                         "vertex_predicted": _cost(vertex)[1],
+                         "gap": None if vg is None else mc["gamma"] / vg - 1.0})
         best = None
-        for method in RANDOMIZED:
+        for method in RISK_METHODS:
             for eps in eps_levels:
                 r = _rows(report, method, p, eps)
                 total = None if r is None else r["seconds"] + r.get("compile_seconds", 0.0)
                 if r is not None and r["success"] and (best is None or total < best[2]):
                     best = (method, eps, total)
-        entry = {"p": p, "vertex_seconds": v_sec, "vertex_predicted": v_pred,
-                 "vertex_gamma": vertex["gamma"] if vertex else None,
+        entry = {"p": p, "certificate": None if cert is None else cert["method"],
+                 "certificate_seconds": c_sec, "certificate_predicted": c_pred,
+                 "certificate_gamma": None if cert is None else cert["gamma"],
                  "randomized": None if best is None else
                  {"method": best[0], "eps": best[1], "seconds": best[2]}}
         cost.append(entry)
-        if p_star is None and best is not None and v_sec is not None and best[2] < v_sec:
+        if p_star is None and best is not None and c_sec is not None and best[2] < c_sec:
             p_star = p
-        for method in RANDOMIZED:
-            for eps in eps_levels:
-                r = _rows(report, method, p, eps)
-                if r is None or r["gamma"] is None:
-                    continue
-                g = {"p": p, "method": method, "eps": eps, "gamma": r["gamma"],
-                     "radius_norm": r.get("radius_norm"),
-                     "probability": (r.get("probability") or {}).get("p"),
-                     "vertex_gamma": entry["vertex_gamma"],
-                     "vertex_probability": ((vertex or {}).get("probability") or {}).get("p")}
-                if entry["vertex_gamma"]:
-                    g["gamma_change"] = r["gamma"] / entry["vertex_gamma"] - 1.0
-                gains.append(g)
-    return {"p_star": p_star, "cost": cost, "risk": gains}
+        gains += _gains(report, p, eps_levels, entry, cert)
+    return {"p_star": p_star, "cost": cost, "risk": gains, "cube": cube}
+
+
+def _gains(report: dict, p: int, eps_levels, entry: dict, cert: dict | None) -> list[dict]:
+    out = []
+    for method in RISK_METHODS:
+        for eps in eps_levels:
+            r = _rows(report, method, p, eps)
+            if r is None or r["gamma"] is None:
+                continue
+            g = {"p": p, "method": method, "eps": eps, "gamma": r["gamma"],
+                 "radius_norm": r.get("radius_norm"),
+                 "probability": (r.get("probability") or {}).get("p"),
+                 "risk_bound": r.get("risk_bound"),
+                 "certificate": entry["certificate"],
+                 "certificate_gamma": entry["certificate_gamma"],
+                 "certificate_probability": ((cert or {}).get("probability") or {}).get("p")}
+            if entry["certificate_gamma"]:
+                g["gamma_change"] = r["gamma"] / entry["certificate_gamma"] - 1.0
+            out.append(g)
+    return out
 
 
 def _stage_seconds(report: dict) -> float:
@@ -91,16 +120,23 @@ def _prob(r: dict) -> str:
     return f"{100 * pr['p']:.2f} % [{100 * pr['low']:.2f}, {100 * pr['high']:.2f}]"
 
 
+def _support(r: dict) -> str:
+    if r.get("support") is None:
+        return "–"
+    return f"{r['support']} / {r['risk_bound']:.3g}"
+
+
 def _table(report: dict) -> list[str]:
     lines = ["| p | method | ε | status | γ | P(13–15) (95 % CI) | s | coverage | blocks "
-             "| ‖x‖ |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "| ‖x‖ | support / risk bound |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in report["rows"]:
         sec = _num(r["seconds"], ".1f")
         if r["status"] == st.NOT_RUN and r.get("predicted"):
             sec = f"({_num(r['predicted']['seconds'], '.3g')} predicted)"
         lines.append(f"| {r['p']} | {r['method']} | {_num(r.get('eps'), 'g')} | {r['status']} "
                      f"| {_num(r['gamma'])} | {_prob(r)} | {sec} | {r.get('coverage') or '–'} "
-                     f"| {_num(r.get('n_blocks'), ',')} | {_num(r.get('radius_norm'), ',.0f')} |")
+                     f"| {_num(r.get('n_blocks'), ',')} | {_num(r.get('radius_norm'), ',.0f')} "
+                     f"| {_support(r)} |")
     return lines
 
 
@@ -108,19 +144,35 @@ def _cost_words(f: dict) -> list[str]:
     out = []
     for c in f["cost"]:
         rnd = c["randomized"]
-        v = c["vertex_seconds"]
-        vtxt = "–" if v is None else f"{v:.1f} s{' (predicted)' if c['vertex_predicted'] else ''}"
+        v = c["certificate_seconds"]
+        vtxt = "–" if v is None else (f"{v:.1f} s"
+                                      f"{' (predicted)' if c['certificate_predicted'] else ''}")
         rtxt = ("no randomized design succeeded" if rnd is None else
                 f"{rnd['method']} at ε = {rnd['eps']:g}: {rnd['seconds']:.1f} s with the compile")
-        out.append(f"- p = {c['p']}: vertex SDP {vtxt}; cheapest randomized γ search {rtxt}.")
+        out.append(f"- p = {c['p']}: cheapest deterministic certificate {vtxt}; cheapest "
+                   f"randomized γ search {rtxt}.")
     if f["p_star"] is None:
-        out.insert(0, "In these runs no randomized γ search was cheaper than the vertex SDP at "
-                      "any p studied (measured or predicted vertex cost).")
+        out.insert(0, "In these runs no randomized design was cheaper than the cheapest "
+                      "deterministic certificate (vertex SDP or matrix cube) at any p studied.")
     else:
         out.insert(0, f"**p\\* = {f['p_star']}**: from p = {f['p_star']} on, the cheapest "
-                      "randomized γ search (the compile of the LMIs plus the whole bisection) "
-                      "took less wall time than the vertex SDP's single min-γ solve (measured, "
-                      "or predicted where it was not run).")
+                      "randomized design (with the compile of the LMIs) took less wall time "
+                      "than the cheapest deterministic certificate (measured, or predicted "
+                      "where it was not run).")
+    return out
+
+
+def _cube_words(f: dict) -> list[str]:
+    out = []
+    for c in f.get("cube", []):
+        if c["gap"] is None:
+            vs = "no vertex SDP at this p"
+        else:
+            vs = (f"{100 * c['gap']:+.3f} % against the vertex γ {c['vertex_gamma']:.5g} "
+                  f"({c['vertex_seconds']:.1f} s"
+                  f"{' predicted' if c['vertex_predicted'] else ''})")
+        out.append(f"- p = {c['p']}: matrix cube γ = {c['gamma']:.5g} in {c['seconds']:.1f} s, "
+                   f"{vs}.")
     return out
 
 
@@ -128,33 +180,27 @@ def _risk_words(f: dict) -> list[str]:
     out = []
     for g in f["risk"]:
         if g.get("gamma_change") is None:
-            vs = "no vertex γ at this p"
+            vs = "no deterministic certificate at this p"
         else:
             word = "lower" if g["gamma_change"] < 0 else "higher"
-            vs = (f"{abs(100 * g['gamma_change']):.1f} % {word} than the vertex γ "
-                  f"{g['vertex_gamma']:.4g}")
+            vs = (f"{abs(100 * g['gamma_change']):.2f} % {word} than the {g['certificate']} "
+                  f"γ {g['certificate_gamma']:.5g}")
         prob = "–" if g["probability"] is None else f"{100 * g['probability']:.2f} %"
-        out.append(f"- p = {g['p']}, {g['method']} ε = {g['eps']:g}: γ = {g['gamma']:.4g} "
-                   f"({vs}); measured probability {prob}.")
+        risk = ("" if g.get("risk_bound") is None else
+                f", a-posteriori violation bound {g['risk_bound']:.3g}")
+        out.append(f"- p = {g['p']}, {g['method']} ε = {g['eps']:g}: γ = {g['gamma']:.5g} "
+                   f"({vs}); measured probability {prob}{risk}.")
     out += _eps_pairs(f["risk"])
     lower = [g for g in f["risk"] if (g.get("gamma_change") or 0) < 0]
     if not lower:
-        out.insert(0, "Accepting risk bought **no** lower γ than the worst-case design wherever "
-                      "both were computed.")
+        out.insert(0, "On the one feasible set, accepting risk bought **no** lower γ than the "
+                      "deterministic certificate wherever both were computed.")
     else:
         best = min(lower, key=lambda g: g["gamma_change"])
-        outside = [g for g in lower if (g.get("radius_norm") or 0) > RADIUS * (1 + 1e-6)]
-        note = ""
-        if outside:
-            norms = ", ".join(f"{g['radius_norm']:,.0f}" for g in outside)
-            note = (f" Caveat: {len(outside)} of these {len(lower)} lower-γ designs lie outside "
-                    f"the SDPs' feasibility radius (‖(svec R, svec S, γ)‖ = {norms} > "
-                    f"{RADIUS:,.0f}): the randomized methods search a ball around the nominal "
-                    "point, not that radius, so part of the gap is the radius, not the risk.")
-        out.insert(0, f"Accepting risk bought up to {abs(100 * best['gamma_change']):.1f} % "
-                      f"lower γ than the vertex design (p = {best['p']}, {best['method']} at "
-                      f"ε = {best['eps']:g}, measured probability "
-                      f"{100 * (best['probability'] or 0):.2f} %).{note}")
+        out.insert(0, f"On the one feasible set, accepting risk bought up to "
+                      f"{abs(100 * best['gamma_change']):.2f} % lower γ than the deterministic "
+                      f"certificate (p = {best['p']}, {best['method']} at ε = {best['eps']:g}, "
+                      f"measured probability {100 * (best['probability'] or 0):.2f} %).")
     return out
 
 
@@ -199,8 +245,18 @@ def render_markdown(report: dict) -> str:
     """The study's report (``report.md``)."""
     f = report["findings"]
     cfg = report["config"]
+    fs = report["feasible_set"]
+    free = report.get("gamma_nominal_no_radius")
     lines = [
         "# Many uncertain coefficients: randomized vs deterministic robust design",
+        "",
+        f"**One feasible set for every method**: ‖(svec R̃, svec S̃, γ)‖ ≤ {fs['radius']:g} in "
+        f"{fs['coordinates']} coordinates (states scaled by the nominal plant's Osborne "
+        f"balancing), margin F ≼ −{fs['margin']:g}·I. The SDPs impose the norm bound, the "
+        "randomized methods carry it as a Δ-free LMI block and start from a ball containing "
+        "it, and the Monte Carlo test checks the margin and the norm bound. Nominal γ* on "
+        f"this set {report['gamma_nominal']:.5g}; without the radius "
+        + ("–" if free is None else f"{free:.5g}") + ".",
         "",
         f"Coefficients in the order added: {', '.join(cfg['coefficients'])}; p studied: "
         f"{', '.join(map(str, cfg['p_values']))}. Nominal γ* = {report['gamma_nominal']:.4g}; "
@@ -216,6 +272,10 @@ def render_markdown(report: dict) -> str:
         "",
         *_cost_words(f),
         "",
+        "## The matrix cube against the vertices",
+        "",
+        *_cube_words(f),
+        "",
         "## What accepting risk ε buys",
         "",
         *_risk_words(f),
@@ -230,13 +290,15 @@ def render_markdown(report: dict) -> str:
         "",
         *_table(report),
         "",
-        "‖x‖ = ‖(svec R, svec S, γ)‖ of the design: the SDPs bound it by the paper's "
-        "feasibility radius 10⁴; the randomized methods search a ball of radius "
-        f"{cfg['radius']:g} around the nominal point (‖x‖ ≈ 10⁴) and may leave that bound.",
+        f"‖x‖ = ‖(svec R̃, svec S̃, γ)‖ of the design (every method imposes ≤ "
+        f"{fs['radius']:g}). Support / risk bound: the scenario program's final support "
+        "sub-sample and Garatti & Campi's (2022) a-posteriori bound on its violation "
+        f"probability at confidence 1 − {cfg['delta']:g}.",
         "",
-        "Coverage: `exact` — the SDP certifies every Δ of the box; `sampled only` — only the "
-        "points tried (randomized methods, scenario SDPs, and vertex/grid SDPs once non-affine "
-        "terms are evaluated at the points).",
+        "Coverage: `exact` — the SDP certifies every Δ of the box; `over-bound` — it "
+        "certifies the larger box where the non-affine terms vary independently within their "
+        "ranges (also every Δ of the box); `sampled only` — only the points tried "
+        "(randomized methods, scenario SDPs).",
         "",
         "## Figures",
         "",
