@@ -31,10 +31,12 @@ import numpy as np
 import scipy.linalg as sla
 
 from .. import status as st
-from .._checks import as_matrix, positive_float
+from .._checks import as_matrix, check_size, positive_float
+from ..affine import AffineLMI
 from ..errors import InputError, NotAffineError
 from ..problem import InaccurateSolutionWarning, RobustLMI, SDPResult
 from ..uncertainty import Derived, Distribution
+from . import assembly as asm
 from .conditioning import scaled_matrices, state_scaling
 from .lyapunov import LyapunovBasis, constant_basis, lyapunov_basis
 from .plant import GeneralizedPlant, NonAffineTerm, PlantsLike, as_gridded
@@ -745,6 +747,96 @@ def _nominal_result(gp, sdp, lmis, margin, radius, t) -> NominalHinfResult:
     return result
 
 
+@dataclass(frozen=True)
+class _Structure:
+    """What :class:`HinfRobustLMI` needs to assemble (13)-(15) (see
+    :mod:`robustlmi.lpv.assembly`)."""
+
+    lmis: HinfLMIs
+    basis: LyapunovBasis
+    points: tuple[tuple[Mapping, Mapping, tuple, np.ndarray, np.ndarray], ...]
+
+
+def _structure(gp, lmis: HinfLMIs) -> _Structure:
+    """The nominal matrices, Δ and φ terms (by uncertainty parameter) and null-space bases of
+    every grid point, exactly as :func:`hinf_lmis` states them."""
+    p = 0 if lmis.delta is None else lmis.delta.size
+    which = dict(zip((_term_key(t) for t in _distinct_terms(gp)) if p else (), lmis.phi,
+                     strict=True))
+    t = lmis.scaling
+    points = []
+    for plant in gp.plants:
+        nom = scaled_matrices((plant.nominal if p else plant.at_zero()).matrices(), t)
+        NR, NS = null_space_bases(GeneralizedPlant(**nom))
+        terms = [((lmis.delta, k), scaled_matrices(raw, t))
+                 for k, raw in enumerate(plant.deltas[:p])]
+        if p:
+            terms += [((which[_term_key(term)], 0), scaled_matrices(term.coefficients, t))
+                      for term in plant.nonaffine]
+        points.append((nom, tuple(terms), NR, NS))
+    return _Structure(lmis, _checked_basis(lmis.basis, gp), tuple(points))
+
+
+class HinfRobustLMI(RobustLMI):
+    """The :class:`~robustlmi.RobustLMI` of (13)-(15) whose :meth:`compile` assembles the affine
+    data from the plant matrices (:mod:`robustlmi.lpv.assembly`) instead of reading them off
+    CVXPY: the same :class:`~robustlmi.AffineLMI` (blocks, variable packing, φ order), in a
+    fraction of the time when the plant has many uncertain scalars.  Everything else (the
+    CVXPY blocks, the deterministic solves) is the RobustLMI's.
+
+    Parameters
+    ----------
+    blocks, uncertainty, names
+        As for :class:`~robustlmi.RobustLMI` (the blocks of :func:`hinf_lmis`).
+    structure : _Structure
+        The grid points' data (built by :func:`robust_hinf_problem`).
+    """
+
+    def __init__(self, blocks, uncertainty=None, *, names=None, structure: _Structure) -> None:
+        super().__init__(blocks, uncertainty, names=names)
+        self._structure = structure
+        self._assembled: tuple[float, AffineLMI] | None = None
+
+    def compile(self) -> AffineLMI:
+        """The affine data of (13)-(15) at the current γ, assembled from the plant matrices
+        (cached until ``gamma.value`` changes); equal to the generic
+        :meth:`robustlmi.RobustLMI.compile` of the same blocks to rounding."""
+        gamma = positive_float("gamma", self._structure.lmis.gamma.value)
+        if self._assembled is None or self._assembled[0] != gamma:
+            coeffs = _assemble(self._structure, gamma, self.slots, self.uncertainty)
+            self._assembled = gamma, AffineLMI(coeffs, self.slots, self.uncertainty, self.names)
+        return self._assembled[1]
+
+    def compile_generic(self) -> AffineLMI:
+        """The generic compile through CVXPY (:meth:`robustlmi.RobustLMI.compile`), for checks."""
+        return super().compile()
+
+
+def _assemble(structure: _Structure, gamma: float, slots, unc) -> list[np.ndarray]:
+    """Every block's coefficients (n_phi, n + 1, m, m), in :func:`hinf_lmis`'s block order."""
+    lmis, basis = structure.lmis, structure.basis
+    column, start = {}, 1
+    for param in unc.parameters:
+        column[param] = start
+        start += param.size
+    where = {s.variable: (s.start, s.stop) for s in slots}
+    n, n_phi = slots[-1].stop, unc.n_phi
+    slots_r = [where.get(v) for v in lmis.Rs]
+    slots_s = [where.get(v) for v in lmis.Ss]
+    check_size(f"compile: {len(lmis.blocks)} blocks, n = {n}, {n_phi - 1} uncertain scalars",
+               nbytes=16.0 * n_phi * (n + 1) * sum(b.args[0].shape[0] ** 2 for b in lmis.blocks))
+    coeffs = []
+    for j, (nom, terms, NR, NS) in enumerate(structure.points):
+        point = asm.PointData(nom, [(column[par] + k, raw) for (par, k), raw in terms], NR, NS)
+        rates = basis.rate_coefficients(j)
+        for lmi, sl in (("13", slots_r), ("14", slots_s)):
+            coeffs += asm.lmi_blocks(point, gamma, basis.values[j], rates, sl, n, n_phi, lmi)
+    nx = lmis.R.shape[0]
+    for j in range(1 if basis.is_constant else basis.n_points):
+        coeffs.append(asm.coupling_block(basis.values[j], slots_r, slots_s, nx, n, n_phi))
+    return [0.5 * (c + np.swapaxes(c, -1, -2)) for c in coeffs]
+
+
 @dataclass
 class RobustHinfProblem:
     """Fixed-γ robust feasibility problem (13)-(15) in (R, S) only.
@@ -863,7 +955,8 @@ def robust_hinf_problem(
         mapping = {lmis.delta: uncertainty, **lmis.derived}
     elif uncertainty is not None:
         raise InputError("uncertainty was given but the plants have no uncertain scalars")
-    problem = RobustLMI(lmis.blocks, mapping, names=lmis.names)
+    problem = HinfRobustLMI(lmis.blocks, mapping, names=lmis.names,
+                            structure=_structure(gp, lmis))
     return RobustHinfProblem(
         problem, lmis.R, lmis.S, lmis.gamma, lmis.delta, lmis.Rs, lmis.Ss, lmis.basis
     )
