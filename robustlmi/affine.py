@@ -191,7 +191,7 @@ class AffineLMI(PackedVariables):
         entry (row-major) of block b, column 0 for the constant and column i for x_i, so that
         H = W·(1, x); the block sizes; and offsets of the blocks in the kernel's flat
         m_b × m_b matrix and eigenvector buffers.  ``fill``: the same W with its non-empty
-        rows grouped by length, for :func:`robustlmi.kernels.fill_h`.
+        rows grouped by column pattern, for :func:`robustlmi.kernels.fill_h`.
         """
         if self._kernel is None:
             rows = []
@@ -209,7 +209,7 @@ class AffineLMI(PackedVariables):
                 sizes,
                 np.concatenate(([0], np.cumsum(sizes * sizes))),
                 np.concatenate(([0], np.cumsum(sizes))),
-            ), _rows_by_length(W)
+            ), _rows_by_pattern(W)
         return self._kernel
 
     def fingerprint(self) -> str:
@@ -474,27 +474,39 @@ class AffineLMI(PackedVariables):
         return block_diag(*[F[0] for F in self.evaluate(x, np.atleast_2d(delta))])
 
 
-def _rows_by_length(W: sp.csr_matrix) -> tuple:
-    """W's non-empty rows grouped by their number of entries, each group stored entry-major."""
+def _rows_by_pattern(W: sp.csr_matrix) -> tuple:
+    """W's non-empty rows grouped by their column pattern, each group stored entry-major.
+
+    Rows with the same columns (the same entry of a block at other grid points or other φ_j,
+    typically) form one group: :func:`robustlmi.kernels.fill_h` reads each of the group's
+    entries of (1, x) once and sums every row with contiguous multiply-adds, in column order.
+    """
     lengths = np.diff(W.indptr)
-    rows, start, length, dstart, coef, col = [], [0], [], [0], [], []
+    rows, start, length, dstart, cstart, coef, col = [], [0], [], [0], [0], [], []
     for L in np.unique(lengths[lengths > 0]):
-        group = np.flatnonzero(lengths == L)
-        pos = W.indptr[group][None, :] + np.arange(L)[:, None]  # (L, R): entry l of row r
-        rows.append(group)
-        start.append(start[-1] + group.size)
-        length.append(L)
-        coef.append(W.data[pos].ravel())
-        col.append(W.indices[pos].ravel())
-        dstart.append(dstart[-1] + pos.size)
+        same_length = np.flatnonzero(lengths == L)
+        pos = W.indptr[same_length][:, None] + np.arange(L)[None, :]  # (R, L)
+        patterns, which = np.unique(W.indices[pos], axis=0, return_inverse=True)
+        which = which.reshape(-1)
+        order = np.argsort(which, kind="stable")
+        bounds = np.searchsorted(which[order], np.arange(patterns.shape[0] + 1))
+        for g in range(patterns.shape[0]):
+            members = order[bounds[g]:bounds[g + 1]]
+            rows.append(same_length[members])
+            start.append(start[-1] + members.size)
+            length.append(L)
+            coef.append(W.data[pos[members]].T.ravel())  # entry l of row r at l·R + r
+            col.append(patterns[g])
+            dstart.append(dstart[-1] + members.size * L)
+            cstart.append(cstart[-1] + L)
 
     def cat(parts, dtype):
         return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)
 
     rows_all = cat(rows, np.int64)
     return (rows_all, np.asarray(start, np.int64), np.asarray(length, np.int64),
-            np.asarray(dstart[:-1], np.int64), cat(coef, float), cat(col, np.int32),
-            np.zeros(rows_all.size))
+            np.asarray(dstart[:-1], np.int64), np.asarray(cstart[:-1], np.int64),
+            cat(coef, float), cat(col, np.int64), np.zeros(rows_all.size))
 
 
 def _schur_reduction(H: np.ndarray, rtol: float = 1e-9):

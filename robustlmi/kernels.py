@@ -86,24 +86,28 @@ def stop_code(run, kap, l, l_bar, k, max_iter):
 
 @numba.njit(cache=True)
 def fill_h(xt, fill, H):
-    """H = W·xt, xt = (1, x), with W's non-empty rows grouped by their number of entries.
+    """H = W·xt, xt = (1, x), with W's non-empty rows grouped by their column pattern.
 
-    ``fill`` = (rows, start, length, dstart, coef, col, acc): the rows of group g are
-    ``rows[start[g]:start[g+1]]``, each with ``length[g]`` entries stored entry-major at
-    ``dstart[g]`` (entry l of row r at ``dstart[g] + l·R_g + r``), columns in increasing
-    order.  Each row is summed in the order of its columns, as a CSR product would, while the
-    loops have fixed trip counts (no mispredicted row ends); empty rows of H stay 0.
+    ``fill`` = (rows, start, length, dstart, cstart, coef, col, acc): the rows of group g are
+    ``rows[start[g]:start[g+1]]``, all with the ``length[g]`` columns
+    ``col[cstart[g]:cstart[g] + length[g]]`` (increasing), their coefficients stored
+    entry-major at ``dstart[g]`` (entry l of row r at ``dstart[g] + l·R_g + r``).  Each row is
+    summed in the order of its columns, exactly as a CSR product would (the same bits), by
+    multiply-adds over contiguous slices of the group's rows (one entry of xt per column, no
+    gather in the inner loop).  Empty rows of H stay 0.
     """
-    rows, start, length, dstart, coef, col, acc = fill
+    rows, start, length, dstart, cstart, coef, col, acc = fill
     for g in range(length.size):
         o = start[g]
         R = start[g + 1] - o
-        for r in range(R):
-            acc[o + r] = 0.0
+        d0 = dstart[g]
+        a = acc[o:o + R]
+        a[:] = 0.0
         for e in range(length[g]):
-            d = dstart[g] + e * R
+            xe = xt[col[cstart[g] + e]]
+            c = coef[d0 + e * R:d0 + (e + 1) * R]
             for r in range(R):
-                acc[o + r] += coef[d + r] * xt[col[d + r]]
+                a[r] += c[r] * xe
     for i in range(rows.size):
         H[rows[i]] = acc[i]
 
@@ -201,16 +205,18 @@ def assemble(phi, H, hoff, sizes, yoff, ybuf, vbuf, voff, rq):
     nphi = phi.size
     for b in range(sizes.size):
         m = sizes[b]
-        base = hoff[b]
         y0 = yoff[b]
+        h = H[hoff[b]:hoff[b + 1]]
         e = 0
         for p in range(m):
-            for q in range(p, m):
+            row = ybuf[y0 + p * m + p:y0 + (p + 1) * m]  # row p from the diagonal on
+            for q in range(m - p):
+                hq = h[(e + q) * nphi:(e + q + 1) * nphi]
                 val = 0.0
                 for j in range(nphi):
-                    val += phi[j] * H[base + e * nphi + j]
-                ybuf[y0 + p * m + q] = val
-                e += 1
+                    val += phi[j] * hq[j]
+                row[q] = val
+            e += m - p
         rq[b] = _rayleigh(ybuf, y0, m, vbuf, voff[b])
 
 

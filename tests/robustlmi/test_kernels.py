@@ -90,6 +90,37 @@ def test_f16_sized_iterates_equal_the_reference_and_few_eigenpairs_are_needed():
     assert res.eigenpairs < 4 * res.iterations  # instead of 21 per iteration
 
 
+def test_held_out_regime_first_1000_iterations_equal_the_reference():
+    """The benchmark's worst case (n = 110, 21 blocks, every iteration an update): the kernel's
+    iterates agree with the full-eigendecomposition reference to 1e-10 for 1,000 iterations."""
+    aff = testproblems.f16_sized(0, gamma=3.57).problem.compile()
+    x0 = 1e-3 * np.random.default_rng(1).standard_normal(aff.n)
+    xs, lams, blocks, Q = reference_run(aff, x0, 30.0, 1, 1000)
+    seen = []
+    res = rl.ellipsoid(aff, x0, 30.0, eps=0.9, delta=0.1, mu=1e-300, rng=1, max_iter=1000,
+                       callback=lambda s: seen.append(s["x"]) and None)
+    assert res.updates == 1000
+    np.testing.assert_array_equal(res.history_block, blocks)
+    np.testing.assert_allclose(res.history_lambda, lams, rtol=1e-10, atol=1e-12)
+    scale = np.max(np.abs(xs), axis=1, keepdims=True)
+    assert np.max(np.abs(np.array(seen) - xs) / scale) < 1e-10
+    assert np.max(np.abs(res.Q - Q)) < 1e-10 * np.max(np.abs(Q))
+
+
+def test_fill_h_is_the_csr_product_bit_for_bit(make_random_problem):
+    """H = W·(1, x) with W's rows grouped by pattern: the same bits as SciPy's CSR product."""
+    import scipy.sparse as sp
+
+    for aff in (make_random_problem(np.random.default_rng(4))[0].compile(),
+                testproblems.f16_sized(1, nx=4, n_grid=3, gamma=5.0).problem.compile()):
+        (indptr, indices, coef, *_), fill = aff.kernel_data()
+        W = sp.csr_matrix((coef, indices, indptr))
+        xt = np.concatenate(([1.0], np.random.default_rng(5).standard_normal(aff.n)))
+        H = np.zeros(W.shape[0])
+        K.fill_h(xt, fill, H)
+        np.testing.assert_array_equal(H, W @ xt)
+
+
 def test_kappa_in_the_kernel_equals_eq_10():
     for eps, delta in ((0.9, 0.1), (0.99, 0.01), (0.5, 0.3), (0.999, 1e-6)):
         for l in [*range(3000), 10**5, 58_785, 10**7]:
