@@ -118,22 +118,28 @@ def _cholesky_pd(ybuf, y0, m, shift, L):
 
     Y is the m × m matrix in ybuf[y0:y0+m*m] of which only the upper triangle (row-major,
     q ≥ p) is read; L receives the factor (row-major lower triangle).  The inner products may
-    be summed in any order and with fused multiply-adds: the backward-error bound that
-    :func:`_cleared` relies on holds for every order (and NaN still fails the test).
+    be summed in any order and with fused multiply-adds, and each column is scaled by the
+    reciprocal of its pivot (one more rounding per entry than a division): the backward-error
+    bound that :func:`_cleared` relies on holds for every order with γ_{m+2} in place of
+    γ_{m+1}, which its allowance covers (and NaN still fails the test).
     """
     for j in range(m):
+        Lj = L[j * m:j * m + j]
         d = shift - ybuf[y0 + j * m + j]
         for c in range(j):
-            d -= L[j * m + c] * L[j * m + c]
+            d -= Lj[c] * Lj[c]
         if not d > 0.0:  # also catches NaN
             return False
         d = math.sqrt(d)
         L[j * m + j] = d
+        inv = 1.0 / d
+        yrow = ybuf[y0 + j * m:y0 + (j + 1) * m]
         for i in range(j + 1, m):
-            s = -ybuf[y0 + j * m + i]
+            Li = L[i * m:i * m + j]
+            s = -yrow[i]
             for c in range(j):
-                s -= L[i * m + c] * L[j * m + c]
-            L[i * m + j] = s / d
+                s -= Li[c] * Lj[c]
+            L[i * m + j] = s * inv
     return True
 
 
@@ -143,7 +149,8 @@ def _cleared(ybuf, y0, m, level, L):
 
     If Cholesky completes on A = sI − Y, the computed factor is exact for A + E with
     ‖E‖₂ ≤ γ_{m+1}·trace(A)/(1 − γ_{m+1}) (Higham, *Accuracy and Stability*, Thm 10.3, with
-    ‖|R|ᵀ|R|‖₂ ≤ ‖R‖_F² = trace(RᵀR)), so λ_max(Y) ≤ s + ‖E‖₂ + ε|s|.  With
+    ‖|R|ᵀ|R|‖₂ ≤ ‖R‖_F² = trace(RᵀR)), so λ_max(Y) ≤ s + ‖E‖₂ + ε|s|; with the pivots
+    reciprocals of :func:`_cholesky_pd`, γ_{m+2} replaces γ_{m+1}.  With
     τ = 2(m + 2)·ε·(m|level| + Σ_p |Y_pp|) ≥ ‖E‖₂ + ε|s|, s = level − τ gives λ_max(Y) < level.
     A failure proves nothing; the caller then computes the eigenvalue.
     """
