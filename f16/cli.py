@@ -7,14 +7,13 @@ error) ends it with one line and status 1; Ctrl-C with status 130, keeping the
 stages already finished (``--resume`` reuses them).
 
 ``--workers N`` / ``--scheduler ADDR`` are parsed and checked here and passed on
-to the command as ``workers=`` / ``scheduler=``; a command that does not take them
-yet refuses them in one line instead of ignoring them.
+to the command as ``workers=`` / ``scheduler=``. The two commands write to different
+default folders: ``reproduce`` to ``out``, ``study`` to ``out_study``.
 """
 
 from __future__ import annotations
 
 import argparse
-import inspect
 import math
 import os
 import re
@@ -24,8 +23,13 @@ from importlib import metadata
 from pathlib import Path
 
 from robustlmi._checks import nonnegative_int, positive_int
-from robustlmi.errors import InputError
+from robustlmi.errors import InputError, RobustLMIError
 from robustlmi.parallel import executor_spec
+
+from .aircraft.trim import TrimError
+from .aircraft.uncertainty import UNCERTAIN_COEFFICIENTS
+from .paper import pipeline as paper_pipeline
+from .study import pipeline as study_pipeline
 
 EXIT_FAILED = 1
 """Exit status of a run that failed (or a command that is not available)."""
@@ -120,19 +124,11 @@ def coefficient_names(text: str) -> tuple[str, ...]:
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise argparse.ArgumentTypeError(f"each coefficient once; {', '.join(twice)} repeated")
-    known = _known_coefficients()
-    unknown = [n for n in names if known is not None and n not in known]
+    unknown = [n for n in names if n not in UNCERTAIN_COEFFICIENTS]
     if unknown:
-        raise argparse.ArgumentTypeError(
-            f"unknown coefficient(s) {', '.join(unknown)}; known: {', '.join(known)}")
+        raise argparse.ArgumentTypeError(f"unknown coefficient(s) {', '.join(unknown)}; "
+                                         f"known: {', '.join(UNCERTAIN_COEFFICIENTS)}")
     return names
-
-
-def _known_coefficients() -> tuple[str, ...] | None:
-    """``f16.UNCERTAIN_COEFFICIENTS`` where the model defines it (None before)."""
-    import f16
-
-    return getattr(f16, "UNCERTAIN_COEFFICIENTS", None)
 
 
 def out_dir(text: str) -> Path:
@@ -150,11 +146,11 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
-def _common(sub: argparse.ArgumentParser, parallel_available: bool) -> None:
+def _common(sub: argparse.ArgumentParser, default_out: str) -> None:
     sub.add_argument("--quick", action="store_true",
                      help="smaller Monte Carlo and simulation samples, for a fast check")
-    sub.add_argument("--out", type=out_dir, default=Path("out"),
-                     help="output folder (default: out)")
+    sub.add_argument("--out", type=out_dir, default=Path(default_out),
+                     help=f"output folder (default: {default_out})")
     sub.add_argument("--seed", type=seed, default=2011,
                      help="master random seed, an integer >= 0 (default: 2011)")
     sub.add_argument("--resume", action="store_true",
@@ -164,19 +160,16 @@ def _common(sub: argparse.ArgumentParser, parallel_available: bool) -> None:
                        help="hide the progress bars (the stage lines stay)")
     quiet.add_argument("--quiet", action="store_true",
                        help="print nothing but errors (no bars, no stage lines)")
-    later = "" if parallel_available else " (not available yet)"
     parallel = sub.add_mutually_exclusive_group()
     parallel.add_argument("--workers", type=workers, metavar="N",
-                          help=f"run the parallel parts on N local processes{later}")
+                          help="run the parallel parts on N local processes")
     parallel.add_argument("--scheduler", type=scheduler, metavar="ADDR",
                           help="run the parallel parts on a running Dask scheduler "
-                               f"(tcp://host:port){later}")
+                               "(tcp://host:port)")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line parser (its errors raise :class:`CommandError`)."""
-    from .reproduce import reproduce
-
     parser = _Parser(
         prog="f16-robust",
         description="Probabilistic robust LPV control of the F-16: the paper's section IV "
@@ -186,7 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
                         version=f"%(prog)s {_version()} (robustlmi + f16)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="{reproduce,study}")
     rep = sub.add_parser("reproduce", help="run the section IV pipeline and write a report")
-    _common(rep, {"workers", "scheduler"} <= set(inspect.signature(reproduce).parameters))
+    _common(rep, paper_pipeline.DEFAULT_OUT)
     rep.add_argument("--gamma-factor", type=gamma_factor, default=None, metavar="F",
                      help="design γ as a multiple F > 1 of the nominal γ* "
                           "(default 60/48.47 = 1.238)")
@@ -196,7 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "section; minutes)")
     stu = sub.add_parser("study", help="many uncertain coefficients at once: randomized vs "
                                        "deterministic robust design")
-    _common(stu, True)
+    _common(stu, study_pipeline.DEFAULT_OUT)
     stu.add_argument("--coefficients", type=coefficient_names, metavar="NAME,NAME,...",
                      help="the uncertain coefficients to study (default: all)")
     return parser
@@ -242,41 +235,33 @@ def check_output_folder(out: Path) -> Path:
 
 
 # ---------------------------------------------------------------------- the commands
-def _parallel(args: argparse.Namespace, command) -> dict:
-    """``workers=`` / ``scheduler=`` for ``command``, refused if it does not take them."""
-    given = {k: getattr(args, k) for k in ("workers", "scheduler") if getattr(args, k)}
-    accepted = inspect.signature(command).parameters
-    for key in given:
-        if key not in accepted:
-            raise CommandError(
-                f"f16-robust {args.command}: error: --{key} is not available yet (parallel "
-                "execution is not implemented in this version); run without it", EXIT_USAGE)
-    return given
+def _parallel(args: argparse.Namespace) -> dict:
+    """``workers=`` and ``scheduler=`` of the command (None where not given)."""
+    return {"workers": args.workers, "scheduler": args.scheduler}
 
 
 def _run_reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import ReproduceConfig, reproduce
-
-    parallel = _parallel(args, reproduce)
+    parallel = _parallel(args)
     out = check_output_folder(args.out)
-    config = ReproduceConfig.make(quick=args.quick, seed=args.seed, gamma_factor=args.gamma_factor,
-                                  rate_bounded=args.rate_bounded)
-    report = reproduce(config, out=out, resume=args.resume,
-                       progress=not (args.no_progress or args.quiet), verbose=not args.quiet,
-                       **parallel)
+    config = paper_pipeline.ReproduceConfig.make(
+        quick=args.quick, seed=args.seed, gamma_factor=args.gamma_factor,
+        rate_bounded=args.rate_bounded)
+    report = paper_pipeline.reproduce(
+        config, out=out, resume=args.resume, progress=not (args.no_progress or args.quiet),
+        verbose=not args.quiet, **parallel)
     if not args.quiet:
         print(f"report written to {report['paths']['report_md']}")
     return 0
 
 
 def _run_study(args: argparse.Namespace) -> int:
-    from .study import StudyConfig, study
-
-    parallel = _parallel(args, study)
+    parallel = _parallel(args)
     out = check_output_folder(args.out)
-    config = StudyConfig.make(quick=args.quick, seed=args.seed, coefficients=args.coefficients)
-    study(config, out=out, resume=args.resume, progress=not (args.no_progress or args.quiet),
-          verbose=not args.quiet, **parallel)
+    config = study_pipeline.StudyConfig.make(quick=args.quick, seed=args.seed,
+                                             coefficients=args.coefficients)
+    study_pipeline.study(config, out=out, resume=args.resume,
+                         progress=not (args.no_progress or args.quiet), verbose=not args.quiet,
+                         **parallel)
     if not args.quiet:
         print(f"report written to {out / 'report.md'}")
     return 0
@@ -288,10 +273,6 @@ COMMANDS = {"reproduce": _run_reproduce, "study": _run_study}
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
-    from robustlmi.errors import RobustLMIError
-
-    from .trim import TrimError
-
     try:
         args = build_parser().parse_args(argv)
         return COMMANDS[args.command](args)
