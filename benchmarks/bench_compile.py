@@ -1,6 +1,6 @@
 """Compile of the F-16 study's LMIs (13)-(15): structured assembly against CVXPY's generic path.
 
-For p = 4, 8, 10 of the study's coefficients (``f16.study_lmi.study_plant``: the affine parts
+For p = 4, 8, 10 of the study's coefficients (``f16.study.lmi.study_plant``: the affine parts
 and the φ terms of Iyy and mass), at the nominal γ* · 1.2 of a Δ = 0 design, it times, in one
 run and on the same ``RobustHinfProblem``,
 
@@ -29,7 +29,7 @@ import robustlmi as rl
 
 def _plant(p: int):
     import f16
-    from f16.study_lmi import study_plant
+    from f16.study.lmi import study_plant
 
     names = f16.UNCERTAIN_COEFFICIENTS[:p]
     model = f16.lpv_model(uncertain=tuple(f16.UNCERTAIN_COEFFICIENTS[:max(p, 1)]))

@@ -93,9 +93,10 @@ def _rel(a, b) -> float:
 
 def f16_run(base: str, repeats: int) -> dict:
     """The reproduction's ellipsoid run (seed 0) with this tree and with ``base``."""
-    from f16.interconnection import weighted_lpv_plant
-    from f16.lpv_model import lpv_model
-    from f16.reproduce import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS, ReproduceConfig
+    from f16.aircraft.lpv_model import lpv_model
+    from f16.control.interconnection import weighted_lpv_plant
+    from f16.control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
+    from f16.paper.config import ReproduceConfig
 
     cfg = ReproduceConfig()
     gp = weighted_lpv_plant(lpv_model())
