@@ -240,6 +240,42 @@ def _rayleigh(ybuf, y0, m, vbuf, v0):
 
 
 @numba.njit(cache=True)
+def _descending(r):
+    """Indices that sort r in decreasing order, ties in index order (a stable insertion sort:
+    a few dozen blocks, and far less to compile than ``np.argsort``)."""
+    order = np.empty(r.size, dtype=np.int64)
+    for i in range(r.size):
+        j = i
+        while j > 0 and r[order[j - 1]] < r[i]:
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = i
+    return order
+
+
+@numba.njit(cache=True)
+def _all_finite(x):
+    """Whether every entry of x is finite."""
+    for v in x:
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+@numba.njit(cache=True, fastmath={"reassoc", "contract"})
+def _matvec(Q, g, out):
+    """out = Q·g for a C-ordered square Q (in place of BLAS: as fast at these sizes, and far
+    less to compile)."""
+    n = g.size
+    for i in range(n):
+        row = Q[i]
+        s = 0.0
+        for j in range(n):
+            s += row[j] * g[j]
+        out[i] = s
+
+
+@numba.njit(cache=True)
 def max_eigenvalue(ybuf, sizes, yoff, voff, vbuf, rq, early, ws):
     """(λ̄, block, eigenpairs, Cholesky tests) over the assembled blocks, exactly.
 
@@ -262,7 +298,7 @@ def max_eigenvalue(ybuf, sizes, yoff, voff, vbuf, rq, early, ws):
                                   wc, isuppz)
             if not np.isfinite(lam_b) or lam_b >= 0.0:
                 return lam_b, b, n_eig, n_chol
-    order = np.argsort(-rq)
+    order = _descending(rq)
     best = order[0]
     n_eig += 1
     lam = top_eigenpair(ybuf, yoff[best], sizes[best], vbuf, voff[best], a, w, work, iwork, wi,
@@ -320,7 +356,7 @@ def cut(x, Q, g, lam, deep, Qg):
     (BREAKDOWN, gᵀQg) if gᵀQg is not a positive finite number, (EMPTY, α) if α ≥ 1.
     """
     n = x.size
-    Qg[:] = np.dot(Q, g)
+    _matvec(Q, g, Qg)
     gQg = 0.0
     for i in range(n):
         gQg += g[i] * Qg[i]
@@ -403,7 +439,7 @@ def run_batch(phis, data, fill, xt, Q, H, vbuf, ints, floats, hist_lam, hist_upd
         if code != CONTINUE:
             break
         if updated:
-            if not np.all(np.isfinite(x)):
+            if not _all_finite(x):
                 code = NONFINITE_X
                 break
             fill_h(xt, fill, H)
@@ -475,7 +511,7 @@ def run_gradient_batch(phis, data, fill, xt, H, vbuf, ints, floats, hist_lam, hi
         if code != CONTINUE:
             break
         if updated:
-            if not np.all(np.isfinite(x)):
+            if not _all_finite(x):
                 code = NONFINITE_X
                 break
             fill_h(xt, fill, H)

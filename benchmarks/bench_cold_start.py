@@ -1,0 +1,69 @@
+"""The first ``f16-robust reproduce --quick`` after install against the second, in one run.
+
+Each round runs the reproduction twice in fresh interpreters: once with an empty
+``NUMBA_CACHE_DIR`` (every compiled kernel is compiled: the first run after install) and once
+more with the cache it filled (the warm run).  It prints both wall times, their ratio and the
+stage times of both runs (from each run's ``report.json``), so that the stages that carry the
+one-off compile show.  Run ``python benchmarks/bench_cold_start.py [--rounds 1] [--json out]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from machine_info import machine
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _run(cache: str, out: Path) -> tuple[float, dict]:
+    """Wall seconds of one ``reproduce --quick`` and its stage seconds."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=str(REPO))
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "f16", "reproduce", "--quick", "--quiet", "--out",
+                    str(out)], env=env, check=True, cwd=REPO)
+    wall = time.perf_counter() - t0
+    report = json.loads((out / "report.json").read_text())
+    return wall, _stage_seconds(report)
+
+
+def _stage_seconds(report: dict) -> dict:
+    """{stage: seconds} from a report.json's ``stages``."""
+    return {k: v["seconds"] for k, v in report.get("stages", {}).items()
+            if isinstance(v, dict) and isinstance(v.get("seconds"), int | float)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=1)
+    parser.add_argument("--json", default=None)
+    args = parser.parse_args()
+    info = {"machine": machine(), "load_start": os.getloadavg(), "rounds": []}
+    print(json.dumps(info["machine"]), f"load {info['load_start']}", flush=True)
+    for _ in range(args.rounds):
+        with tempfile.TemporaryDirectory() as tmp:
+            cache = str(Path(tmp) / "numba")
+            cold, cold_stages = _run(cache, Path(tmp) / "cold")
+            warm, warm_stages = _run(cache, Path(tmp) / "warm")
+        row = {"cold_s": cold, "warm_s": warm, "ratio": cold / warm,
+               "cold_stages": cold_stages, "warm_stages": warm_stages}
+        info["rounds"].append(row)
+        print(f"cold {cold:.1f} s, warm {warm:.1f} s: ratio {cold / warm:.2f}", flush=True)
+        for stage, sec in cold_stages.items():
+            w = warm_stages.get(stage)
+            print(f"  {stage:18s} cold {sec:6.1f} s  warm {w if w is None else round(w, 1)} s")
+    info["load_end"] = os.getloadavg()
+    print(f"load at end {info['load_end']}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(info, indent=1))
+
+
+if __name__ == "__main__":
+    main()
