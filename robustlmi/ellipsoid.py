@@ -69,7 +69,7 @@ import numpy as np
 from scipy.special import gammaln
 
 from . import kernels as _kernel
-from . import npzfile
+from . import limits, npzfile
 from . import randomized_loop as loop
 from . import status as st
 from ._checks import (
@@ -408,6 +408,7 @@ def ellipsoid(
     callback: Callable[[dict], bool | None] | None = None,
     checkpoint=None,
     checkpoint_every: float = 5.0,
+    max_seconds: float | None = None,
 ) -> EllipsoidResult:
     """Find a probabilistic solution of a robust LMI with Algorithm 1.
 
@@ -459,10 +460,21 @@ def ellipsoid(
         stream is continued.  ``max_iter`` may differ between the calls.
     checkpoint_every : float
         Seconds between checkpoints.
+    max_seconds : float, optional
+        Budget [s] for the least work the stopping rule demands: κ(0) samples (or
+        ``max_iter``, if smaller) at the cost per iteration of
+        :func:`robustlmi.limits.ellipsoid_work`; default ``robustlmi.limits.MAX_SECONDS``
+        (one hour); ``math.inf`` lifts it.
 
     Returns
     -------
     EllipsoidResult
+
+    Raises
+    ------
+    TooLargeError
+        Before any iteration, when the predicted work exceeds ``max_seconds`` (an ε close
+        to 1 asks for κ(0) ≈ ln(π²/(6δ)) / (1 − ε) samples per feasibility check).
     """
     aff = as_affine(problem)
     tau = aff.margins(margin)
@@ -483,9 +495,7 @@ def ellipsoid(
         raise InputError(f"callback must be callable; got {type(callback).__name__}")
     path = None
     if checkpoint is not None:
-        path = Path(checkpoint)
-        if not path.parent.is_dir():
-            raise InputError(f"checkpoint: the folder of {str(path)!r} does not exist")
+        path = npzfile.writable_path(checkpoint, "checkpoint")
         checkpoint_every = positive_float("checkpoint_every", checkpoint_every)
     gen, seed = as_generator(rng)
 
@@ -495,6 +505,8 @@ def ellipsoid(
             f"mu must be smaller than vol E0 = 10^{log_vol0 / math.log(10):.4f}; got mu = {mu:g}"
         )
     l_bar = max_updates(n, log_vol0, mu)
+    limits.check_ellipsoid_work([c.shape[-1] for c in aff.coeffs], kappa(0, eps, delta),
+                                kappa(l_bar, eps, delta), l_bar, max_iter, max_seconds)
     state = loop.RunState(aff, x, radius**2 * np.eye(n), kappa(0, eps, delta), log_vol0)
     checkpointer = None
     if path is not None:

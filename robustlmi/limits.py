@@ -17,7 +17,10 @@ call is refused only when even the optimistic estimate does not fit.
 
 from __future__ import annotations
 
+import math
 import os
+
+from .errors import InputError, TooLargeError
 
 
 def _physical_memory() -> int:
@@ -70,3 +73,69 @@ def sdp_cost(aff, n_points: float, blocks: float) -> tuple[float, float, float]:
     nbytes = nnz * SDP_BYTES_PER_NONZERO + blocks * SDP_BYTES_PER_BLOCK
     seconds = nnz * SDP_SECONDS_PER_NONZERO + blocks * SDP_SECONDS_PER_BLOCK
     return nnz, nbytes, seconds
+
+ELLIPSOID_SECONDS_PER_SAMPLE: float = 1e-6
+"""Least time of one ellipsoid iteration (draw Δ, form F(x, Δ), test every block), whatever the
+problem's size (measured 2.3e-6 s on a 2-block 3-row problem, 5.8e-5 s on the F-16's 21
+blocks of 14-20 rows, compiled)."""
+
+ELLIPSOID_SECONDS_PER_CUBED_ROW: float = 2e-10
+"""Further time of one ellipsoid iteration per row³ of each block (the eigenvalue or Cholesky
+test of an m-row block costs about m³/3 flops)."""
+
+
+def ellipsoid_work(rows: list[int], kappa0: int, kappa_last: int, l_bar: int,
+                   max_iter: int | None) -> tuple[float, float, float]:
+    """``(samples, worst_samples, seconds)`` predicted for :func:`robustlmi.ellipsoid`.
+
+    A run ends feasible (case 1) only after κ(l) ≥ κ(0) consecutive feasible samples, so
+    ``samples = κ(0)`` (or ``max_iter`` if smaller) is the least work of a run that can
+    certify a solution, and ``seconds`` its time at the cost per iteration above for blocks
+    of ``rows`` rows. ``worst_samples = l̄ + Σ_{l ≤ l̄} κ(l) ≤ l̄ + (l̄ + 1) κ(l̄)`` (the bound
+    used here) is the most a run can take without ``max_iter``.
+    """
+    per_sample = ELLIPSOID_SECONDS_PER_SAMPLE + ELLIPSOID_SECONDS_PER_CUBED_ROW * sum(
+        float(m) ** 3 for m in rows)
+    samples = float(kappa0) if max_iter is None else float(min(kappa0, max_iter))
+    worst = float(l_bar) + (l_bar + 1.0) * float(kappa_last)
+    if max_iter is not None:
+        worst = min(worst, float(max_iter))
+    return samples, worst, samples * per_sample
+
+
+def check_ellipsoid_work(rows: list[int], kappa0: int, kappa_last: int, l_bar: int,
+                         max_iter: int | None, max_seconds: float | None) -> None:
+    """Refuse an ellipsoid run whose least work (:func:`ellipsoid_work`) exceeds the budget.
+
+    Parameters
+    ----------
+    rows : list of int
+        Rows of every LMI block.
+    kappa0, kappa_last : int
+        κ(0) and κ(l̄) of the stopping rule, eq. (10).
+    l_bar : int
+        Maximum number of updates l̄, eq. (5).
+    max_iter : int or None
+        The caller's cap on the iterations (None: no cap).
+    max_seconds : float or None
+        The budget [s]; None: :data:`MAX_SECONDS`.
+
+    Raises
+    ------
+    TooLargeError
+        With κ(0), l̄, the predicted samples and time, and the budget.
+    """
+    budget = MAX_SECONDS if max_seconds is None else max_seconds
+    if (isinstance(budget, bool) or not isinstance(budget, int | float)
+            or math.isnan(budget) or budget <= 0):
+        raise InputError(f"max_seconds must be a positive number of seconds (math.inf for no "
+                         f"limit) or None; got {max_seconds!r}")
+    _, worst, seconds = ellipsoid_work(rows, kappa0, kappa_last, l_bar, max_iter)
+    if seconds > budget:
+        raise TooLargeError(
+            f"ellipsoid: refused before starting; the stopping rule asks for κ(0) = "
+            f"{kappa0:.3g} consecutive feasible samples per feasibility check (up to "
+            f"{worst:.3g} samples in all over l̄ = {l_bar} updates), at least {seconds:.3g} s "
+            f"= {seconds / 3600:.3g} h, beyond the budget of {budget:.3g} s (max_seconds, "
+            "default robustlmi.limits.MAX_SECONDS). Ask for a smaller eps (κ grows as "
+            "1/ln(1/eps)) or a larger delta, cap the run with max_iter, or raise max_seconds.")

@@ -9,6 +9,8 @@ when it is missing, truncated, not an ``.npz`` written here, or of another kind.
 from __future__ import annotations
 
 import json
+import os
+import stat
 import zipfile
 from pathlib import Path
 
@@ -19,16 +21,56 @@ from .errors import FileFormatError, InputError
 VERSION = 1
 
 
-def write(path, kind: str, meta: dict, arrays: dict[str, np.ndarray]) -> Path:
-    """Write ``meta`` (JSON-friendly) and ``arrays`` to ``path`` atomically; return the path."""
+def writable_path(path, name: str = "path") -> Path:
+    """Return ``path`` as a Path that a file can be written to, or raise naming ``name``.
+
+    Refused: a value that is not a path, a path whose folder does not exist, and a path where
+    something other than a regular file already is (a folder, a FIFO, a device).
+
+    Raises
+    ------
+    InputError
+        Saying what ``path`` is and what was expected.
+    """
+    if not isinstance(path, str | os.PathLike) or str(path) == "":
+        raise InputError(f"{name} must be a file path (str or os.PathLike); got {path!r}")
     path = Path(path)
     if not path.parent.is_dir():
-        raise InputError(f"the folder of {str(path)!r} does not exist")
+        raise InputError(f"{name}: the folder of {str(path)!r} does not exist")
+    if path.exists() and not path.is_file():
+        raise InputError(f"{name}: {str(path)!r} is {_what(path)}, not a file; give the path "
+                         "of a file to write (e.g. a name inside that folder)")
+    return path
+
+
+def _what(path: Path) -> str:
+    """``"a folder"``, ``"a FIFO"``... for a path that exists but is not a regular file."""
+    mode = path.stat().st_mode
+    for test, word in ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+                       (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device")):
+        if test(mode):
+            return word
+    return "not a regular file"
+
+
+def write(path, kind: str, meta: dict, arrays: dict[str, np.ndarray]) -> Path:
+    """Write ``meta`` (JSON-friendly) and ``arrays`` to ``path`` atomically; return the path.
+
+    Raises
+    ------
+    InputError
+        ``path`` cannot take a file (:func:`writable_path`), or the write failed (no
+        permission, disk full); the previous file, if any, is left as it was.
+    """
+    path = writable_path(path)
     header = {"kind": kind, "version": VERSION, **meta}
     tmp = path.with_name(f".{path.name}.tmp.npz")
     try:
         np.savez(tmp, __header__=np.array(json.dumps(header)), **arrays)
         tmp.replace(path)
+    except OSError as exc:
+        raise InputError(f"could not write {str(path)!r}: {exc.strerror or exc}") from exc
     finally:
         tmp.unlink(missing_ok=True)
     return path
@@ -45,9 +87,13 @@ def read(path, kind: str, *, legacy_keys: tuple[str, ...] = ()) -> tuple[dict, d
     FileFormatError
         The file is missing, unreadable, not written by robustlmi or of another kind.
     """
+    if not isinstance(path, str | os.PathLike) or str(path) == "":
+        raise InputError(f"path must be a file path (str or os.PathLike); got {path!r}")
     path = Path(path)
-    if not path.is_file():
-        raise FileFormatError(f"{str(path)!r} does not exist or is not a file")
+    if not path.exists():
+        raise FileFormatError(f"{str(path)!r} does not exist")
+    if not path.is_file():  # a folder, or a FIFO that would block the read
+        raise FileFormatError(f"{str(path)!r} is {_what(path)}, not a robustlmi {kind} file")
     try:
         with np.load(path, allow_pickle=False) as data:
             names = set(data.files)

@@ -46,7 +46,10 @@ import multiprocessing
 import os
 import pickle
 import re
+import socket
+import struct
 import threading
+import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
@@ -54,7 +57,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import positive_int
+from ._checks import positive_float, positive_int
 from .errors import InputError, ParallelError, RobustLMIError
 
 __all__ = [
@@ -62,6 +65,7 @@ __all__ = [
     "ParallelError",
     "Shared",
     "as_executor",
+    "check_scheduler",
     "chunk_slices",
     "copy_generators",
     "exclusive",
@@ -522,6 +526,103 @@ def executor_spec(workers: int | None = None, scheduler: str | None = None) -> E
     return ExecutorSpec("serial")
 
 
+CONNECT_TIMEOUT: float = 10.0
+"""Seconds :func:`open_executor` waits for a Dask scheduler to connect and answer."""
+
+_HANDSHAKE_MAX_BYTES = 1 << 16
+"""Largest first message accepted from a Dask scheduler (its handshake is about 100 bytes)."""
+
+
+def check_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
+    """Check that a Dask scheduler answers at ``address`` before Dask itself connects.
+
+    A Dask peer sends its handshake (a small framed message) as soon as a connection opens;
+    Dask's client reads it without a time limit and allocates whatever length its first 8
+    bytes announce. This opens a plain socket, reads the first message within ``timeout``
+    and checks that it is a Dask handshake: a server that says nothing (an HTTP server) or
+    answers other bytes is named here instead of hanging Dask or exhausting memory.
+    For ``tls://`` only the TCP connection is checked (the handshake is encrypted).
+
+    Parameters
+    ----------
+    address : str
+        ``tcp://host:port`` or ``tls://host:port``.
+    timeout : float
+        Seconds for the connection and the handshake together.
+
+    Raises
+    ------
+    InputError
+        ``address`` is not a scheduler address.
+    ParallelError
+        Nothing listens there, it does not answer in time, or what answers is not Dask.
+    """
+    executor_spec(scheduler=address)
+    timeout = positive_float("timeout", timeout)
+    scheme, rest = address.split("://", 1)
+    host, port = rest.rsplit(":", 1)
+    deadline = time.monotonic() + timeout
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout) as sock:
+            if scheme == "tcp":
+                _read_handshake(sock, address, deadline)
+    except TimeoutError as exc:
+        raise ParallelError(
+            f"the Dask scheduler {address} did not answer within {timeout:g} s (a Dask "
+            "scheduler sends its handshake at once): is this the scheduler's address and "
+            "port, not a dashboard's or another server's?") from exc
+    except OSError as exc:
+        raise ParallelError(f"could not connect to the Dask scheduler {address}: "
+                            f"{exc.strerror or exc}") from exc
+
+
+def _read_handshake(sock: socket.socket, address: str, deadline: float) -> None:
+    """Read a Dask peer's first message from ``sock`` and check that it is a handshake."""
+    (size,) = struct.unpack("Q", _recv_exact(sock, 8, deadline))
+    body = _recv_exact(sock, size, deadline) if 16 <= size <= _HANDSHAKE_MAX_BYTES else b""
+    frames = _unpack_frames(body)
+    if frames is not None:
+        with contextlib.suppress(Exception):  # not Dask's encoding: not a Dask handshake
+            from distributed.protocol import loads  # Dask only when a scheduler is asked for
+
+            message = loads(frames, deserialize=False)
+            if isinstance(message, dict) and "python" in message:
+                return
+    raise ParallelError(
+        f"{address} answered, but not as a Dask scheduler (its first message is not a Dask "
+        f"handshake: the first bytes announce {size} bytes): is this the scheduler's "
+        "address and port, not another server's?")
+
+
+def _unpack_frames(body: bytes) -> list[bytes] | None:
+    """The frames of a Dask message body (count, lengths, frames), or None if inconsistent."""
+    if len(body) < 16:
+        return None
+    (count,) = struct.unpack_from("Q", body)
+    if not 1 <= count <= 16 or len(body) < 8 * (count + 1):
+        return None
+    lengths = struct.unpack_from(f"{count}Q", body, 8)
+    start = 8 * (count + 1)
+    if start + sum(lengths) != len(body):
+        return None
+    edges = list(itertools.accumulate(lengths, initial=start))
+    return [body[a:b] for a, b in itertools.pairwise(edges)]
+
+
+def _recv_exact(sock: socket.socket, n: int, deadline: float) -> bytes:
+    """``n`` bytes from ``sock`` before ``deadline`` (``time.monotonic``), or raise."""
+    chunks, got = [], 0
+    while got < n:
+        sock.settimeout(max(deadline - time.monotonic(), 1e-3))
+        chunk = sock.recv(min(n - got, 1 << 16))
+        if not chunk:
+            raise ConnectionResetError(0, "the server closed the connection without a "
+                                          "Dask handshake")
+        chunks.append(chunk)
+        got += len(chunk)
+    return b"".join(chunks)
+
+
 @contextlib.contextmanager
 def open_executor(spec: ExecutorSpec) -> Iterator[Executor | None]:
     """Start what ``spec`` asks for and yield its executor (None for serial); shut it after.
@@ -529,8 +630,15 @@ def open_executor(spec: ExecutorSpec) -> Iterator[Executor | None]:
     ``"processes"`` starts a ``ProcessPoolExecutor`` with ``spec.workers`` processes, started
     by a ``forkserver`` (a worker forked straight from a process in which Clarabel has run can
     hang on a lock that one of its threads held at the fork: seen with the F-16 study's SDPs);
-    ``"dask"`` connects a ``dask.distributed.Client`` to the running scheduler (Dask is
-    imported only here) and yields its ``get_executor()``.
+    ``"dask"`` checks the scheduler's handshake (:func:`check_scheduler`), connects a
+    ``dask.distributed.Client`` to it (Dask is imported only here) and yields its
+    ``get_executor()``.
+
+    Raises
+    ------
+    ParallelError
+        The scheduler cannot be reached, does not answer within :data:`CONNECT_TIMEOUT`
+        seconds, or is not a Dask scheduler.
     """
     if spec.kind == "serial":
         yield None
@@ -546,11 +654,12 @@ def open_executor(spec: ExecutorSpec) -> Iterator[Executor | None]:
         raise InputError(
             "a Dask scheduler needs dask[distributed]: pip install 'robustlmi[distributed]'"
         ) from exc
+    check_scheduler(spec.scheduler, timeout=CONNECT_TIMEOUT)
     try:
-        client = Client(spec.scheduler, timeout=10)
-    except OSError as exc:
-        raise ParallelError(f"could not connect to the Dask scheduler {spec.scheduler}: {exc}") \
-            from exc
+        client = Client(spec.scheduler, timeout=CONNECT_TIMEOUT)
+    except Exception as exc:
+        raise ParallelError(f"could not connect to the Dask scheduler {spec.scheduler}: "
+                            f"{type(exc).__name__}: {exc}") from exc
     try:
         yield client.get_executor()
     finally:

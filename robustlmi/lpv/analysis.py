@@ -19,7 +19,7 @@ the LMI is then affine in ρ̇ and the rate vertices cover the whole box.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -27,6 +27,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .. import status as st
+from .._checks import as_real_array
 from ..errors import InputError
 from .closedloop import ClosedLoop, _loop, gridded_with_controller
 from .conditioning import Conditioning
@@ -89,7 +90,8 @@ def _matrices(item, j: int, rate: np.ndarray) -> tuple[np.ndarray, ...]:
             f"closed_loops[{j}] must be a ClosedLoop, a control.StateSpace, an (A, B, C, D) "
             f"tuple or a function of ρ̇ returning one; got {type(item).__name__}"
         )
-    A, B, C, D = (np.atleast_2d(np.asarray(M, dtype=float)) for M in mats)
+    A, B, C, D = (np.atleast_2d(as_real_array(f"closed_loops[{j}].{name}", M))
+                  for name, M in zip("ABCD", mats, strict=True))
     n = A.shape[0]
     if (
         A.shape != (n, n)
@@ -102,6 +104,18 @@ def _matrices(item, j: int, rate: np.ndarray) -> tuple[np.ndarray, ...]:
             f"D {D.shape}"
         )
     return A, B, C, D
+
+
+def _loop_list(closed_loops) -> list:
+    """``closed_loops`` as a list; one ClosedLoop or StateSpace is a one-point grid."""
+    if isinstance(closed_loops, ClosedLoop) or is_statespace(closed_loops):
+        return [closed_loops]
+    if isinstance(closed_loops, str | bytes | Mapping) or not isinstance(closed_loops, Iterable):
+        raise InputError(
+            "closed_loops must be a sequence of loops (ClosedLoop, control.StateSpace, "
+            f"(A, B, C, D) or a function of ρ̇), or one loop; got {type(closed_loops).__name__}"
+        )
+    return list(closed_loops)
 
 
 def gridded_closed_loops(
@@ -171,7 +185,7 @@ def _balance(mats: list) -> np.ndarray:
 
 
 def lpvnorm(
-    closed_loops: Sequence[LoopLike],
+    closed_loops: Sequence[LoopLike] | LoopLike,
     points=None,
     *,
     basis=None,
@@ -185,7 +199,9 @@ def lpvnorm(
     ----------
     closed_loops : sequence of ClosedLoop, control.StateSpace, (A, B, C, D) or callable
         The loop at every grid point; a callable ``loop(rate: (s,))`` returns it at ρ̇ =
-        rate and must be affine in ρ̇ (see :func:`gridded_closed_loops`).
+        rate and must be affine in ρ̇ (see :func:`gridded_closed_loops`). One ClosedLoop or
+        ``control.StateSpace`` alone is a one-point grid (an LTI loop: the bound is its H∞
+        norm, up to the SDP's accuracy).
     points : array_like, shape (m, s), optional
         The grid (needed with ``basis`` or ``rate_bounds``; default ``0, 1, ..., m-1``).
     basis : None or sequence of (value_fn, gradient_fn)
@@ -203,7 +219,7 @@ def lpvnorm(
     LPVNormResult
         ``.gamma`` (certified by a NumPy check of every LMI), ``.frozen_norms`` and more.
     """
-    loops = list(closed_loops)
+    loops = _loop_list(closed_loops)
     if not loops:
         raise InputError("closed_loops must hold at least one loop; got none")
     pts = np.arange(len(loops), dtype=float).reshape(-1, 1) if points is None else points
