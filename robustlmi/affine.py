@@ -250,6 +250,9 @@ class AffineLMI(PackedVariables):
             If a margin is negative, NaN or infinite, or the sequence has the wrong length.
         """
         nb = len(self.coeffs)
+        if isinstance(margin, str | bytes | bool):
+            raise InputError(f"margin must be a number >= 0 or {nb} numbers (one per block); "
+                             f"got {margin!r}")
         try:
             tau = np.asarray(margin, dtype=float)
         except (TypeError, ValueError) as exc:

@@ -18,7 +18,7 @@ import cvxpy as cp
 import numpy as np
 
 from . import status as st
-from ._checks import as_generator, positive_int
+from ._checks import as_generator, open_unit_interval, positive_int
 from .errors import InputError
 from .methods import METHODS, get_method
 from .parallel import exclusive, map_shared, spawn_generators
@@ -151,6 +151,11 @@ def compare(
     include the nominal SDP it starts from); methods that run at the same time on a busy
     machine slow each other down.
     """
+    if not isinstance(problem, RobustLMI):
+        raise InputError(f"problem must be a RobustLMI; got {type(problem).__name__}")
+    grid_k = positive_int("grid_k", grid_k)
+    scenario_eps = open_unit_interval("scenario_eps", scenario_eps)
+    scenario_beta = open_unit_interval("scenario_beta", scenario_beta)
     if isinstance(methods, str) or not isinstance(methods, Sequence) or not methods:
         raise InputError(f"methods must be a non-empty sequence of names; got {methods!r}")
     given = {"ellipsoid": ellipsoid_options, "gradient": gradient_options,

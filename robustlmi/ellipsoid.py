@@ -73,6 +73,7 @@ from . import limits, npzfile
 from . import randomized_loop as loop
 from . import status as st
 from ._checks import (
+    as_bool,
     as_generator,
     as_matrix,
     open_unit_interval,
@@ -489,8 +490,9 @@ def ellipsoid(
     mu = positive_float("mu", mu)
     if max_iter is not None:
         max_iter = positive_int("max_iter", max_iter)
-    if cut not in CUTS:
+    if not isinstance(cut, str) or cut not in CUTS:
         raise InputError(f"cut must be one of {CUTS}; got {cut!r}")
+    early_update = as_bool("early_update", early_update)
     if callback is not None and not callable(callback):
         raise InputError(f"callback must be callable; got {type(callback).__name__}")
     path = None

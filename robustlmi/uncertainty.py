@@ -13,7 +13,7 @@ parameters, and the sampler computes the derived value from the base ones.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -198,9 +198,12 @@ class Derived:
     def __init__(self, fn: Callable[..., np.ndarray], of, bounds=None) -> None:
         if not callable(fn):
             raise InputError(f"fn must be callable; got {type(fn).__name__}")
-        of = (of,) if isinstance(of, cp.Parameter) else tuple(of)
+        of = (of,) if isinstance(of, cp.Parameter) else of
+        if isinstance(of, str | bytes) or not isinstance(of, Iterable):
+            raise InputError(f"of must be one or more cvxpy Parameters; got {of!r}")
+        of = tuple(of)
         if not of or not all(isinstance(p, cp.Parameter) for p in of):
-            raise InputError("of must be one or more cvxpy Parameters")
+            raise InputError(f"of must be one or more cvxpy Parameters; got {of!r}")
         if bounds is not None:
             try:
                 low, high = bounds
@@ -424,18 +427,20 @@ class UncertaintySet:
             If the samples would not fit.
         """
         n = positive_int("n", n)
-        self.check_sample_size("sample", n)
+        self.check_sample_size("sample", n, name="n")
         gen, _ = as_generator(rng)
         if not self.base:
             return np.zeros((n, 0))
         cols = [self._dist[p].sample(n, gen).reshape(n, -1) for p in self.base]
         return np.concatenate(cols, axis=1)
 
-    def check_sample_size(self, what: str, n: int, *, seconds: float = 0.0) -> None:
-        """Refuse ``n`` samples (and ``seconds`` of work on them) beyond the limits."""
+    def check_sample_size(self, what: str, n: int, *, seconds: float = 0.0,
+                          name: str = "n_samples") -> None:
+        """Refuse ``n`` samples (and ``seconds`` of work on them) beyond the limits; ``name``
+        is the caller's argument."""
         if n > limits.MAX_SAMPLE_SIZE:
             raise TooLargeError(
-                f"{what}: {n:.3g} samples exceed robustlmi.limits.MAX_SAMPLE_SIZE = "
+                f"{what}: {name} = {n:.3g} samples exceed robustlmi.limits.MAX_SAMPLE_SIZE = "
                 f"{limits.MAX_SAMPLE_SIZE:.3g}; refused before starting")
         check_size(f"{what}: {n:,} samples of Δ ∈ R^{self.p}",
                    nbytes=self.sample_bytes(n), seconds=seconds)

@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import minimize_scalar
 
-from .._checks import as_matrix, positive_int
+from .._checks import as_matrix, positive_int, real_number
 from ..errors import InputError
 from .plant import is_statespace
 
@@ -127,8 +127,14 @@ def hinf_norm(
     """
     A, B, C, D = _as_abcd(sys, B, C, D)
     n_grid = positive_int("n_grid", n_grid)
+    max_iter = positive_int("max_iter", max_iter)
+    rtol = real_number("rtol", rtol, "a number in [0, 0.1]")
+    if not 0.0 <= rtol <= 0.1:
+        raise InputError(f"rtol must be a number in [0, 0.1]; got {rtol!r}")
     A = as_matrix("A", A, (None, None))
     n = A.shape[0]
+    if A.shape != (n, n):
+        raise InputError(f"A must be a square matrix; got shape {A.shape}")
     B = as_matrix("B", B, (n, None))
     C = as_matrix("C", C, (None, n))
     D = as_matrix("D", D, (C.shape[0], B.shape[1]))
