@@ -61,7 +61,7 @@ def test_every_fence_is_labelled(path):
     ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_python_blocks_run_as_printed(path, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # the snippets may write files (res.save("run.npz"))
-    namespace: dict = {"__name__": "__docs__"}
+    namespace: dict = {"__name__": "__main__"}  # as in a script, a notebook or a REPL
     for label, line, code in code_blocks(path.read_text("utf-8")):
         if label == "python":
             exec(compile(code, f"{path.name}:{line}", "exec"), namespace)
