@@ -667,7 +667,8 @@ def nominal_hinf(
         why = diagnose_infeasible(gp)
         if not why.startswith("no stabilizing") and not sdp.status.startswith(st.INFEASIBLE):
             why = "try the radius (radius=1e4) or hinfsyn, which conditions the problem first"
-        result.message = f"min γ subject to (13)-(15): {sdp.status}. {sdp.message}. {why}"
+        result.message = (f"min γ subject to (13)-(15): {sdp.status}. "
+                          f"{sdp.message.rstrip('.')}. {why}")
         return result
     notes.insert(
         0,
