@@ -18,6 +18,7 @@ from typing import Any
 
 import cvxpy as cp
 
+from . import progress as progress_bars
 from . import status as st
 from ._checks import positive_float, positive_int
 from .errors import InputError
@@ -254,9 +255,7 @@ class _Search:
         self.rounds = 0
         self.bar = None
         if progress:
-            from tqdm.auto import tqdm
-
-            self.bar = tqdm(total=max_steps, desc="bisection", unit="step")
+            self.bar = progress_bars.bar(max_steps, "bisection", "step")
 
     def trials(self, values: list[float]) -> None:
         """Run one round (values cut to the trials left), recording every trial."""

@@ -57,6 +57,7 @@ from typing import Any
 
 import numpy as np
 
+from . import progress as progress_bars
 from ._checks import positive_float, positive_int
 from .errors import InputError, ParallelError, RobustLMIError
 
@@ -466,9 +467,7 @@ def _cancel(futures) -> None:
 def _bar(progress: bool, total: int, desc: str):
     if not progress:
         return None
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc=desc, unit="task")
+    return progress_bars.bar(total, desc, "task")
 
 
 @dataclass(frozen=True)

@@ -25,6 +25,7 @@ from threadpoolctl import threadpool_limits
 
 from . import kernels as K
 from . import npzfile
+from . import progress as progress_bars
 from . import status as st
 from ._checks import as_bool
 from .affine import AffineLMI
@@ -190,13 +191,11 @@ class Progress:
         self.enabled = as_bool("progress", enabled)
         if not enabled:
             return
-        from tqdm.auto import tqdm
-
         self.max_iter = max_iter
-        self.run = tqdm(total=kap, desc=f"{name} case 1: feasible run / κ(l)", unit="sample",
-                        position=0, leave=True)
-        self.upd = tqdm(total=l_bar, desc=f"{name} case 2: updates l / l̄", unit="update",
-                        position=1, leave=True)
+        self.run = progress_bars.bar(kap, f"{name} case 1: feasible run / κ(l)", "sample",
+                                position=0, leave=True)
+        self.upd = progress_bars.bar(l_bar, f"{name} case 2: updates l / l̄", "update",
+                                position=1, leave=True)
 
     def show(self, k: int, l: int, run: int, kap: int) -> None:
         """Redraw with the counters after k iterations."""

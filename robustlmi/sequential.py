@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 import cvxpy as cp
 import numpy as np
 
+from . import progress as progress_bars
 from . import status as st
 from ._checks import as_generator, open_unit_interval, positive_int
 from .errors import InputError
@@ -220,9 +221,7 @@ def sequential(
                            seed=seed)
     bar = None
     if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=iterations, desc="sequential (scenario SDPs)", unit="SDP")
+        bar = progress_bars.bar(iterations, "sequential (scenario SDPs)", "SDP")
     t0 = time.perf_counter()
     try:
         for k in range(1, iterations + 1):
