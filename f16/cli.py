@@ -14,6 +14,7 @@ default folders: ``reproduce`` to ``out``, ``study`` to ``out_study``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import re
@@ -28,6 +29,7 @@ from robustlmi.parallel import executor_spec
 
 from .aircraft.trim import TrimError
 from .aircraft.uncertainty import UNCERTAIN_COEFFICIENTS
+from .driver import OutputFolderError, claim_folder
 from .paper import pipeline as paper_pipeline
 from .study import pipeline as study_pipeline
 
@@ -196,8 +198,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # --------------------------------------------------------------- the output folder
-def check_output_folder(out: Path) -> Path:
-    """Create ``out`` if needed and check that the run can write everything it writes.
+def check_output_folder(out: Path, command: str | None = None) -> Path:
+    """Create ``out`` if needed and check that the run can write everything it writes, and
+    (given ``command``) that no other command wrote it (:func:`f16.driver.folder_owner`).
 
     Raises
     ------
@@ -209,6 +212,11 @@ def check_output_folder(out: Path) -> Path:
 
     if out.exists() and not out.is_dir():
         raise fail("exists and is not a folder")
+    if command is not None:
+        try:
+            claim_folder(out, command, write=False)
+        except OutputFolderError as exc:
+            raise CommandError(f"f16-robust: error: {exc}", EXIT_USAGE) from None
     ancestor = out
     while not ancestor.exists() and ancestor != ancestor.parent:
         ancestor = ancestor.parent
@@ -218,12 +226,7 @@ def check_output_folder(out: Path) -> Path:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise fail(f"cannot be created ({exc.strerror or exc})") from None
-    for name in ("figures", "stages"):
-        if (out / name).exists() and not (out / name).is_dir():
-            raise fail(f"{name!r} inside it is a file; the run writes a folder there")
-    for name in ("report.md", "report.json"):
-        if (out / name).is_dir():
-            raise fail(f"{name!r} inside it is a folder; the run writes a file there")
+    _check_contents(out, fail)
     for folder in (out, out / "figures", out / "stages"):
         if folder.is_dir():
             try:
@@ -234,15 +237,55 @@ def check_output_folder(out: Path) -> Path:
     return out
 
 
+def _check_contents(out: Path, fail) -> None:
+    """Refuse what is in the way inside ``out``: a file where the run writes a folder, a
+    folder where it writes a file (the reports, a stage)."""
+    for name in ("figures", "stages"):
+        if (out / name).exists() and not (out / name).is_dir():
+            raise fail(f"{name!r} inside it is a file; the run writes a folder there")
+    for name in ("report.md", "report.json"):
+        if (out / name).is_dir():
+            raise fail(f"{name!r} inside it is a folder; the run writes a file there")
+    for stage in sorted((out / "stages").glob("*.npz")) if (out / "stages").is_dir() else ():
+        if stage.is_dir():
+            raise fail(f"'stages/{stage.name}' inside it is a folder; the run writes a stage "
+                       "file there")
+
+
 # ---------------------------------------------------------------------- the commands
 def _parallel(args: argparse.Namespace) -> dict:
     """``workers=`` and ``scheduler=`` of the command (None where not given)."""
     return {"workers": args.workers, "scheduler": args.scheduler}
 
 
+@contextlib.contextmanager
+def _tidy_on_failure(out: Path):
+    """Remove ``out`` (and its ``stages``/``figures``) again if this command created it and
+    the run failed before writing anything there."""
+    created = not out.exists()
+    try:
+        yield
+    except BaseException:
+        if created:
+            for folder in (out / "stages", out / "figures", out):
+                with contextlib.suppress(OSError):
+                    folder.rmdir()  # only if empty
+        raise
+
+
 def _run_reproduce(args: argparse.Namespace) -> int:
+    with _tidy_on_failure(args.out):
+        return _reproduce(args)
+
+
+def _run_study(args: argparse.Namespace) -> int:
+    with _tidy_on_failure(args.out):
+        return _study(args)
+
+
+def _reproduce(args: argparse.Namespace) -> int:
     parallel = _parallel(args)
-    out = check_output_folder(args.out)
+    out = check_output_folder(args.out, "reproduce")
     config = paper_pipeline.ReproduceConfig.make(
         quick=args.quick, seed=args.seed, gamma_factor=args.gamma_factor,
         rate_bounded=args.rate_bounded)
@@ -254,9 +297,9 @@ def _run_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_study(args: argparse.Namespace) -> int:
+def _study(args: argparse.Namespace) -> int:
     parallel = _parallel(args)
-    out = check_output_folder(args.out)
+    out = check_output_folder(args.out, "study")
     config = study_pipeline.StudyConfig.make(quick=args.quick, seed=args.seed,
                                              coefficients=args.coefficients)
     study_pipeline.study(config, out=out, resume=args.resume,

@@ -6,7 +6,18 @@ It knows neither pipeline: ``f16.paper`` (``f16-robust reproduce``) and ``f16.st
 """
 
 from .run import Context, recording_warnings, run_command, save_figure, to_json
-from .store import STORE_FORMAT, DamagedStageError, StageStore, read_stage, write_text_atomic
+from .store import (
+    MANIFEST,
+    STORE_FORMAT,
+    DamagedStageError,
+    OutputFolderError,
+    StageStore,
+    claim_folder,
+    folder_owner,
+    read_stage,
+    write_text_atomic,
+)
 
-__all__ = ["STORE_FORMAT", "Context", "DamagedStageError", "StageStore", "read_stage",
-           "recording_warnings", "run_command", "save_figure", "to_json", "write_text_atomic"]
+__all__ = ["MANIFEST", "STORE_FORMAT", "Context", "DamagedStageError", "OutputFolderError",
+           "StageStore", "claim_folder", "folder_owner", "read_stage", "recording_warnings",
+           "run_command", "save_figure", "to_json", "write_text_atomic"]

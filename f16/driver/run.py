@@ -26,7 +26,7 @@ import numpy as np
 
 import robustlmi as rl
 
-from .store import StageStore, write_text_atomic
+from .store import StageStore, claim_folder, write_text_atomic
 
 
 @dataclass
@@ -120,24 +120,30 @@ def recording_warnings(compute: Callable[[], Any]) -> tuple[Any, list[dict]]:
     return value, [{"category": c, "message": m, "count": k} for (c, m), k in counts.items()]
 
 
-def run_command(config, stages, render, stage_format: int, *, out, resume: bool,
-                progress: bool, verbose: bool, workers, scheduler) -> dict:
+def run_command(config, stages, render, stage_format: int, *, command: str, out,
+                resume: bool, progress: bool, verbose: bool, workers, scheduler) -> dict:
     """The driver shared by ``reproduce`` and ``study``: open the executor, run ``stages(ctx)``
     with a resumable :class:`StageStore` keyed by ``config`` and ``stage_format``, write
-    ``report.json`` (strict JSON) and ``render(report)`` as ``report.md``; return the report."""
+    ``report.json`` (strict JSON) and ``render(report)`` as ``report.md``; return the report.
+
+    ``out`` is refused (:class:`~f16.driver.store.OutputFolderError`) if another command wrote
+    it (its ``manifest.json``), and nothing is written there before the executor is open (a
+    scheduler that does not answer leaves no empty ``stages/`` behind)."""
     spec = rl.parallel.executor_spec(workers, scheduler)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    claim_folder(out, command, write=False)
     key = (config.stage_key() if hasattr(config, "stage_key") else asdict(config)) | {
         "stage_format": stage_format}
-    ctx = Context(config, StageStore(out, key, resume=resume), out, progress=progress,
-                  verbose=verbose)
-    ctx.store.log = ctx.say
     t0 = time.perf_counter()
     with rl.parallel.open_executor(spec) as executor:
-        ctx.executor = executor
+        out.mkdir(parents=True, exist_ok=True)
+        claim_folder(out, command)
+        ctx = Context(config, StageStore(out, key, resume=resume), out, progress=progress,
+                      verbose=verbose, executor=executor)
+        ctx.store.log = ctx.say
         report = stages(ctx)
     ctx.timings["total"] = time.perf_counter() - t0
+    report["command"] = command
     report["executor"] = spec.describe()
     report["timings"] = dict(ctx.timings)
     report["reused_stages"] = list(ctx.reused)

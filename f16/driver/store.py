@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from robustlmi.errors import InputError
+
 STORE_FORMAT = "f16.stages/2"
 """Format of the stage files; a file with another (or no) format is not reused."""
 
@@ -72,6 +74,8 @@ def read_stage(path: Path) -> tuple[dict[str, Any], str]:
     DamagedStageError
         If the file is not a complete stage file of :data:`STORE_FORMAT`.
     """
+    if not path.is_file():  # a FIFO would block the open, a folder cannot be read
+        raise DamagedStageError("not a regular file")
     try:
         with open(path, "rb") as fh:
             magic = fh.read(4)
@@ -194,3 +198,55 @@ def write_text_atomic(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(text, encoding="utf-8")
     tmp.replace(path)
+
+
+MANIFEST = "manifest.json"
+"""File of an output folder that names the command that writes there."""
+
+
+class OutputFolderError(InputError):
+    """An output folder belongs to another command (by its manifest); nothing was written."""
+
+
+def folder_owner(out) -> str | None:
+    """The command that wrote the output folder ``out``: its manifest's ``command``, or, for a
+    folder from before manifests, what its ``report.json`` shows (``rows``: the study,
+    ``paper``: the reproduction); None for a new or unrecognised folder."""
+    out = Path(out)
+    for name, pick in ((MANIFEST, lambda d: d.get("command")),
+                       ("report.json", lambda d: d.get("command") or (
+                           "study" if "rows" in d else "reproduce" if "paper" in d else None))):
+        path = out / name
+        if not path.is_file():
+            continue
+        try:
+            data = json.loads(path.read_text("utf-8"))
+        except (OSError, ValueError):
+            continue
+        owner = pick(data) if isinstance(data, dict) else None
+        if isinstance(owner, str):
+            return owner
+    return None
+
+
+def claim_folder(out, command: str, *, write: bool = True) -> None:
+    """Refuse ``out`` if another command wrote it; otherwise record ``command`` in its manifest
+    (with ``write``, in an existing folder that has none).
+
+    Raises
+    ------
+    OutputFolderError
+        Naming the folder, the command that wrote it and what to do.
+    """
+    out = Path(out)
+    owner = folder_owner(out)
+    if owner is not None and owner != command:
+        raise OutputFolderError(
+            f"--out {str(out)!r} holds the output of 'f16-robust {owner}' (by its "
+            f"{MANIFEST if (out / MANIFEST).is_file() else 'report.json'}); 'f16-robust "
+            f"{command}' would overwrite its report and stages: give another folder with "
+            "--out, or remove that one")
+    if write and owner is None and out.is_dir():
+        write_text_atomic(out / MANIFEST, json.dumps(
+            {"command": command, "written_by": "f16-robust", "store_format": STORE_FORMAT},
+            indent=2) + "\n")

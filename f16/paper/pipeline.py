@@ -102,8 +102,8 @@ def reproduce(config: ReproduceConfig | None = None, *, out=DEFAULT_OUT, resume:
         The content of ``report.json``.
     """
     return run_command(config or ReproduceConfig(), run_stages, render_markdown, STAGE_FORMAT,
-                       out=out, resume=resume, progress=progress, verbose=verbose,
-                       workers=workers, scheduler=scheduler)
+                       command="reproduce", out=out, resume=resume, progress=progress,
+                       verbose=verbose, workers=workers, scheduler=scheduler)
 
 
 def run_stages(ctx: Context) -> dict:

@@ -194,7 +194,7 @@ def study(config: StudyConfig | None = None, *, out=DEFAULT_OUT, resume: bool = 
         The content of ``report.json``.
     """
     return run_command(config or StudyConfig(), run_stages, render_markdown, STAGE_FORMAT,
-                       out=out, resume=resume, progress=progress, verbose=verbose,
+                       command="study", out=out, resume=resume, progress=progress, verbose=verbose,
                        workers=workers, scheduler=scheduler)
 
 def run_stages(ctx: Context) -> dict:
