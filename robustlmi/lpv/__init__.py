@@ -5,11 +5,12 @@ rank, D22 by loop shifting), the controller from (R, S) (the paper's (16)-(18) o
 closed-loop LMI), the check (20), and :func:`hinfsyn`, the one call from a plant
 (also a ``control.StateSpace``) to a verified controller.
 
-Modules, in import order (none imports a later one): ``plant`` → ``lyapunov`` (basis
-functions and rate bounds) → ``conditioning`` → ``synthesis`` → ``reconstruction`` →
-``controller`` → ``closedloop`` → ``analysis`` (:func:`lpvnorm`) → ``design``
-(:func:`hinfsyn`); ``norms`` (the independent H∞ norm) and ``example_plants``
-(published test plants) depend on ``plant`` only.
+Modules, in import order (none imports a later one): ``plant`` → ``parametric`` (plants
+as functions of ρ) → ``lyapunov`` (basis functions and rate bounds) → ``conditioning`` →
+``synthesis`` → ``reconstruction`` → ``controller`` → ``closedloop`` → ``analysis``
+(:func:`lpvnorm`) → ``continuum`` (:func:`verify_continuum`, refinement) → ``design``
+(:func:`hinfsyn`); ``norms`` (the independent H∞ norm) depends on nothing here and
+``example_plants`` (published test plants) on ``plant`` and ``parametric`` only.
 """
 
 from . import example_plants
@@ -27,10 +28,17 @@ from .closedloop import (
     verify_controller,
 )
 from .conditioning import Conditioning, balancing_transform, state_scaling
-from .controller import LPVController, synthesize_controller
+from .continuum import ContinuumCheck, Refinement, verify_continuum
+from .controller import (
+    ControllerFormula,
+    LPVController,
+    RateOutsideBoundsWarning,
+    synthesize_controller,
+)
 from .design import HinfsynResult, hinfsyn
 from .lyapunov import LyapunovBasis, lyapunov_basis
 from .norms import hinf_norm
+from .parametric import InterpolationError, ParametricPlant
 from .plant import (
     GeneralizedPlant,
     GriddedPlant,
@@ -69,17 +77,23 @@ __all__ = [
     "ClosedLoop",
     "ClosedLoopCheck",
     "Conditioning",
+    "ContinuumCheck",
+    "ControllerFormula",
     "ControllerCheck",
     "CouplingFactors",
     "GeneralizedPlant",
     "GriddedPlant",
     "HinfLMIs",
     "HinfsynResult",
+    "InterpolationError",
     "LPVController",
     "LPVNormResult",
     "LyapunovBasis",
     "NominalHinfResult",
     "NonAffineTerm",
+    "ParametricPlant",
+    "RateOutsideBoundsWarning",
+    "Refinement",
     "RobustHinfProblem",
     "UncertainPlant",
     "as_gridded",
@@ -114,5 +128,6 @@ __all__ = [
     "robust_hinf_problem",
     "state_scaling",
     "synthesize_controller",
+    "verify_continuum",
     "verify_controller",
 ]

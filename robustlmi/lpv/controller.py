@@ -1,23 +1,30 @@
-"""The gain-scheduled LPV controller: matrices at grid points, interpolated in between.
+"""The gain-scheduled LPV controller: matrices at grid points, and at any ρ in between.
 
 :func:`synthesize_controller` builds one controller per grid point from a Lyapunov pair
 (R, S) (:mod:`robustlmi.lpv.reconstruction`: the paper's formulas (16)-(18) for regular
-plants with D11 = 0, the closed-loop LMI otherwise); :class:`LPVController` holds them,
-interpolates them, and converts to python-control: a frozen ``control.StateSpace`` at
-any ρ (:meth:`LPVController.statespace`) or a scheduled nonlinear I/O system whose extra
+plants with D11 = 0, the closed-loop LMI otherwise); :class:`LPVController` holds them
+and converts to python-control: a frozen ``control.StateSpace`` at any ρ
+(:meth:`LPVController.statespace`) or a scheduled nonlinear I/O system whose extra
 inputs are ρ (:meth:`LPVController.iosystem`), for ``control.input_output_response``.
+
+Between grid points the matrices are interpolated entry by entry, unless the controller
+holds a :class:`ControllerFormula` (a design of a :class:`~robustlmi.lpv.ParametricPlant`
+by the formulas): then they are rebuilt in closed form at R(ρ), S(ρ) and the plant at ρ.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .._checks import as_matrix, as_real_array, positive_float
 from ..errors import InputError, SolverError
+from .conditioning import Conditioning
 from .interpolation import Interpolator
 from .lyapunov import LyapunovBasis
+from .parametric import ParametricPlant
 from .plant import GriddedPlant, PlantsLike, as_gridded
 from .reconstruction import (
     CouplingFactors,
@@ -32,6 +39,134 @@ from .reconstruction import (
 
 METHODS = ("auto", "formulas", "lmi", "explicit")
 """Controller reconstructions accepted by :func:`synthesize_controller`."""
+
+
+FORMULA_METHODS = ("formulas", "explicit")
+"""Reconstructions that :class:`ControllerFormula` evaluates in closed form at any ρ."""
+
+
+class RateOutsideBoundsWarning(UserWarning):
+    """A rate ρ̇ outside the design's rate box was passed to a controller directly."""
+
+
+@dataclass(frozen=True, eq=False)
+class ControllerFormula:
+    """A design's controller in closed form at any ρ: (16)-(18) at R(ρ), S(ρ), plant at ρ.
+
+    The controller is built in the design's coordinates (``conditioning``: those of
+    :func:`robustlmi.lpv.hinfsyn`'s steps 3-4) with the factors ``M`` constant and
+    ``N(ρ) = (M⁻¹ (I - R(ρ) S(ρ)))ᵀ``, the same choice as on the grid
+    (:func:`robustlmi.lpv.reconstruction.rate_factors`): at a grid point it gives the
+    stored matrices, and since M does not move and N(ρ), R(ρ), S(ρ) and the plant are
+    smooth in ρ, so are the controller's coordinates (A_k, B_k, C_k are smooth in ρ
+    wherever ``I - R S`` stays invertible). A rate-bounded design adds
+    ``Σ_i ρ̇_i N⁻¹ S ∂R/∂ρ_i M⁻ᵀ`` to A_k (:func:`robustlmi.lpv.reconstruction.rate_term`).
+
+    Only the closed-form reconstructions apply: ``"formulas"`` (regular plants, D11 = 0)
+    and, for a constant pair, ``"explicit"`` (no solver). The ``"lmi"`` reconstruction
+    solves one SDP per point, so a controller built by it is interpolated between its
+    grid points instead (build it on a fine grid); a plant that is singular at ρ (D12 or
+    D21 rank deficient) or has D11 ≠ 0 there has no (16)-(18), and evaluating the formula
+    there raises :class:`~robustlmi.errors.InputError`.
+
+    Attributes
+    ----------
+    plant : ParametricPlant
+        The plant as a function of ρ (plant coordinates; Δ = 0 is used).
+    R, S : ndarray, shape (K, n_x, n_x)
+        Coefficients of the pair in the design's coordinates (K = 1: constant pair).
+    gamma : float
+        The level in the design's coordinates.
+    M : ndarray, shape (n_x, n_x)
+        The constant factor of ``I - R S = M Nᵀ`` (design coordinates).
+    conditioning : Conditioning
+        The design's coordinates (maps the plant in and the controller's y, u back).
+    functions : tuple of (value_fn, gradient_fn)
+        The basis (empty for a constant pair).
+    method : {"formulas", "explicit"}
+    """
+
+    plant: ParametricPlant
+    R: np.ndarray
+    S: np.ndarray
+    gamma: float
+    M: np.ndarray
+    conditioning: Conditioning
+    functions: tuple = ()
+    method: str = "formulas"
+
+    def __post_init__(self) -> None:
+        if self.method not in FORMULA_METHODS:
+            raise InputError(
+                f"method must be one of {', '.join(FORMULA_METHODS)} for a closed-form "
+                f"controller; got {self.method!r} (the 'lmi' controller is interpolated)"
+            )
+        if self.method == "explicit" and len(self.functions) > 1:
+            raise InputError("method 'explicit' needs a constant pair; got a basis")
+
+    @classmethod
+    def from_design(
+        cls, plant, R, S, gamma: float, conditioning: Conditioning, basis=None,
+        method: str = "formulas",
+    ) -> ControllerFormula:
+        """The formula of a design: its pair (plant coordinates, or basis coefficients),
+        level, coordinates and basis (:class:`~robustlmi.lpv.LyapunovBasis` or None); M
+        is the SVD factor of the grid averages, as :func:`synthesize_controller` takes it."""
+        if not isinstance(plant, ParametricPlant):
+            raise InputError(f"plant must be a ParametricPlant; got {type(plant).__name__}")
+        R, S = np.asarray(R, dtype=float), np.asarray(S, dtype=float)
+        if basis is None or basis.is_constant:
+            R = basis.combine(R, 0) if basis is not None and R.ndim == 3 else R
+            S = basis.combine(S, 0) if basis is not None and S.ndim == 3 else S
+            R, S, functions, Rm, Sm = R[None], S[None], (), R, S
+        else:
+            functions, Rm, Sm = basis.functions, basis.mean(R), basis.mean(S)
+        R_c, S_c = conditioning.pair_to_conditioned(R, S)
+        Rm_c, Sm_c = conditioning.pair_to_conditioned(Rm, Sm)
+        M = coupling_factors(Rm_c, Sm_c).M
+        g = conditioning.gamma_to_conditioned(gamma)
+        return cls(plant, R_c, S_c, g, M, conditioning, tuple(functions), method)
+
+    def pair(self, rho) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``R(ρ), S(ρ)`` and ``∂R/∂ρ_i, ∂S/∂ρ_i`` (shapes (n, n) and (s, n, n)), design
+        coordinates."""
+        rho = np.asarray(rho, dtype=float).reshape(-1)
+        if not self.functions:
+            zero = np.zeros((rho.size, *self.R.shape[1:]))
+            return self.R[0], self.S[0], zero, zero
+        f = np.array([float(v(rho.copy())) for v, _ in self.functions])
+        g = np.array([np.asarray(d(rho.copy()), dtype=float).reshape(-1) for _, d in self.functions])
+        R = np.einsum("k,kab->ab", f, self.R)
+        S = np.einsum("k,kab->ab", f, self.S)
+        return R, S, np.einsum("ki,kab->iab", g, self.R), np.einsum("ki,kab->iab", g, self.S)
+
+    def factors(self, R: np.ndarray, S: np.ndarray) -> CouplingFactors:
+        """``M`` and ``N = (M⁻¹ (I - R S))ᵀ`` at a point."""
+        N = np.linalg.solve(self.M, np.eye(R.shape[0]) - R @ S).T
+        return CouplingFactors.from_factors(self.M, N)
+
+    def design_matrices(self, rho) -> tuple[np.ndarray, ...]:
+        """``(A_k, B_k, C_k, D_k, rate_A)`` at ρ in the design's coordinates (ρ̇ = 0;
+        rate_A of shape (s, n_k, n_k))."""
+        nominal = self.plant.at(rho).at_zero()
+        plant_c = self.conditioning.plant(nominal)
+        R, S, dR, _ = self.pair(rho)
+        f = self.factors(R, S)
+        if self.method == "formulas":
+            Ak, Bk, Ck = controller_matrices(plant_c, R, S, self.gamma, f)
+            Dk = np.zeros((plant_c.n_u, plant_c.n_y))
+        else:
+            Ak, Bk, Ck, Dk = controller_matrices_explicit(plant_c, R, S, self.gamma, f)
+        rate_A = np.stack([rate_term(S, dR[i], f) for i in range(dR.shape[0])])
+        return Ak, Bk, Ck, Dk, rate_A
+
+    def matrices(self, rho, rate=None) -> tuple[np.ndarray, ...]:
+        """``(A_k, B_k, C_k, D_k)`` at ρ (and ρ̇ (s,), default zero) acting on the plant's
+        own y and u."""
+        Ak, Bk, Ck, Dk, rate_A = self.design_matrices(rho)
+        if rate is not None:
+            Ak = Ak + np.einsum("i,iab->ab", np.asarray(rate, dtype=float).reshape(-1), rate_A)
+        return self.conditioning.controller_to_original(Ak, Bk, Ck, Dk)
 
 
 @dataclass(eq=False)
@@ -64,6 +199,22 @@ class LPVController:
         Rate terms of a design with a parameter-dependent Lyapunov function:
         ``A_k(ρ, ρ̇) = A_k(ρ) + Σ_i ρ̇_i rate_A_i(ρ)`` (interpolated like A). Only A_k
         depends on ρ̇; B_k, C_k, D_k do not. None: the controller does not use ρ̇.
+    rate_bounds : array_like, shape (s, 2), optional (keyword)
+        The design's rate box ``(low_i, high_i)`` [units of ρ_i per second]; None: no
+        box (a constant pair, or unknown). A direct :meth:`statespace` or
+        :meth:`evaluate` call with ρ̇ outside it warns (:class:`RateOutsideBoundsWarning`);
+        :meth:`iosystem` and :meth:`clip_rates` clip such rates onto the box and count
+        them in :attr:`rate_clips` (flights leave the box; the guarantee holds only in it).
+    formula : ControllerFormula, optional (keyword)
+        The design in closed form: then :meth:`evaluate_batch` (and everything built on
+        it) rebuilds the controller at ρ from R(ρ), S(ρ) and the plant at ρ instead of
+        interpolating (``interpolate=True`` still interpolates).
+
+    Attributes
+    ----------
+    rate_clips : int
+        Rates clipped onto the rate box so far (by :meth:`iosystem` and
+        :meth:`clip_rates`).
 
     Notes
     -----
@@ -86,6 +237,9 @@ class LPVController:
     input_names: tuple[str, ...] = field(default=(), kw_only=True)
     output_names: tuple[str, ...] = field(default=(), kw_only=True)
     rate_A: np.ndarray | None = field(default=None, kw_only=True)
+    rate_bounds: np.ndarray | None = field(default=None, kw_only=True)
+    formula: ControllerFormula | None = field(default=None, kw_only=True)
+    rate_clips: int = field(default=0, init=False)
     _interp: Interpolator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -125,6 +279,13 @@ class LPVController:
                     f"rate_A must have shape ({m}, {s}, {nk}, {nk}); got {rate_A.shape}"
                 )
             self.rate_A = rate_A
+        if self.rate_bounds is not None:
+            rb = as_real_array("rate_bounds", self.rate_bounds)
+            if rb.shape != (s, 2) or np.any(rb[:, 0] > rb[:, 1]):
+                raise InputError(f"rate_bounds must be ({s}, 2) rows low <= high; got {rb.shape}")
+            self.rate_bounds = rb
+        if self.formula is not None and not isinstance(self.formula, ControllerFormula):
+            raise InputError(f"formula must be a ControllerFormula; got {type(self.formula).__name__}")
         self.points, self.A, self.B, self.C, self.D, self.names = pts, A, B, C, D, names
         self.input_names, self.output_names = inputs, outputs
         self._interp = Interpolator(pts, names)
@@ -173,6 +334,12 @@ class LPVController:
             In the plant's units.
         """
         return self._interp.centres()
+
+    def edge_midpoints(self) -> np.ndarray:
+        """Midpoints of the interpolation cells' edges, shape (n_edges, s): with the cell
+        centres, the points where a gridded design is weakest (see
+        :meth:`robustlmi.lpv.interpolation.Interpolator.edge_midpoints`)."""
+        return self._interp.edge_midpoints()
 
     def project(self, rho) -> tuple[np.ndarray, np.ndarray]:
         """Nearest points of the grid's convex hull, and which points were outside it.
@@ -231,17 +398,6 @@ class LPVController:
         return (idx, w, outside) if return_outside else (idx, w)
 
     def _rho(self, rho) -> np.ndarray:
-        arr = as_real_array("rho", rho)
-        s = self.points.shape[1]
-        if arr.ndim == 0 and s == 1:
-            arr = arr.reshape(1, 1)
-        elif arr.ndim == 1:
-            arr = arr.reshape(-1, 1) if s == 1 and arr.size != 1 else arr.reshape(1, -1)
-        if arr.ndim != 2 or arr.shape[1] != s:
-            raise InputError(f"rho must have {s} entries per point; got shape {np.shape(rho)}")
-        return arr
-
-    def _rho(self, rho) -> np.ndarray:
         if rho is None:
             if self.points.shape[0] != 1:
                 raise InputError(
@@ -258,8 +414,16 @@ class LPVController:
             raise InputError(f"rho must have {s} entries per point; got shape {np.shape(rho)}")
         return arr
 
-    def evaluate_batch(self, rho, *, clip: bool = False, feedthrough: bool = False, rate=None):
-        """Interpolated (A_k, B_k, C_k) — and D_k with ``feedthrough=True`` — at many points.
+    def evaluate_batch(
+        self, rho, *, clip: bool = False, feedthrough: bool = False, rate=None,
+        interpolate: bool = False,
+    ):
+        """(A_k, B_k, C_k) — and D_k with ``feedthrough=True`` — at many points.
+
+        Interpolated between the grid points, or, when the controller holds a
+        :attr:`formula` (and ``interpolate`` is False), rebuilt in closed form at each ρ
+        (:class:`ControllerFormula`; ``clip`` then clips ρ onto the plant's bounds box,
+        and a point outside it raises without ``clip``).
 
         Parameters
         ----------
@@ -274,6 +438,8 @@ class LPVController:
         rate : array_like, shape (Q, s) or (s,), optional
             ρ̇ at each point [units of ρ per second]; None = zero. Only a rate-bounded
             design's A_k depends on it (see the class notes).
+        interpolate : bool
+            Interpolate the grid data even when a formula is held.
 
         Returns
         -------
@@ -281,6 +447,8 @@ class LPVController:
             Shapes (Q, n_k, n_k), (Q, n_k, n_y), (Q, n_u, n_k)[, (Q, n_u, n_y)].
         """
         rho = self._rho(rho)
+        if self.formula is not None and not interpolate:
+            return self._exact_batch(rho, clip, feedthrough, self._rate(rate, rho.shape[0]))
         idx, w = self.interpolation_weights(rho, clip=clip)
         mats = (self.A, self.B, self.C, self.D) if feedthrough else (self.A, self.B, self.C)
         rates = self._rate(rate, rho.shape[0])
@@ -296,6 +464,55 @@ class LPVController:
         if rates is not None and self.rate_A is not None:
             out[0] = out[0] + np.einsum("qi,qiab->qab", rates, out.pop())
         return tuple(out)
+
+    def _exact_batch(self, rho, clip: bool, feedthrough: bool, rates) -> tuple[np.ndarray, ...]:
+        bounds = self.formula.plant.bounds
+        if clip:
+            rho = np.clip(rho, bounds[:, 0], bounds[:, 1])
+        else:
+            bad = np.any((rho < bounds[:, 0]) | (rho > bounds[:, 1]), axis=1)
+            if bad.any():
+                q = int(np.flatnonzero(bad)[0])
+                raise InputError(
+                    f"rho[{q}] = {rho[q].tolist()} lies outside the plant's bounds "
+                    f"{bounds.tolist()}; pass clip=True to clip it"
+                )
+        mats = [
+            self.formula.matrices(r, None if rates is None else rates[q])
+            for q, r in enumerate(rho)
+        ]
+        out = tuple(np.stack(m) for m in zip(*mats, strict=True))
+        return out if feedthrough else out[:3]
+
+    def rate_outside(self, rate) -> np.ndarray:
+        """Which rates (Q, s) lie outside the rate box, shape (Q,) (all False without one)."""
+        r = np.atleast_2d(as_real_array("rate", rate))
+        if self.rate_bounds is None:
+            return np.zeros(r.shape[0], dtype=bool)
+        lo, hi = self.rate_bounds[:, 0], self.rate_bounds[:, 1]
+        tol = 1e-12 * np.maximum(hi - lo, 1.0)
+        return np.any((r < lo - tol) | (r > hi + tol), axis=1)
+
+    def clip_rates(self, rate) -> np.ndarray:
+        """Rates (Q, s) clipped onto the rate box; adds the number clipped to
+        :attr:`rate_clips` (simulation: rates outside the box are clipped, not refused)."""
+        r = np.atleast_2d(as_real_array("rate", rate)).astype(float)
+        if self.rate_bounds is None:
+            return r
+        self.rate_clips += int(self.rate_outside(r).sum())
+        return np.clip(r, self.rate_bounds[:, 0], self.rate_bounds[:, 1])
+
+    def _warn_rate(self, rate) -> None:
+        if rate is None or self.rate_bounds is None:
+            return
+        if self.rate_outside(np.reshape(as_real_array("rate", rate), (-1, self.points.shape[1]))).any():
+            warnings.warn(
+                f"rate {np.ravel(rate).tolist()} lies outside the design's rate box "
+                f"{self.rate_bounds.tolist()}: the controller there is an extrapolation and "
+                "the design's guarantee does not hold (simulations clip it: clip_rates)",
+                RateOutsideBoundsWarning,
+                stacklevel=3,
+            )
 
     def _rate(self, rate, count: int) -> np.ndarray | None:
         if rate is None:
@@ -313,7 +530,9 @@ class LPVController:
         return r
 
     def evaluate(self, rho=None, *, clip: bool = False, feedthrough: bool = False, rate=None):
-        """Interpolated (A_k, B_k, C_k[, D_k]) at one point (see :meth:`evaluate_batch`)."""
+        """(A_k, B_k, C_k[, D_k]) at one point (see :meth:`evaluate_batch`); a rate outside
+        the rate box warns (:class:`RateOutsideBoundsWarning`)."""
+        self._warn_rate(rate)
         arr = self._rho(rho)
         if arr.shape[0] != 1:
             raise InputError(f"rho must be one point; got {arr.shape[0]} (use evaluate_batch)")
@@ -323,6 +542,11 @@ class LPVController:
     def statespace(self, rho=None, rate=None, *, clip: bool = False, name: str = "K"):
         """The frozen controller at ρ as a ``control.StateSpace`` (D may be nonzero).
 
+        With a :attr:`formula` (a design by the formulas of a ParametricPlant) the
+        matrices are the closed form at R(ρ), S(ρ) and the plant at ρ; else they are
+        interpolated between the grid points (see :class:`ControllerFormula` for the
+        "lmi" reconstruction and singular plants).
+
         Parameters
         ----------
         rho : array_like, shape (s,), optional
@@ -331,9 +555,11 @@ class LPVController:
             ρ̇ [units of ρ per second] (default zero). A design with a constant Lyapunov
             pair gives a controller that does not depend on ρ̇; a rate-bounded design's
             A_k does (``A_k(ρ) + Σ_i ρ̇_i rate_A_i(ρ)``; see the class notes for how to
-            supply ρ̇ in simulation).
+            supply ρ̇ in simulation). Outside the design's rate box it warns
+            (:class:`RateOutsideBoundsWarning`) and is used as given.
         clip : bool
-            Project ρ onto the hull of the grid instead of raising.
+            Project ρ onto the hull of the grid (the plant's bounds box with a formula)
+            instead of raising.
         name : str
             System name.
 
@@ -361,7 +587,9 @@ class LPVController:
 
         Inputs: the measurements (:attr:`input_names`) followed by the scheduling
         variables (:attr:`names`) and, for a rate-bounded design (:attr:`has_rate_terms`),
-        their rates ``<name>_dot`` (measured, estimated or zero: see the class notes);
+        their rates ``<name>_dot`` (measured, estimated or zero: see the class notes;
+        rates outside the design's rate box are clipped onto it and counted in
+        :attr:`rate_clips`);
         outputs: the controls (:attr:`output_names`); state: x_k. At every instant the
         matrices are interpolated at the current ρ (projected onto the hull of the grid
         when ``clip``), so that ``control.input_output_response`` simulates the
@@ -380,7 +608,7 @@ class LPVController:
         def matrices(u):
             u = np.asarray(u, dtype=float)
             rho = u[ny : ny + s]
-            rate = u[ny + s : ny + 2 * s] if rated else None
+            rate = self.clip_rates(u[ny + s : ny + 2 * s])[0] if rated else None
             return self.evaluate(rho, clip=clip, feedthrough=True, rate=rate)
 
         def update(t, x, u, params):
@@ -545,4 +773,4 @@ def _rate_controller(gp, R, S, gamma, method, solver_options, basis) -> LPVContr
             raise type(exc)(f"plants[{j}]: {exc}") from exc
         mats.append((Ak, Bk, Ck, Dk))
         rate_A.append(np.stack([rate_term(Sj, dR[i], f) for i in range(s)]))
-    return _assemble(gp, mats, gamma, rate_A=np.stack(rate_A))
+    return _assemble(gp, mats, gamma, rate_A=np.stack(rate_A), rate_bounds=basis.rate_bounds)

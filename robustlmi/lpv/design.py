@@ -43,8 +43,10 @@ from ..errors import InputError, SolverError
 from ..problem import InaccurateSolutionWarning, RobustLMI
 from .closedloop import ControllerCheck, verify_controller
 from .conditioning import Conditioning, balancing_transform, state_scaling
+from .continuum import Refinement, design_over_continuum
 from .controller import METHODS, LPVController, synthesize_controller
 from .lyapunov import LyapunovBasis, lyapunov_basis
+from .parametric import ParametricPlant
 from .plant import GriddedPlant, PlantsLike, as_gridded
 from .reconstruction import CouplingFactors, is_regular
 from .synthesis import (
@@ -112,6 +114,9 @@ class HinfsynResult:
         The verification details.
     seconds : dict
         Wall time of each step.
+    refinement : Refinement or None
+        A ParametricPlant's adaptive refinement (``refine=True``): grid growth, γ per
+        round and the continuum certificate.
     """
 
     gamma_min: float | None
@@ -136,6 +141,7 @@ class HinfsynResult:
     check: ControllerCheck | None = None
     seconds: dict = field(default_factory=dict)
     lyapunov: LyapunovBasis | None = None
+    refinement: Refinement | None = None
 
 
 def _representative(R: np.ndarray, S: np.ndarray, basis: LyapunovBasis | None):
@@ -453,6 +459,7 @@ def _controller(gp, cond, R, S, gamma, method, basis=None) -> LPVController:
         input_names=ref.y_names,
         output_names=ref.u_names,
         rate_A=ctrl_c.rate_A,  # A_k is not changed by the control/measurement scaling
+        rate_bounds=ctrl_c.rate_bounds,
     )
 
 
@@ -469,6 +476,13 @@ def hinfsyn(
     method: str = "auto",
     verify_rtol: float = 1e-3,
     solver_options: Mapping | None = None,
+    grid=None,
+    refine: bool = False,
+    eps: float = 0.99,
+    delta: float = 1e-3,
+    max_points: int = 64,
+    rng=None,
+    executor=None,
 ) -> HinfsynResult:
     """Induced-L2 (H∞) synthesis for any plant: min γ, back-off, controller, verification.
 
@@ -518,6 +532,14 @@ def hinfsyn(
     solver_options : mapping, optional
         Clarabel settings of the min-γ SDPs, merged over
         :data:`robustlmi.lpv.DEFAULT_SOLVER_OPTIONS`.
+    grid : array_like, shape (m, s), optional
+        With a :class:`~robustlmi.lpv.ParametricPlant`: the design grid (required).
+    refine, eps, delta, max_points, rng, executor :
+        With a ParametricPlant: adaptive refinement until
+        :func:`robustlmi.lpv.verify_continuum` finds no violation in κ(l, eps, delta)
+        samples, or ``max_points`` (see
+        :func:`robustlmi.lpv.continuum.design_over_continuum`); the controller is
+        evaluated in closed form at any ρ where the reconstruction allows.
 
     Returns
     -------
@@ -544,6 +566,13 @@ def hinfsyn(
     γ needs infinite gain) are approached to the solver's resolution: ``gamma_min`` is
     then slightly above the infimum and the controller at ``backoff · gamma_min`` exists.
     """
+    if isinstance(plants, ParametricPlant):
+        options = {"backoff": backoff, "basis": basis, "rate_bounds": rate_bounds,
+                   "gamma": gamma, "radius": radius, "method": method,
+                   "verify_rtol": verify_rtol, "solver_options": solver_options}
+        return design_over_continuum(hinfsyn, plants, grid, options, refine=refine, eps=eps,
+                                     delta=delta, max_points=max_points, rng=rng,
+                                     executor=executor)
     backoff = positive_float("backoff", backoff)
     if backoff < 1.0:
         raise InputError(f"backoff must be >= 1; got {backoff!r}")

@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from .parametric import ParametricPlant
 from .plant import GeneralizedPlant, GriddedPlant
 
 _S2 = 1.0 / np.sqrt(2.0)
@@ -653,9 +654,13 @@ def rotation_plant(rho: float) -> GeneralizedPlant:
     W_u = I/280) up to the order of the filter states (``sysic`` stacks G, W_n, W_r)
     and their scaling, which depends on the tool's tf → ss realisation (python-control
     0.10 gives W_r B = 10, C = 2 and W_n B = 100, C = -99); the transfer matrices
-    agree.
+    agree. ``rho`` may also be a one-entry array (as :class:`~robustlmi.lpv.ParametricPlant`
+    passes it: :func:`rotation_parametric`).
     """
-    c, s = np.cos(rho), np.sin(rho)
+    r = np.asarray(rho, dtype=float).reshape(-1)
+    if r.size != 1:
+        raise InputError(f"rho must be one number [rad]; got shape {np.shape(rho)}")
+    c, s = np.cos(r[0]), np.sin(r[0])
     A = np.zeros((8, 8))
     A[:4, :4] = [[0.75, 2.0, c, s], [0.0, 0.5, -s, c], [0, 0, -10.0, 0], [0, 0, 0, -10.0]]
     A[4:6, 4:6] = -0.2 * np.eye(2)  # reference filter states
@@ -745,6 +750,11 @@ def rotation_gridded(points=None) -> GriddedPlant:
     pts = np.linspace(-np.pi, np.pi, 7) if points is None else np.asarray(points, float)
     pts = pts.reshape(-1)
     return GriddedPlant(pts.reshape(-1, 1), [rotation_plant(r) for r in pts], names=("rho",))
+
+
+def rotation_parametric() -> ParametricPlant:
+    """The rotation example as a :class:`~robustlmi.lpv.ParametricPlant` on ρ ∈ [-π, π]."""
+    return ParametricPlant(rotation_plant, [(-np.pi, np.pi)], names=("rho",))
 
 
 _RIC = "two-Riccati γ-iteration (Zhou, Doyle & Glover 1996) on the ε-regularised plant, ε = "

@@ -250,6 +250,28 @@ class Interpolator:
         grids = np.meshgrid(*mids, indexing="ij")
         return np.stack([g.ravel() for g in grids], axis=1)
 
+    def edge_midpoints(self) -> np.ndarray:
+        """Midpoint of every edge of the interpolation cells, shape (n_edges, s).
+
+        Edges of the Delaunay simplices (scattered points), or the segments between
+        neighbouring values of one axis at every value of the others (rectangular grid).
+        """
+        if not self.rectangular:
+            d = self.simplices.shape[1]
+            pairs = {tuple(sorted((int(t[a]), int(t[b]))))
+                     for t in self.simplices for a in range(d) for b in range(a + 1, d)}
+            edges = np.array(sorted(pairs))
+            return 0.5 * (self.points[edges[:, 0]] + self.points[edges[:, 1]])
+        out = []
+        for i, axis in enumerate(self.axes):
+            if axis.size < 2:
+                continue
+            axes = list(self.axes)
+            axes[i] = 0.5 * (axis[1:] + axis[:-1])
+            grids = np.meshgrid(*axes, indexing="ij")
+            out.append(np.stack([g.ravel() for g in grids], axis=1))
+        return np.vstack(out) if out else np.empty((0, self.points.shape[1]))
+
     def locate(self, rho: np.ndarray, clip: bool):
         """Weights and hull test for points ``rho`` (Q, s).
 
