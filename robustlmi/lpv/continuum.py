@@ -245,6 +245,8 @@ def _weak_points(ctx: _Context, rb: np.ndarray, executor) -> dict:
     kinds = [np.full(p.shape[0], k) for p, k in zip(pts, ("centre", "edge"), strict=False)]
     rho = np.vstack(pts) if pts else np.empty((0, ctrl.points.shape[1]))
     kind = np.concatenate(kinds) if kinds else np.empty(0, dtype="<U6")
+    _, first = np.unique(np.round(rho, 12), axis=0, return_index=True)  # 1-D: centre = edge
+    rho, kind = rho[np.sort(first)], kind[np.sort(first)]
     inside = ctx.plant.contains(rho) if rho.size else np.zeros(0, dtype=bool)
     rho, kind = rho[inside], kind[inside]
     verts = _vertices(rb)
@@ -415,10 +417,22 @@ def attach_formula(result, plant: ParametricPlant) -> None:
     lyap = result.lyapunov
     if lyap is not None and ctrl.rate_bounds is None and lyap.rate_bounds is not None:
         ctrl.rate_bounds = np.asarray(lyap.rate_bounds, dtype=float)
-    if result.method in FORMULA_METHODS:
-        ctrl.formula = ControllerFormula.from_design(
-            plant, result.R, result.S, result.gamma, result.conditioning, lyap, result.method
-        )
+    if result.method not in FORMULA_METHODS:
+        return
+    formula = ControllerFormula.from_design(
+        plant, result.R, result.S, result.gamma, result.conditioning, lyap, result.method
+    )
+    for j, rho in enumerate(ctrl.points):  # the closed form must reproduce the grid's data
+        exact = formula.matrices(rho)
+        stored = (ctrl.A[j], ctrl.B[j], ctrl.C[j], ctrl.D[j])
+        for a, b in zip(exact, stored, strict=True):
+            if not np.allclose(a, b, rtol=1e-7, atol=1e-7 * max(1.0, np.abs(b).max())):
+                result.message += (
+                    f"; the closed-form controller differs from the gridded one at point {j}: "
+                    "the controller is interpolated between grid points"
+                )
+                return
+    ctrl.formula = formula
 
 
 def _grid(plant: ParametricPlant, grid) -> np.ndarray:
@@ -433,8 +447,10 @@ def _new_points(check: ContinuumCheck, grid: np.ndarray, count: int) -> np.ndarr
     the current grid's spacing, not on the grid."""
     rho = np.vstack([check.samples["rho"], check.points["rho"]])
     score = np.concatenate([_score(check.values), _score(check.points["values"])])
+    lmi = np.concatenate([check.values["synthesis_lmis"], check.points["values"]["synthesis_lmis"]])
     bad = np.concatenate([~check.holds["all"], ~check.points["holds"]["all"]])
-    order = np.flatnonzero(bad)[np.argsort(-score[bad], kind="stable")]
+    idx = np.flatnonzero(bad)
+    order = idx[np.lexsort((-lmi[idx], -score[idx]))]  # ties (unstable loops): worst LMI first
     span = np.ptp(grid, axis=0)
     span = np.where(span > 0, span, 1.0)
     sep = 0.5 / max(1.0, grid.shape[0] ** (1.0 / grid.shape[1]))
@@ -505,7 +521,7 @@ def design_over_continuum(
     gens = spawn_generators(rng, 64)
     rounds: list[RefinementRound] = []
     check = None
-    for l in range(64):  # noqa: E741 - the seed's round index
+    for l in range(64):
         t0 = time.perf_counter()
         gp = plant.grid(points)
         if opts.get("method", "auto") == "auto" and all(

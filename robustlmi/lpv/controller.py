@@ -114,16 +114,18 @@ class ControllerFormula:
         is the SVD factor of the grid averages, as :func:`synthesize_controller` takes it."""
         if not isinstance(plant, ParametricPlant):
             raise InputError(f"plant must be a ParametricPlant; got {type(plant).__name__}")
-        R, S = np.asarray(R, dtype=float), np.asarray(S, dtype=float)
-        if basis is None or basis.is_constant:
-            R = basis.combine(R, 0) if basis is not None and R.ndim == 3 else R
-            S = basis.combine(S, 0) if basis is not None and S.ndim == 3 else S
-            R, S, functions, Rm, Sm = R[None], S[None], (), R, S
+        # The same operations, in the same order, as the gridded controller's
+        # (synthesize_controller in these coordinates): the SVD gives the same M bit for bit.
+        R_c, S_c = conditioning.pair_to_conditioned(np.asarray(R, float), np.asarray(S, float))
+        if basis is not None and not basis.is_constant:
+            functions = basis.functions
+            M = coupling_factors(basis.mean(R_c), basis.mean(S_c)).M
         else:
-            functions, Rm, Sm = basis.functions, basis.mean(R), basis.mean(S)
-        R_c, S_c = conditioning.pair_to_conditioned(R, S)
-        Rm_c, Sm_c = conditioning.pair_to_conditioned(Rm, Sm)
-        M = coupling_factors(Rm_c, Sm_c).M
+            if basis is not None and R_c.ndim == 3:
+                R_c, S_c = basis.combine(R_c, 0), basis.combine(S_c, 0)
+            functions = ()
+            M = coupling_factors(R_c, S_c).M
+            R_c, S_c = R_c[None], S_c[None]
         g = conditioning.gamma_to_conditioned(gamma)
         return cls(plant, R_c, S_c, g, M, conditioning, tuple(functions), method)
 
@@ -135,7 +137,9 @@ class ControllerFormula:
             zero = np.zeros((rho.size, *self.R.shape[1:]))
             return self.R[0], self.S[0], zero, zero
         f = np.array([float(v(rho.copy())) for v, _ in self.functions])
-        g = np.array([np.asarray(d(rho.copy()), dtype=float).reshape(-1) for _, d in self.functions])
+        g = np.array(
+            [np.asarray(d(rho.copy()), dtype=float).reshape(-1) for _, d in self.functions]
+        )
         R = np.einsum("k,kab->ab", f, self.R)
         S = np.einsum("k,kab->ab", f, self.S)
         return R, S, np.einsum("ki,kab->iab", g, self.R), np.einsum("ki,kab->iab", g, self.S)
@@ -285,7 +289,9 @@ class LPVController:
                 raise InputError(f"rate_bounds must be ({s}, 2) rows low <= high; got {rb.shape}")
             self.rate_bounds = rb
         if self.formula is not None and not isinstance(self.formula, ControllerFormula):
-            raise InputError(f"formula must be a ControllerFormula; got {type(self.formula).__name__}")
+            raise InputError(
+                f"formula must be a ControllerFormula; got {type(self.formula).__name__}"
+            )
         self.points, self.A, self.B, self.C, self.D, self.names = pts, A, B, C, D, names
         self.input_names, self.output_names = inputs, outputs
         self._interp = Interpolator(pts, names)
@@ -505,7 +511,9 @@ class LPVController:
     def _warn_rate(self, rate) -> None:
         if rate is None or self.rate_bounds is None:
             return
-        if self.rate_outside(np.reshape(as_real_array("rate", rate), (-1, self.points.shape[1]))).any():
+        r = as_real_array("rate", rate)
+        s = self.points.shape[1]
+        if r.size % s == 0 and self.rate_outside(r.reshape(-1, s)).any():
             warnings.warn(
                 f"rate {np.ravel(rate).tolist()} lies outside the design's rate box "
                 f"{self.rate_bounds.tolist()}: the controller there is an extrapolation and "

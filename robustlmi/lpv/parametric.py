@@ -85,7 +85,9 @@ def _bounds(bounds) -> np.ndarray:
     b = as_real_array("bounds", bounds)
     b = b.reshape(1, 2) if b.shape == (2,) else b
     if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
-        raise InputError(f"bounds must have shape (s, 2), one (low, high) per variable; got {b.shape}")
+        raise InputError(
+            f"bounds must have shape (s, 2), one (low, high) per variable; got {b.shape}"
+        )
     if not np.all(np.isfinite(b)) or np.any(b[:, 0] > b[:, 1]):
         raise InputError(f"bounds must be finite with low <= high per row; got {b.tolist()}")
     return b
@@ -131,7 +133,9 @@ class ParametricPlant:
         b = _bounds(self.bounds)
         names = tuple(str(n) for n in self.names) or tuple(f"rho{i}" for i in range(b.shape[0]))
         if len(names) != b.shape[0]:
-            raise InputError(f"names must have {b.shape[0]} entries (one per bound); got {len(names)}")
+            raise InputError(
+                f"names must have {b.shape[0]} entries (one per bound); got {len(names)}"
+            )
         b.setflags(write=False)
         object.__setattr__(self, "bounds", b)
         object.__setattr__(self, "names", names)
