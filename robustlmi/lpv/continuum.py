@@ -40,7 +40,7 @@ from ..ellipsoid import kappa
 from ..errors import InputError
 from ..parallel import chunk_slices, map_tasks, spawn_generators, worker_count
 from ..probability import ProbabilityResult, clopper_pearson
-from .closedloop import _lmi20, _loop
+from .closedloop import interconnect, lmi20
 from .controller import FORMULA_METHODS, ControllerFormula, LPVController
 from .lyapunov import LyapunovBasis
 from .norms import hinf_norm
@@ -143,13 +143,13 @@ def _closed_loop_value(ctx: _Context, plant_d, rho, rate) -> float:
     fm = ctx.formula
     Ak, Bk, Ck, Dk, rate_A = fm.design_matrices(rho)
     Ak = Ak + np.einsum("i,iab->ab", rate, rate_A)
-    cl = _loop(fm.conditioning.plant(plant_d).matrices(), Ak, Bk, Ck, Dk)
+    cl = interconnect(fm.conditioning.plant(plant_d).matrices(), Ak, Bk, Ck, Dk)
     R, S, dR, dS = fm.pair(rho)
     f = fm.factors(R, S)
     X = -f.N.T @ R @ f.M_inv_T
     P = np.block([[S, f.N], [f.N.T, 0.5 * (X + X.T)]])
     dP = lyapunov_rate(R, S, np.einsum("i,iab->ab", rate, dR), np.einsum("i,iab->ab", rate, dS), f)
-    L = _lmi20(cl, 0.5 * (P + P.T), fm.gamma, with_gamma=True)
+    L = lmi20(cl, 0.5 * (P + P.T), fm.gamma)
     n = P.shape[0]
     L[:n, :n] += dP
     return float(np.linalg.eigvalsh(L)[-1]) / fm.gamma
@@ -161,7 +161,7 @@ def _check_one(ctx: _Context, rho: np.ndarray, rate: np.ndarray, delta: np.ndarr
     d = None if unc.n_delta == 0 else delta
     plant_d = unc.at_zero() if d is None else unc.at(d)
     mats = ctx.controller.evaluate_batch(rho.reshape(1, -1), feedthrough=True)
-    cl = _loop(plant_d.matrices(), *(m[0] for m in mats))
+    cl = interconnect(plant_d.matrices(), *(m[0] for m in mats))
     norm = hinf_norm(cl.A, cl.B, cl.C, cl.D)
     frozen = norm / ctx.gamma - (1.0 + ctx.rtol)
     one = GriddedPlant(rho.reshape(1, -1), [unc])
