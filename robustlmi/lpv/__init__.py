@@ -9,7 +9,8 @@ Modules, in import order (none imports a later one): ``plant`` → ``parametric`
 as functions of ρ) → ``lyapunov`` (basis functions and rate bounds) → ``conditioning`` →
 ``synthesis`` → ``reconstruction`` → ``controller`` → ``closedloop`` → ``analysis``
 (:func:`lpvnorm`) → ``continuum`` (:func:`verify_continuum`, refinement) → ``design``
-(:func:`hinfsyn`); ``norms`` (the independent H∞ norm) depends on nothing here and
+(:func:`hinfsyn`); ``oracle`` (the sampling oracle of (13)-(15) over (ρ, ρ̇, Δ)) after
+``synthesis``; ``norms`` (the independent H∞ norm) depends on nothing here and
 ``example_plants`` (published test plants) on ``plant`` and ``parametric`` only.
 """
 
@@ -38,6 +39,7 @@ from .controller import (
 from .design import HinfsynResult, hinfsyn
 from .lyapunov import LyapunovBasis, lyapunov_basis
 from .norms import hinf_norm
+from .oracle import HinfSamplingOracle
 from .parametric import InterpolationError, ParametricPlant
 from .plant import (
     GeneralizedPlant,
@@ -84,6 +86,7 @@ __all__ = [
     "GeneralizedPlant",
     "GriddedPlant",
     "HinfLMIs",
+    "HinfSamplingOracle",
     "HinfsynResult",
     "InterpolationError",
     "LPVController",

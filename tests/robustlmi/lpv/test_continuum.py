@@ -558,3 +558,71 @@ def test_grid_analysis_lpvnorm_stays():
     assert bounds == sorted(bounds) and bounds[-1] <= fast.gamma * (1 + 1e-4)
     assert 0.003 < bounds[0] < 0.03
     print("Grid_Analysis:", fast.gamma, bounds)
+
+
+# --------------------------------------------------------------------- the sampling oracle
+def one_vertex_basis(rho, rate):
+    """The basis at one ρ with the single rate ρ̇ (what robust_hinf_problem takes)."""
+    f = np.array([[v(rho) for v, _ in BASIS]])
+    g = np.array([[d(rho) for _, d in BASIS]])
+    return rl.lpv.LyapunovBasis(f, g, np.array([[rate[0], rate[0]]]), tuple(BASIS))
+
+
+def uncertain_turned(rho) -> UncertainPlant:
+    T = rotation(float(rho[0]))
+    return UncertainPlant(turned(rho), [{"A": T @ np.diag([0.3, 0.0]) @ T.T}])
+
+
+def test_oracle_equals_the_compiled_affine_lmi():
+    """At one ρ and one ρ̇ both apply: the oracle's coefficients give the compiled
+    AffineLMI's block maxima at every Δ and x (random symmetric pairs)."""
+    plant = ParametricPlant(uncertain_turned, [(0.0, 0.6)])
+    oracle = rl.lpv.HinfSamplingOracle(plant, 1.7, basis=BASIS, rate_bounds=RATES)
+    assert oracle.n == 3 * 2 * 3
+    rng = np.random.default_rng(8)
+    for rho, rate in ((0.13, 1.4), (0.5, -0.3)):
+        one = plant.grid([[rho]])
+        rob = rl.lpv.robust_hinf_problem(one, 1.7, rl.Uniform(-1, 1),
+                                         basis=one_vertex_basis([rho], [rate]))
+        aff = rob.problem.compile()
+        deltas = rng.uniform(-1, 1, (5, 1))
+        samples = np.hstack([np.full((5, 1), rho), np.full((5, 1), rate), deltas])
+        for _ in range(3):
+            R = rng.standard_normal((3, 2, 2))
+            S = rng.standard_normal((3, 2, 2))
+            R, S = R + np.swapaxes(R, 1, 2), S + np.swapaxes(S, 1, 2)
+            x = oracle.pack(R, S)
+            assert np.allclose(np.stack(oracle.unpack(x)), np.stack([R, S]))
+            want = aff.block_max_eigenvalues(rob.x0((R, S)), deltas)
+            got = oracle.block_max_eigenvalues(x, samples)
+            assert np.allclose(got, np.reshape(want, got.shape), rtol=1e-9, atol=1e-9)
+
+
+def test_oracle_subgradient_is_the_derivative_of_the_largest_eigenvalue():
+    oracle = rl.lpv.HinfSamplingOracle(TURNED, 1.5, basis=BASIS, rate_bounds=RATES)
+    rng = np.random.default_rng(1)
+    sample = oracle.sample(1, rng)[0]
+    x = rng.standard_normal(oracle.n)
+    lam, g = oracle.subgradient(x, sample)
+    assert lam == pytest.approx(oracle.block_max_eigenvalues(x, sample[None]).max())
+    d = rng.standard_normal(oracle.n)
+    h = 1e-6
+    up = oracle.block_max_eigenvalues(x + h * d, sample[None]).max()
+    dn = oracle.block_max_eigenvalues(x - h * d, sample[None]).max()
+    assert g @ d == pytest.approx((up - dn) / (2 * h), rel=1e-5, abs=1e-7)
+
+
+def test_oracle_probability_agrees_with_verify_continuum(rated_coarse):
+    """The 4-point rate-bounded design: the oracle's sample test of (13)-(15) is
+    verify_continuum's synthesis_lmis check, sample by sample."""
+    res = rated_coarse
+    chk = verify_continuum(res, TURNED, 60, rng=4)
+    samples = np.hstack([chk.samples["rho"], chk.samples["rate"]])
+    oracle = rl.lpv.HinfSamplingOracle(TURNED, res.gamma, basis=BASIS, rate_bounds=RATES)
+    x = oracle.pack(res.R, res.S)
+    flags = oracle.feasible(x, samples)
+    assert np.array_equal(flags, chk.holds["synthesis_lmis"])
+    assert 0 < flags.sum() < flags.size
+    prob = oracle.probability(x, 60, samples=samples)
+    assert prob.p == chk.probability["synthesis_lmis"].p
+    assert (prob.low, prob.high) == rl.clopper_pearson(int(flags.sum()), 60)
