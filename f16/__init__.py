@@ -5,6 +5,7 @@ linearisation (:func:`linearize`), the uncertain quantities (:data:`UNCERTAIN_CO
 :data:`COEFFICIENT_TABLE`), the uncertain LPV model (:func:`lpv_model`, :class:`LPVModel`,
 :class:`NonAffineTerm`, :func:`trim_table`), the weighted model-following generalized plant
 (:func:`generalized_plant`, :func:`weighted_lpv_plant`, :func:`weighted_affine_plant`,
+:func:`parametric_model` (the weighted plant at any (V, α), a ParametricPlant),
 :func:`weighted_nonaffine_terms`, :func:`uncertain_matrix`,
 :class:`Weights`, :func:`ideal_model`) and Figure 1 (:func:`plot_frequency_responses`).
 """
@@ -38,6 +39,7 @@ from .control import (
     Weights,
     generalized_plant,
     ideal_model,
+    parametric_model,
     uncertain_matrix,
     weighted_affine_plant,
     weighted_lpv_plant,
@@ -86,6 +88,7 @@ __all__ = [
     "ideal_model",
     "linearize",
     "lpv_model",
+    "parametric_model",
     "plot_doublet_responses",
     "plot_frequency_responses",
     "reproduce",

@@ -2,8 +2,9 @@
 
 :mod:`~f16.control.interconnection` builds the weighted generalized plant of the paper's
 Figure 3 from the aircraft's LPV model; :mod:`~f16.control.command` is the flight-path
-doublet and its ideal response; :mod:`~f16.control.settings` holds the margins and solver
-tolerances of the synthesis SDPs that both pipelines share. Imports only ``f16.aircraft``.
+doublet and its ideal response; :mod:`~f16.control.parametric` the weighted plant at any
+(V, α) of the envelope (:func:`parametric_model`); :mod:`~f16.control.settings` holds the
+margins and solver tolerances of the synthesis SDPs that both pipelines share. Imports only ``f16.aircraft``.
 """
 
 from .command import Doublet, ideal_response
@@ -16,10 +17,21 @@ from .interconnection import (
     weighted_lpv_plant,
     weighted_nonaffine_terms,
 )
+from .parametric import parametric_model
 from .settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS, VERTEX_SOLVER_OPTIONS
 
 __all__ = [
-    "NOMINAL_MARGIN", "NOMINAL_SOLVER_OPTIONS", "VERTEX_SOLVER_OPTIONS", "Doublet", "Weights",
-    "generalized_plant", "ideal_model", "ideal_response", "uncertain_matrix",
-    "weighted_affine_plant", "weighted_lpv_plant", "weighted_nonaffine_terms",
+    "NOMINAL_MARGIN",
+    "NOMINAL_SOLVER_OPTIONS",
+    "VERTEX_SOLVER_OPTIONS",
+    "Doublet",
+    "Weights",
+    "generalized_plant",
+    "ideal_model",
+    "ideal_response",
+    "parametric_model",
+    "uncertain_matrix",
+    "weighted_affine_plant",
+    "weighted_lpv_plant",
+    "weighted_nonaffine_terms",
 ]
