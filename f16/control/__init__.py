@@ -4,7 +4,8 @@
 Figure 3 from the aircraft's LPV model; :mod:`~f16.control.command` is the flight-path
 doublet and its ideal response; :mod:`~f16.control.parametric` the weighted plant at any
 (V, α) of the envelope (:func:`parametric_model`); :mod:`~f16.control.settings` holds the
-margins and solver tolerances of the synthesis SDPs that both pipelines share. Imports only ``f16.aircraft``.
+margins and solver tolerances of the synthesis SDPs that both pipelines share. Imports only
+``f16.aircraft`` (and ``robustlmi``).
 """
 
 from .command import Doublet, ideal_response
