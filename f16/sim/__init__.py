@@ -1,10 +1,10 @@
 """Simulation: the gain-scheduled nonlinear closed loop and its doublet metrics.
 
-:mod:`~f16.sim.closedloop` (the compiled closed-loop right-hand side),
-:mod:`~f16.sim.imex` (the IMEX Runge-Kutta integrator), :mod:`~f16.sim.simulate`
-(:func:`~f16.sim.simulate.simulate` and ``simulate_controllers``: batched doublet campaigns),
-:mod:`~f16.sim.metrics` (per-sample metrics and their summaries, the scheduling rates flown)
-and :mod:`~f16.sim.plots` (the doublet responses, the paper's Figure 2). Imports
+`f16.sim.closedloop` (the compiled closed-loop right-hand side),
+`f16.sim.imex` (the IMEX Runge-Kutta integrator), `f16.sim.simulate`
+(`f16.sim.simulate.simulate` and ``simulate_controllers``: batched doublet campaigns),
+`f16.sim.metrics` (per-sample metrics and their summaries, the scheduling rates flown)
+and `f16.sim.plots` (the doublet responses, the paper's Figure 2). Imports
 ``f16.control`` and ``f16.aircraft``.
 """
 
