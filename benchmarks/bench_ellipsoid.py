@@ -31,8 +31,8 @@ Part 4 — the F-16 itself, built as ``f16-robust reproduce`` does (``f16.lpv_mo
 γ = 60/48.47·γ*, ball of radius 30 around the nominal solution, ε = 0.9, δ = 0.1, μ = 52.832):
 central against deep cuts over several seeds (iterations, updates, time, and the probability
 of feasibility of each solution on 10,000 common samples), and the Monte Carlo of the closed
-loop LMI (20) at the nominal controller (``rl.lpv.probability_lmi20``'s problem) against a loop
-of ``eigvalsh``.
+loop LMI (20) at the nominal controller (``rl.lpv.closed_loop_lmi_probability``'s problem)
+against a loop of ``eigvalsh``.
 
 Timings interleave the implementations round by round and keep the best of the repeats: on a
 shared machine the minimum is the least disturbed by other processes.  Run
@@ -298,7 +298,7 @@ def bench_f16(seeds: int, mc_samples: int, repeats: int) -> dict:
     from f16.control.interconnection import weighted_lpv_plant
     from f16.control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
     from f16.paper.config import ReproduceConfig
-    from robustlmi.lpv.closedloop import lmi20_problem
+    from robustlmi.lpv.closedloop import closed_loop_lmi_problem
 
     cfg = ReproduceConfig()
     gp = weighted_lpv_plant(lpv_model())
@@ -321,7 +321,7 @@ def bench_f16(seeds: int, mc_samples: int, repeats: int) -> dict:
                          "seconds": res.elapsed, "eigenpairs": res.eigenpairs,
                          "p": prob.p, "low": prob.low, "n": prob.n})
     ctrl = rl.lpv.synthesize_controller(gp, nominal.R, nominal.S, gamma)
-    p20 = lmi20_problem(gp, ctrl, nominal.R, nominal.S, uniform, gamma).compile()
+    p20 = closed_loop_lmi_problem(gp, ctrl, nominal.R, nominal.S, uniform, gamma).compile()
     samples = p20.uncertainty.sample(mc_samples, np.random.default_rng(7))
     t = {"library": np.inf, "eigvalsh": np.inf}
     for _ in range(repeats):

@@ -1,12 +1,14 @@
-"""Nonlinear longitudinal F-16 model and the paper reproduction (section IV).
+"""Nonlinear longitudinal F-16, its uncertain LPV model, the paper's reproduction (section IV)
+and the many-coefficient study, in rooms (docs/layout.md): `f16.aircraft`, `f16.control`,
+`f16.sim`, `f16.paper`, `f16.study` and the run driver `f16.driver`.
 
-Public names: the batched dynamics (`state_derivative`), trim (`trim`),
-linearisation (`linearize`), the uncertain quantities (`UNCERTAIN_COEFFICIENTS`,
-`COEFFICIENT_TABLE`), the uncertain LPV model (`lpv_model`, `LPVModel`,
-`NonAffineTerm`, `trim_table`), the weighted model-following generalized plant
-(`generalized_plant`, `weighted_lpv_plant`, `weighted_affine_plant`,
-`weighted_nonaffine_terms`, `uncertain_matrix`,
-`Weights`, `ideal_model`) and Figure 1 (`plot_frequency_responses`).
+Public names: the batched dynamics (`state_derivative`), trim (`trim`), linearisation
+(`linearize`), the uncertain quantities (`UNCERTAIN_COEFFICIENTS`, `COEFFICIENT_TABLE`), the
+uncertain LPV model (`lpv_model`, `LPVModel`, `ModelNonAffineTerm`, old name `NonAffineTerm`,
+`trim_table`), the weighted model-following generalized plant (`generalized_plant`,
+`weighted_lpv_plant`, `weighted_affine_plant`, `weighted_nonaffine_terms`, `uncertain_matrix`,
+`Weights`, `ideal_model`), the simulation (`simulate`, `Doublet`,
+`doublet_metrics`), the reproduction (`reproduce`) and Figure 1 (`plot_frequency_responses`).
 """
 
 from .aircraft import (
@@ -22,6 +24,7 @@ from .aircraft import (
     InverseFactor,
     Linearization,
     LPVModel,
+    ModelNonAffineTerm,
     NonAffineTerm,
     TrimError,
     TrimResult,
@@ -71,6 +74,7 @@ __all__ = [
     "LPVModel",
     "Linearization",
     "MetricSummary",
+    "ModelNonAffineTerm",
     "NonAffineTerm",
     "ReproduceConfig",
     "SimulationResult",

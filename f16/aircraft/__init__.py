@@ -18,6 +18,7 @@ from .lpv_model import (
     XCG_STUDY,
     InverseFactor,
     LPVModel,
+    ModelNonAffineTerm,
     NonAffineTerm,
     TrimRow,
     lpv_model,
@@ -29,7 +30,7 @@ from .uncertainty import COEFFICIENT_TABLE, UNCERTAIN_COEFFICIENTS, UncertainCoe
 __all__ = [
     "COEFFICIENTS", "COEFFICIENT_TABLE", "DESIGN_POINT", "DESIGN_POINTS", "INPUT_NAMES",
     "MODELS", "STATE_NAMES", "UNCERTAIN_COEFFICIENTS", "XCG_STUDY", "InverseFactor",
-    "LPVModel", "Linearization", "NonAffineTerm", "TrimError", "TrimResult", "TrimRow",
-    "UncertainCoefficient", "coefficients", "linearize", "lpv_model", "state_derivative",
-    "trim", "trim_table",
+    "LPVModel", "Linearization", "ModelNonAffineTerm", "NonAffineTerm", "TrimError",
+    "TrimResult", "TrimRow", "UncertainCoefficient", "coefficients", "linearize", "lpv_model",
+    "state_derivative", "trim", "trim_table",
 ]

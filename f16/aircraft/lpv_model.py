@@ -158,8 +158,13 @@ class InverseFactor:
 
 
 @dataclass(frozen=True)
-class NonAffineTerm:
-    """One non-affine part ``φ(δ) N`` of ``A_f(δ)`` and ``B_f(δ)`` over the grid.
+class ModelNonAffineTerm:
+    """One non-affine part ``φ(δ) N`` of the aircraft's ``A_f(δ)`` and ``B_f(δ)`` over the grid.
+
+    Not `robustlmi.lpv.NonAffineTerm`, which holds one term of a generalized plant's
+    matrices at one grid point: `f16.control.interconnection.weighted_nonaffine_terms` turns
+    each of these into those. ``f16.NonAffineTerm`` is this class's old name, kept as an
+    alias.
 
     Attributes
     ----------
@@ -180,6 +185,10 @@ class NonAffineTerm:
     A: np.ndarray
     B: np.ndarray
     bounds: tuple[float, float]
+
+
+NonAffineTerm = ModelNonAffineTerm
+"""Old name of `ModelNonAffineTerm` (kept: ``f16.NonAffineTerm``)."""
 
 
 @dataclass(frozen=True)
@@ -218,7 +227,7 @@ class LPVModel:
         Affine coefficient of δ_k in A_f (zero for ``mass`` and ``Iyy``).
     B_delta : ndarray (p, m, 5, 2)
         Affine coefficient of δ_k in B_f (its throttle column is zero).
-    nonaffine : tuple of NonAffineTerm
+    nonaffine : tuple of ModelNonAffineTerm
         The terms that ``mass`` and ``Iyy`` add (empty when neither is uncertain).
     A_force, B_force : ndarray (m, 5, 5), (m, 5, 2)
         The parts of A0 and B0 proportional to 1/m (rows V', α'), which ``mass`` scales.
@@ -237,7 +246,7 @@ class LPVModel:
     bounds: tuple[float, ...]
     A_delta: np.ndarray
     B_delta: np.ndarray
-    nonaffine: tuple[NonAffineTerm, ...]
+    nonaffine: tuple[ModelNonAffineTerm, ...]
     A_force: np.ndarray
     B_force: np.ndarray
 
@@ -421,7 +430,7 @@ def _check_bounds(names: tuple[str, ...], bounds) -> tuple[float, ...]:
     return tuple(out)
 
 
-def _nonaffine_terms(names, bounds, A0, B0, parts) -> tuple[NonAffineTerm, ...]:
+def _nonaffine_terms(names, bounds, A0, B0, parts) -> tuple[ModelNonAffineTerm, ...]:
     """The terms φ N that ``Iyy`` (row q') and ``mass`` (force rows V', α') add."""
     A_k = np.stack([u.A for u in parts], axis=1)  # (p, m, 5, 5)
     B_k = np.stack([u.B for u in parts], axis=1)
@@ -439,7 +448,7 @@ def _nonaffine_terms(names, bounds, A0, B0, parts) -> tuple[NonAffineTerm, ...]:
             NA = np.stack([u.A_force for u in parts])
             NB = np.stack([u.B_force for u in parts])
         fn = InverseFactor(i, bounds[i])
-        terms.append(NonAffineTerm(f"1/(1+Δ_{name}) - 1", fn, NA, NB, fn.range))
+        terms.append(ModelNonAffineTerm(f"1/(1+Δ_{name}) - 1", fn, NA, NB, fn.range))
         for k, other in enumerate(names):
             if other in NONAFFINE:
                 continue
@@ -449,7 +458,7 @@ def _nonaffine_terms(names, bounds, A0, B0, parts) -> tuple[NonAffineTerm, ...]:
                 continue
             fn = InverseFactor(i, bounds[i], times=k)
             terms.append(
-                NonAffineTerm(f"δ_{other} (1/(1+Δ_{name}) - 1)", fn, NA, NB, fn.range)
+                ModelNonAffineTerm(f"δ_{other} (1/(1+Δ_{name}) - 1)", fn, NA, NB, fn.range)
             )
     return tuple(terms)
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .p20 import P20Settings
+from .p20 import ClosedLoopLMISettings
 
 PAPER = {
     "gamma_nominal": 48.47,
@@ -28,7 +28,7 @@ PAPER = {
 """The numbers of the paper's section IV."""
 
 
-P20_QUICK = P20Settings(n_samples=500, segment=(0.0, 0.1, 0.5, 1.0), margins=(1e-6,),
+P20_QUICK = ClosedLoopLMISettings(n_samples=500, segment=(0.0, 0.1, 0.5, 1.0), margins=(1e-6,),
                         lmi_gamma_factors=())
 """The P(20) investigation's settings in a ``--quick`` run (the defaults otherwise)."""
 

@@ -7,8 +7,8 @@ fixed controller and P, (20) at grid point j is ``F0_j + Δ·E_j`` with one unce
 ``μ_min ≤ … ≤ μ_max`` the eigenvalues of ``(−F0_j)^{-1/2} E_j (−F0_j)^{-1/2}``, (20) holds
 exactly for ``1/μ_min < Δ < 1/μ_max`` (computed as the roots of the convex λ_max(F0 + ΔE),
 which keeps the digits the pencil loses when the controller state is badly scaled).
-`p20_investigation` reports this exact P(20) beside the Monte Carlo one of
-`robustlmi.lpv.probability_lmi20`, and measures
+`closed_loop_lmi_investigation` reports this exact P(20) beside the Monte Carlo one of
+`robustlmi.lpv.closed_loop_lmi_probability`, and measures
 
 * how far inside the robust set of (13)-(15) each answer lies (λ̄ on a sample and at the
   vertices Δ = ±1, block by block, and the coupling spectrum eig(RS) − 1);
@@ -42,8 +42,8 @@ from robustlmi.lpv import (
     GriddedPlant,
     LPVController,
     RobustHinfProblem,
+    closed_loop_lmi_problem,
     controller_matrices,
-    lmi20_problem,
     lyapunov_matrix,
     robust_hinf_problem,
     synthesize_controller,
@@ -62,8 +62,10 @@ reproduction's nominal stage)."""
 
 
 @dataclass(frozen=True)
-class P20Settings:
-    """Sample sizes and grids of `p20_investigation` (the defaults fit in ~15 s).
+class ClosedLoopLMISettings:
+    """Sample sizes and grids of `closed_loop_lmi_investigation` (the defaults fit in ~15 s).
+
+    Old name: ``P20Settings`` (after the paper's equation (20), the closed-loop LMI).
 
     Attributes
     ----------
@@ -102,9 +104,10 @@ class P20Settings:
 
 
 # --------------------------------------------------------------------- P(20), two ways
-def lmi20_interval(gp: GriddedPlant, controller: LPVController, R, S, gamma: float
+def closed_loop_lmi_interval(gp: GriddedPlant, controller: LPVController, R, S, gamma: float
                    ) -> dict[str, Any]:
-    """The exact set of Δ ∈ [−1, 1] where (20) holds, per grid point (one uncertain scalar).
+    """The exact set of Δ ∈ [−1, 1] where the closed-loop LMI (20) holds, per grid point (one
+    uncertain scalar). Old name: ``lmi20_interval``.
 
     Returns a dict with ``low``, ``high`` (shape (m,): the interval at each grid point,
     clipped to [−1, 1]; low = high = 0 where (20) fails at Δ = 0 already), ``mu_min``,
@@ -112,12 +115,13 @@ def lmi20_interval(gp: GriddedPlant, controller: LPVController, R, S, gamma: flo
     (20) holds at every point: the length of the intersection over 2).
     """
     if gp.n_delta != 1:
-        raise rl.InputError(f"lmi20_interval needs one uncertain scalar; got {gp.n_delta}")
-    return _intervals(lmi20_problem(gp, controller, R, S, UNIFORM, gamma).compile())
+        raise rl.InputError("closed_loop_lmi_interval needs one uncertain scalar; got "
+                            f"{gp.n_delta}")
+    return _intervals(closed_loop_lmi_problem(gp, controller, R, S, UNIFORM, gamma).compile())
 
 
 def _intervals(aff: rl.AffineLMI) -> dict[str, Any]:
-    """`lmi20_interval` from the compiled (20): block j is F0_j + Δ·E_j."""
+    """`closed_loop_lmi_interval` from the compiled (20): block j is F0_j + Δ·E_j."""
     low, high, mu_min, mu_max = [], [], [], []
     for c in aff.coeffs:
         F0, E = c[0, 0], c[1, 0]
@@ -226,8 +230,8 @@ def _closed_loop_row(gp, layout: _Layout, x, gamma_c: float, samples, factors=No
     if callable(factors):
         factors = factors(R, S)
     ctrl = _controller(gp, R, S, gamma_c, factors)
-    aff20 = lmi20_problem(gp, ctrl, R, S, UNIFORM, gamma_c).compile()
-    # the same Monte Carlo as robustlmi.lpv.probability_lmi20, on the already compiled (20)
+    aff20 = closed_loop_lmi_problem(gp, ctrl, R, S, UNIFORM, gamma_c).compile()
+    # the Monte Carlo of robustlmi.lpv.closed_loop_lmi_probability, on the compiled (20)
     mc = rl.probability_of_feasibility(aff20, np.empty(0), 0, samples=samples)
     exact = _intervals(aff20)
     coupling = np.sort(np.linalg.eigvals(R @ S).real) - 1.0
@@ -286,12 +290,15 @@ def _ellipsoid_row(gp, layout: _Layout, problem: rl.AffineLMI, x0, gamma_c: floa
 
 
 # ------------------------------------------------------------------------- the stage
-def p20_investigation(gp: GriddedPlant, *, gamma: float, x_nominal, x_ellipsoid,
+def closed_loop_lmi_investigation(gp: GriddedPlant, *, gamma: float, x_nominal, x_ellipsoid,
                       x_vertex=None, config, ellipsoid_summary: Mapping | None = None,
-                      settings: P20Settings | None = None,
+                      settings: ClosedLoopLMISettings | None = None,
                       problem: RobustHinfProblem | None = None, progress: bool = False
                       ) -> dict:
     """Measure why P(20) of the ellipsoid's answer is low, and what raises it.
+
+    P(20) is the probability that the closed-loop LMI (20) holds. Old name:
+    ``p20_investigation``.
 
     Parameters
     ----------
@@ -310,8 +317,8 @@ def p20_investigation(gp: GriddedPlant, *, gamma: float, x_nominal, x_ellipsoid,
     ellipsoid_summary : mapping, optional
         ``status``, ``iterations``, ``updates``, ``elapsed`` of the run that gave
         ``x_ellipsoid`` (the τ = 0 row of the margin table; omitted without it).
-    settings : P20Settings, optional
-        Sample sizes and grids (default: `P20Settings`).
+    settings : ClosedLoopLMISettings, optional
+        Sample sizes and grids (default: `ClosedLoopLMISettings`).
     problem : RobustHinfProblem, optional
         The robust problem at ``gamma`` (built when not given; never modified).
     progress : bool
@@ -330,7 +337,8 @@ def p20_investigation(gp: GriddedPlant, *, gamma: float, x_nominal, x_ellipsoid,
     # small matrices only: BLAS threads would just contend for the cores (see docs/benchmarks)
     with threadpool_limits(limits=1):
         return _investigate(gp, float(gamma), x_nominal, x_ellipsoid, x_vertex, config,
-                            ellipsoid_summary, settings or P20Settings(), problem, progress)
+                            ellipsoid_summary, settings or ClosedLoopLMISettings(), problem,
+                            progress)
 
 
 # C901: every measurement of the investigation in sequence, to be split
@@ -496,7 +504,8 @@ def _gain_range(row: dict, key: str) -> str:
 
 
 def render_markdown(result: dict) -> str:
-    """A report section (markdown) with the tables and findings of `p20_investigation`."""
+    """A report section (markdown): the tables and findings of
+    `closed_loop_lmi_investigation`."""
     s, ans = result["settings"], result["answers"]
     lines = [
         "## P(20): why the ellipsoid's answer scores low, and the levers",
@@ -685,3 +694,9 @@ def findings(result: dict) -> list[str]:
             + " (on the coupling boundary of (15)), and Algorithm 1 stops at the first "
             "probabilistic solution it meets on its way in from there.")
     return out
+
+
+# The names by the paper's equation number, kept as aliases.
+P20Settings = ClosedLoopLMISettings
+lmi20_interval = closed_loop_lmi_interval
+p20_investigation = closed_loop_lmi_investigation

@@ -21,7 +21,7 @@
 7. ``closed_loop`` — controllers (16)-(18) of every design, the probability of (20) and the
    frozen-Δ closed-loop H∞ norms.
 8. ``p20`` — why P(20) of the ellipsoid's answer is low, and what raises it
-   (`f16.paper.p20.p20_investigation`).
+   (`f16.paper.p20.closed_loop_lmi_investigation`).
 9. ``simulation`` — nonlinear doublet campaign for every controller, in one batch; draws
    Figure 2.
 10. ``figures`` (not stored) — Figure 1 and the ellipsoid history.
@@ -47,7 +47,7 @@ import robustlmi as rl
 from ..control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS, VERTEX_SOLVER_OPTIONS
 from ..driver import Context, run_command
 from .config import P20_QUICK, PAPER, STAGE_FORMAT, ReproduceConfig
-from .p20 import p20_investigation
+from .p20 import closed_loop_lmi_investigation
 from .rate_bounded import rate_bounded_stage, report_entry, stage_status
 from .report import compose_notes, render_markdown
 from .stages import (
@@ -136,7 +136,7 @@ def run_stages(ctx: Context) -> dict:
     if "x" in vertex:
         designs["vertex"] = (*rob.unpack(vertex["x"]), gamma_used)
     closed = ctx.cached("closed_loop", lambda: closed_loop_stage(ctx, gp, designs))
-    p20 = ctx.cached("p20", lambda: p20_investigation(
+    p20 = ctx.cached("p20", lambda: closed_loop_lmi_investigation(
         gp, gamma=gamma_used, x_nominal=x_nominal, x_ellipsoid=robust.x,
         x_vertex=vertex.get("x"), config=cfg, ellipsoid_summary=ell["result"],
         problem=rob, progress=ctx.progress, settings=P20_QUICK if cfg.quick else None))

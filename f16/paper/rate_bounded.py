@@ -302,13 +302,13 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     uniform = rl.Uniform(-1.0, 1.0)
     cl_samples = uniform.sample(cfg.n_mc, cfg.rng("closed_loop")).reshape(cfg.n_mc, -1)
-    lmi20 = rl.lpv.lmi20_problem(gp, ctrl, R, S, uniform, gamma, basis=lyap)
+    cl_lmi = rl.lpv.closed_loop_lmi_problem(gp, ctrl, R, S, uniform, gamma, basis=lyap)
     # the controller's own check: (20) at Δ = 0 in every block (its LMIs were solved there)
-    at_zero = lmi20.compile().block_max_eigenvalues(np.empty(0), np.zeros((1, gp.n_delta)))
+    at_zero = cl_lmi.compile().block_max_eigenvalues(np.empty(0), np.zeros((1, gp.n_delta)))
     out["p20_at_zero_max_eigenvalue"] = float(np.max(at_zero))
-    out["p20"] = rl.probability_of_feasibility(lmi20, np.empty(0), None, samples=cl_samples,
+    out["p20"] = rl.probability_of_feasibility(cl_lmi, np.empty(0), None, samples=cl_samples,
                                                executor=ctx.executor).as_dict()
-    out["p20_blocks"] = len(lmi20.blocks)
+    out["p20_blocks"] = len(cl_lmi.blocks)
     out["pole_max"] = ctrl.pole_magnitude_max()
     # 4. frozen loops (ρ̇ = 0) at Δ = −1, 0, 1 by independent H∞ norms
 

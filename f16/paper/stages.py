@@ -259,7 +259,7 @@ def closed_loop_stage(ctx: Context, gp, designs: dict[str, tuple]) -> dict:
         for name, (R, S, gamma) in designs.items():
             bar.set_postfix_str(name)
             ctrl = rl.lpv.synthesize_controller(gp, R, S, gamma)
-            prob = rl.lpv.probability_lmi20(gp, ctrl, R, S, uniform, len(samples),
+            prob = rl.lpv.closed_loop_lmi_probability(gp, ctrl, R, S, uniform, len(samples),
                                             samples=samples, gamma=gamma,
                                             executor=ctx.executor)
             bar.update()

@@ -265,8 +265,10 @@ def verify_controller(
     )
 
 
-def lmi20(cl, P, gamma: float) -> np.ndarray:
-    """The matrix of LMI (20) for closed loop ``cl`` (anything with A, B, C, D), P and γ."""
+def closed_loop_lmi(cl, P, gamma: float) -> np.ndarray:
+    """The closed-loop bounded-real LMI, the paper's (20), for closed loop ``cl`` (anything
+    with A, B, C, D), the Lyapunov matrix P and γ: ``[[AᵀP + PA, PB, Cᵀ], [BᵀP, −γI, Dᵀ],
+    [C, D, −γI]]`` (negative definite when P certifies ‖T_ed‖∞ < γ). Old name: ``lmi20``."""
     gamma = positive_float("gamma", gamma)
     A = np.atleast_2d(np.asarray(cl.A, dtype=float))
     n = A.shape[0]
@@ -401,10 +403,12 @@ def _check_inputs(plants, controller: LPVController, R, S, gamma):
     return gp, P, gamma
 
 
-def check_lmi20(
+def check_closed_loop_lmi(
     plants, controller: LPVController, R, S, gamma: float | None = None, deltas=None
 ) -> ClosedLoopCheck:
-    """Evaluate (20) at each Δ in ``deltas`` and every grid point, batched.
+    """Evaluate the closed-loop LMI (20) at each Δ in ``deltas`` and every grid point, batched.
+
+    Old name: ``check_lmi20``.
 
     Parameters
     ----------
@@ -441,7 +445,8 @@ def check_lmi20(
 
 def _lmi20_blocks(gp: GriddedPlant, controller: LPVController, R, S, gamma, basis):
     """``(name, plant, F0, F_k)`` of (20) at every grid point (with a parameter-dependent
-    pair: every grid point and rate vertex), checked inputs; γ resolved as in check_lmi20."""
+    pair: every grid point and rate vertex), checked inputs; γ resolved as in
+    check_closed_loop_lmi."""
     if basis is None:
         gp, P, gamma = _check_inputs(gp, controller, R, S, gamma)
         for j, plant in enumerate(gp.plants):
@@ -483,7 +488,7 @@ def _lmi20_blocks(gp: GriddedPlant, controller: LPVController, R, S, gamma, basi
             yield f"(20) at point {j}, rate vertex ({rate})", plant, F0, Fk
 
 
-def lmi20_problem(
+def closed_loop_lmi_problem(
     plants,
     controller: LPVController,
     R,
@@ -493,7 +498,8 @@ def lmi20_problem(
     *,
     basis: LyapunovBasis | None = None,
 ) -> RobustLMI:
-    """(20) at every grid point as a `RobustLMI` with no decision variables.
+    """The closed-loop LMI (20) at every grid point as a `RobustLMI` with no decision
+    variables (old name: ``lmi20_problem``).
 
     Its blocks are constant matrices plus Δ-multiples, so that
     ``rl.probability_of_feasibility(problem, np.empty(0), n)`` estimates the
@@ -509,7 +515,7 @@ def lmi20_problem(
     """
     gp = as_gridded(plants)
     if gp.n_delta == 0:
-        raise InputError("the plants have no uncertain scalars; use check_lmi20 instead")
+        raise InputError("the plants have no uncertain scalars; use check_closed_loop_lmi instead")
     if not isinstance(uncertainty, Distribution):
         raise InputError(
             f"uncertainty must be a Distribution of Δ; got {type(uncertainty).__name__}"
@@ -537,7 +543,7 @@ def lmi20_problem(
     return RobustLMI(blocks, mapping, names=names)
 
 
-def probability_lmi20(
+def closed_loop_lmi_probability(
     plants,
     controller: LPVController,
     R,
@@ -551,12 +557,13 @@ def probability_lmi20(
     executor=None,
     basis: LyapunovBasis | None = None,
 ) -> ProbabilityResult:
-    """Monte Carlo probability over Δ that (20) holds at every grid point.
+    """Monte Carlo probability over Δ that the closed-loop LMI (20) holds at every grid point
+    (old name: ``probability_lmi20``).
 
     Parameters
     ----------
     plants, controller, R, S, gamma
-        As in `check_lmi20`.
+        As in `check_closed_loop_lmi`.
     uncertainty : Distribution
         Distribution of Δ (shape (p,), e.g. ``rl.Uniform(-1, 1)``).
     n_samples : int
@@ -570,14 +577,21 @@ def probability_lmi20(
         `robustlmi.probability_of_feasibility`); the result does not depend on it.
     basis : LyapunovBasis, optional
         A parameter-dependent pair (R, S the coefficients): (20) with the design's own P(ρ)
-        at every grid point and rate vertex (see `lmi20_problem`).
+        at every grid point and rate vertex (see `closed_loop_lmi_problem`).
 
     Returns
     -------
     ProbabilityResult
         ``.p``, ``.n``, ``.low``, ``.high`` (Clopper-Pearson 95 %).
     """
-    problem = lmi20_problem(plants, controller, R, S, uncertainty, gamma, basis=basis)
+    problem = closed_loop_lmi_problem(plants, controller, R, S, uncertainty, gamma, basis=basis)
     return probability_of_feasibility(
         problem, np.empty(0), n_samples, rng, samples=samples, executor=executor
     )
+
+
+# The names by the paper's equation number, kept as aliases.
+lmi20 = closed_loop_lmi
+check_lmi20 = check_closed_loop_lmi
+lmi20_problem = closed_loop_lmi_problem
+probability_lmi20 = closed_loop_lmi_probability

@@ -9,11 +9,18 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+import f16
 import robustlmi as rl
 from f16 import ReproduceConfig, lpv_model, weighted_lpv_plant
 from f16.control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
 from f16.driver.store import StageStore
-from f16.paper.p20 import P20Settings, lmi20_interval, p20_investigation, render_markdown
+from f16.paper import p20
+from f16.paper.p20 import (
+    ClosedLoopLMISettings,
+    closed_loop_lmi_interval,
+    closed_loop_lmi_investigation,
+    render_markdown,
+)
 
 MARGIN, OPTIONS = NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS  # the reproduction's nominal SDP
 
@@ -39,11 +46,12 @@ def design():
 @pytest.fixture(scope="module")
 def result(design):
     d = design
-    settings = P20Settings(n_samples=600, n_lambda=50, segment=(0.0, 0.5, 1.0), margins=(0.0,),
-                           lmi_gamma_factors=(), controller_gamma_factors=(1.5,))
-    return p20_investigation(d.gp, gamma=d.gamma, x_nominal=d.x0, x_ellipsoid=d.ell.x,
-                             x_vertex=d.xv, config=d.cfg, ellipsoid_summary=d.ell.summary(),
-                             settings=settings, problem=d.rob)
+    settings = ClosedLoopLMISettings(n_samples=600, n_lambda=50, segment=(0.0, 0.5, 1.0),
+                                     margins=(0.0,), lmi_gamma_factors=(),
+                                     controller_gamma_factors=(1.5,))
+    return closed_loop_lmi_investigation(
+        d.gp, gamma=d.gamma, x_nominal=d.x0, x_ellipsoid=d.ell.x, x_vertex=d.xv, config=d.cfg,
+        ellipsoid_summary=d.ell.summary(), settings=settings, problem=d.rob)
 
 
 def test_interval_endpoints_are_where_the_eigenvalue_of_20_changes_sign(design):
@@ -51,7 +59,7 @@ def test_interval_endpoints_are_where_the_eigenvalue_of_20_changes_sign(design):
     for x in (design.ell.x, 0.5 * (design.ell.x + design.xv)):
         R, S = rob.unpack(x)
         ctrl = rl.lpv.synthesize_controller(gp, R, S, gamma)
-        iv = lmi20_interval(gp, ctrl, R, S, gamma)
+        iv = closed_loop_lmi_interval(gp, ctrl, R, S, gamma)
         for j in range(gp.n_points):
             lo, hi = iv["low"][j], iv["high"][j]
             assert -1.0 <= lo < 0.0 < hi <= 1.0
@@ -132,3 +140,10 @@ def test_documented_findings_still_hold(result):
     assert centre["p20"] > ans["ellipsoid"]["p20"] + 0.5
     gains = ans["ellipsoid"]["gains"]["lyapunov"], ans["vertex"]["gains"]["lyapunov"]
     assert np.max(gains[0]) > 5 * np.max(gains[1])
+
+
+def test_the_equation_number_names_are_aliases_of_the_descriptive_ones():
+    assert p20.P20Settings is p20.ClosedLoopLMISettings
+    assert p20.lmi20_interval is p20.closed_loop_lmi_interval
+    assert p20.p20_investigation is p20.closed_loop_lmi_investigation
+    assert f16.NonAffineTerm is f16.ModelNonAffineTerm

@@ -382,3 +382,11 @@ def test_iosystem_runs_the_scheduled_controller():
     # A moving ρ(t) runs too, with ρ outside the grid projected (clip=True).
     moving = control.input_output_response(sys, t, np.vstack([y, 1.5 * np.sin(t)]))
     assert np.all(np.isfinite(moving.outputs))
+
+
+def test_the_equation_number_names_are_aliases_of_the_descriptive_ones():
+    lpv = rl.lpv
+    assert lpv.lmi20 is lpv.closed_loop_lmi
+    assert lpv.check_lmi20 is lpv.check_closed_loop_lmi
+    assert lpv.lmi20_problem is lpv.closed_loop_lmi_problem
+    assert lpv.probability_lmi20 is lpv.closed_loop_lmi_probability
