@@ -90,7 +90,7 @@ def campaign(n: int, seed: int = 2024) -> dict:
     import numpy as np
     from bench_simulation import build_controllers
 
-    from f16 import simulate
+    from f16 import SimulationSettings, simulate
 
     robust = build_controllers()[2]["robust"]
     cmq = np.random.default_rng(seed).uniform(-1.0, 1.0, n)
@@ -100,7 +100,8 @@ def campaign(n: int, seed: int = 2024) -> dict:
             simulate(robust, cmq=cmq[:8], executor=ex, chunk_size=2)
         for name, ex in (("serial", None), ("1 process", one), ("2 processes", two)):
             seconds[name], results[name] = _timed(
-                lambda ex=ex: simulate(robust, cmq=cmq, executor=ex, record_every=10))
+                lambda ex=ex: simulate(robust, settings=SimulationSettings(record_every=10),
+                                       cmq=cmq, executor=ex))
     ref = results["serial"]
     for name, res in results.items():
         assert np.array_equal(res.states, ref.states, equal_nan=True), name

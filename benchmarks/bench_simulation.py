@@ -51,7 +51,7 @@ from git_package import package_at
 from machine_info import machine
 
 import robustlmi as rl
-from f16 import UNCERTAIN_COEFFICIENTS, state_derivative
+from f16 import UNCERTAIN_COEFFICIENTS, SimulationSettings, state_derivative
 from f16.aircraft.plant_kernel import MODEL_CODES, plant_rows
 from f16.aircraft.trim import trim
 from f16.control.command import Doublet
@@ -101,13 +101,15 @@ def _timed(fn, *args, **kwargs):
 def cold_compile_seconds() -> float:
     """First call of the compiled kernels in a fresh process with an empty numba cache."""
     code = (
-        "import time, numpy as np; from f16.sim.simulate import simulate, Doublet; "
+        "import time, numpy as np; from f16.sim.simulate import simulate, Doublet, "
+        "SimulationSettings; "
         "from robustlmi.lpv import LPVController; from f16 import DESIGN_POINTS; "
         "p = np.array(DESIGN_POINTS); m = len(p); "
         "k = LPVController(p, -np.tile(np.eye(2), (m, 1, 1)), np.ones((m, 2, 4)), "
         "np.zeros((m, 2, 2))); "
-        "t = time.perf_counter(); simulate(k, cmq=[0.0], doublet=Doublet(start=0.0, "
-        "width=0.01, duration=0.01)); print(time.perf_counter() - t)"
+        "t = time.perf_counter(); simulate(k, cmq=[0.0], settings=SimulationSettings("
+        "doublet=Doublet(start=0.0, width=0.01, duration=0.01))); "
+        "print(time.perf_counter() - t)"
     )
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=str(ROOT))
@@ -201,9 +203,11 @@ def _small_parts(args, res, ctrls, op, d, cmq, ref_mod) -> dict:
         res["cold_compile_s"] = cold_compile_seconds()
         print("first call with an empty numba cache (fresh process): "
               f"{res['cold_compile_s']:.1f} s")
-    simulate(k, cmq=[0.0], doublet=Doublet(duration=0.1))  # warm (kernels from the cache)
+    # warm (kernels from the cache)
+    simulate(k, settings=SimulationSettings(doublet=Doublet(duration=0.1)), cmq=[0.0])
     one_step = Doublet(start=0.0, width=0.01, duration=0.01)
-    _, res["one_step_s"] = _timed(simulate, k, cmq=[0.0], doublet=one_step)
+    _, res["one_step_s"] = _timed(simulate, k, cmq=[0.0],
+                                  settings=SimulationSettings(doublet=one_step))
     _, res["one_sample_s"] = _timed(simulate, k, cmq=[0.3])
     _, res["one_sample_reference_s"] = _timed(ref_mod.reference_simulate, k, [0.3], doublet=d,
                                               op=op)
@@ -262,8 +266,8 @@ def big_campaign(args, res, k, rng, ref_mod) -> None:
     old_simulate(k, cmq=[0.0], doublet=old_sim.Doublet(duration=0.1))  # compile its kernels
     res["big_old_commit"] = args.old
     res["big_load_average_before"] = os.getloadavg()
-    r_big, res["big_serial_s"], res["big_serial_cpu_s"] = _timed_cpu(simulate, k, cmq=big,
-                                                                      record_every=10)
+    r_big, res["big_serial_s"], res["big_serial_cpu_s"] = _timed_cpu(
+        simulate, k, cmq=big, settings=SimulationSettings(record_every=10))
     r_old, res["big_old_s"], res["big_old_cpu_s"] = _timed_cpu(old_simulate, k, cmq=big,
                                                                 record_every=10)
     res["big_load_average_after"] = os.getloadavg()
@@ -284,8 +288,9 @@ def big_campaign(args, res, k, rng, ref_mod) -> None:
           f"{res['big_load_average_after']}")
     if args.workers:
         with ProcessPoolExecutor(args.workers) as pool:
-            r_par, res["big_workers_s"] = _timed(simulate, k, cmq=big, record_every=10,
-                                                 executor=pool)
+            r_par, res["big_workers_s"] = _timed(
+                simulate, k, cmq=big, settings=SimulationSettings(record_every=10),
+                executor=pool)
         res["big_identical"] = bool(np.array_equal(r_par.states, r_big.states))
         print(f"same on {args.workers} processes (4 chunks): {res['big_workers_s']:.1f} s "
               f"(identical to serial: {res['big_identical']})")

@@ -7,7 +7,7 @@ Public names: the batched dynamics (`state_derivative`), trim (`trim`), linearis
 uncertain LPV model (`lpv_model`, `LPVModel`, `ModelNonAffineTerm`, old name `NonAffineTerm`,
 `trim_table`), the weighted model-following generalized plant (`generalized_plant`,
 `weighted_lpv_plant`, `weighted_affine_plant`, `weighted_nonaffine_terms`, `uncertain_matrix`,
-`Weights`, `ideal_model`), the simulation (`simulate`, `Doublet`,
+`Weights`, `ideal_model`), the simulation (`simulate`, `SimulationSettings`, `Doublet`,
 `doublet_metrics`), the reproduction (`reproduce`) and Figure 1 (`plot_frequency_responses`).
 """
 
@@ -52,6 +52,7 @@ from .sim import (
     DoubletMetrics,
     MetricSummary,
     SimulationResult,
+    SimulationSettings,
     doublet_metrics,
     plot_doublet_responses,
     simulate,
@@ -78,6 +79,7 @@ __all__ = [
     "NonAffineTerm",
     "ReproduceConfig",
     "SimulationResult",
+    "SimulationSettings",
     "TrimError",
     "TrimResult",
     "TrimRow",

@@ -19,7 +19,7 @@ Assembly (both models, β = 0, x_cgr = 0.35)::
 
 with q̂ = q c̄ / (2V), Cz the *total* Cz (including Czq q̂ and the elevator term), and the
 elevator increments ΔC_δe = C0(α, δe) − C0(α, 0) (elevator effectiveness). The coefficients
-are jointly affine in all the factors. The factors Δ (`f16.uncertainty`) are a mapping
+are jointly affine in all the factors. The factors Δ (`f16.aircraft.uncertainty`) are a mapping
 by name or an array whose last axis follows `COEFFICIENTS` (length 6) or
 `f16.UNCERTAIN_COEFFICIENTS`; the non-aerodynamic factors there (``Iyy``, ``mass``,
 ``thrust``) do not change the coefficients and are applied by `f16.state_derivative`.
@@ -34,12 +34,12 @@ fraction is not), continue the end cells' slopes linearly beyond these edges:
 * α above 45°: Stevens & Lewis Table 3.6-2 trims at 130 ft/s at α = 45.6°, i.e. on this
   extrapolation (all four tables); `f16.trim` therefore accepts α within
   `ALPHA_EXTRAPOLATION_DEG` (one table cell, 5°) beyond either edge,
-  `ALPHA_MODEL_RANGE_DEG` = (−15°, 50°), and a `f16.trim.TrimResult` says
+  `ALPHA_MODEL_RANGE_DEG` = (−15°, 50°), and a `f16.aircraft.trim.TrimResult` says
   whether it used the extrapolation (``extrapolated``);
 * δe between ±24° and the ±25° limits (CX, CM);
 * Morelli's polynomials (fitted on the same α range) are evaluated as they are.
 
-The engine tables (Mach 0–1, 0–50,000 ft) extrapolate the same way (`f16.engine`);
+The engine tables (Mach 0–1, 0–50,000 ft) extrapolate the same way (`f16.aircraft.engine`);
 trims are restricted to 0–50,000 ft and the low-speed envelope is far below Mach 1.
 """
 
@@ -196,7 +196,7 @@ def static_coefficients(alpha, elevator, *, model: str = "tables") -> StaticCoef
 
 
 as_delta = factors
-"""Alias of `f16.uncertainty.factors` (the factors as an array in the order of
+"""Alias of `f16.aircraft.uncertainty.factors` (the factors as an array in the order of
 `f16.UNCERTAIN_COEFFICIENTS`)."""
 
 
@@ -222,7 +222,7 @@ def coefficients(
     xcg : float or array_like
         Centre of gravity [fraction of c̄].
     delta : None, array_like or mapping
-        Relative uncertainty factors, see `f16.uncertainty.factors` (names ``Cx``,
+        Relative uncertainty factors, see `f16.aircraft.uncertainty.factors` (names ``Cx``,
         ``Cz``, ``Cm``, ``Cxq``, ``Czq``, ``Cmq`` and ``elevator`` act here).
     model : {"tables", "morelli"}
         Aerodynamic model.
@@ -240,7 +240,7 @@ _AERO_COLUMNS = tuple(INDEX[k] for k in ("Cx", "Cz", "Cm", "Cxq", "Czq", "Cmq", 
 
 def total_coefficients(alpha, elevator, qhat, xcg, d: np.ndarray, model: str):
     """`coefficients` for factors ``d`` already parsed by
-    `f16.uncertainty.factors` (the batched dynamics parse them once per call)."""
+    `f16.aircraft.uncertainty.factors` (the batched dynamics parse them once per call)."""
     s = static_coefficients(alpha, elevator, model=model)
     qhat = np.asarray(qhat, dtype=float)
     dx, dz, dm, dxq, dzq, dmq, de = (d[..., k] for k in _AERO_COLUMNS)

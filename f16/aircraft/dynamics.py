@@ -22,8 +22,8 @@ The engine's angular momentum enters only through r, so it vanishes here.
 Every function takes a leading batch of states, inputs and uncertainty factors Δ (NumPy
 broadcasting, no Python loop), for Monte Carlo simulation over many Δ samples at once.
 
-Uncertainty (`f16.uncertainty`): the aerodynamic and c.g. factors act inside
-`f16.aero.coefficients`; ``thrust`` scales T, ``mass`` replaces m by (1 + Δ) m and
+Uncertainty (`f16.aircraft.uncertainty`): the aerodynamic and c.g. factors act inside
+`f16.aircraft.aero.coefficients`; ``thrust`` scales T, ``mass`` replaces m by (1 + Δ) m and
 ``Iyy`` replaces Iyy by (1 + Δ) Iyy. The state derivative is affine in every factor except
 ``mass`` and ``Iyy``, which enter through 1/(1 + Δ).
 """
@@ -148,8 +148,8 @@ def state_derivative(
         Relative uncertainty factors: each named quantity is multiplied by ``1 + delta``.
         A mapping ``{name: value or samples}`` with any names of
         `f16.UNCERTAIN_COEFFICIENTS` (values broadcast with the batch), or an array whose
-        last axis has length 6 (order `f16.aero.COEFFICIENTS`) or
-        ``len(UNCERTAIN_COEFFICIENTS)`` (that order). See `f16.uncertainty.factors`.
+        last axis has length 6 (order `f16.aircraft.aero.COEFFICIENTS`) or
+        ``len(UNCERTAIN_COEFFICIENTS)`` (that order). See `f16.aircraft.uncertainty.factors`.
     xcg : float or array_like
         Centre of gravity [fraction of c̄]; broadcasts with the batch.
     model : {"tables", "morelli"}

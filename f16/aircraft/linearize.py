@@ -118,7 +118,7 @@ def jacobians(op: TrimResult, *, delta=None, rel_step: float = 1e-7):
     op : TrimResult
         Operating point (its ``xcg`` and ``model`` are used).
     delta : None, mapping or array_like
-        Uncertainty factors, see `f16.uncertainty.factors`; an array ``(..., n)`` gives
+        Uncertainty factors, see `f16.aircraft.uncertainty.factors`; an array ``(..., n)`` gives
         one pair of Jacobians per row (all in one batched evaluation).
     rel_step : float
         Step as a fraction of each variable's scale (V 100 ft/s, angles 1 rad, pow 10 %,

@@ -385,7 +385,7 @@ def design_trim(
 
     Raises
     ------
-    f16.trim.TrimError
+    f16.aircraft.trim.TrimError
         No level trim, or no descent steeper than 0 and shallower than 30° holds the throttle.
     """
     alpha = np.radians(alpha_deg)
@@ -485,7 +485,7 @@ def lpv_model(
         Names from `f16.UNCERTAIN_COEFFICIENTS` (the order of δ); default the paper's
         ``("Cmq",)``, which gives exactly the paper's model ``A0 + δ A1``.
     bounds : mapping, optional
-        Relative bounds that replace the defaults of `f16.uncertainty.BOUNDS` for some
+        Relative bounds that replace the defaults of `f16.aircraft.uncertainty.BOUNDS` for some
         names (``mass`` and ``Iyy`` below 1).
 
     Returns
@@ -498,7 +498,7 @@ def lpv_model(
     ------
     robustlmi.errors.InputError
         Unknown or repeated names, bad bounds.
-    f16.trim.TrimError
+    f16.aircraft.trim.TrimError
         A point does not trim.
     """
     pts = _check_points(points)

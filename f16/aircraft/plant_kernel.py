@@ -1,10 +1,10 @@
 r"""Compiled (numba) right-hand side of the F-16 plant, row by row, for the campaigns.
 
-`plant_rows` evaluates `f16.state_derivative` — atmosphere (`f16.atmosphere`),
-aerodynamic model (`f16.aero`, ``"tables"`` or ``"morelli"``), uncertainty factors
-(`f16.uncertainty`), engine (`f16.engine`) and the equations of motion
-(`f16.dynamics`) — for a batch of rows in one compiled loop, without NumPy temporaries or
-per-call Python overhead. It is what the closed-loop campaigns (`f16.closedloop`) call at
+`plant_rows` evaluates `f16.state_derivative` — atmosphere (`f16.aircraft.atmosphere`),
+aerodynamic model (`f16.aircraft.aero`, ``"tables"`` or ``"morelli"``), uncertainty factors
+(`f16.aircraft.uncertainty`), engine (`f16.aircraft.engine`) and the equations of motion
+(`f16.aircraft.dynamics`) — for a batch of rows in one compiled loop, without NumPy temporaries or
+per-call Python overhead. It is what the closed-loop campaigns (`f16.sim.closedloop`) call at
 every stage; `f16.state_derivative` stays the public, broadcasting NumPy reference.
 
 The arithmetic follows the NumPy functions operation by operation (same association, same
@@ -14,7 +14,7 @@ pow) of two libm implementations; the tests compare them on random states, input
 over the envelope for both models. A row's numbers do not depend on the other rows.
 
 Inputs are used as given (no saturation, no checks): the callers pass checked factors
-(`f16.uncertainty.factors`) and limited inputs.
+(`f16.aircraft.uncertainty.factors`) and limited inputs.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from .uncertainty import INDEX, UNCERTAIN_COEFFICIENTS
 __all__ = ["MODEL_CODES", "plant_rows"]
 
 MODEL_CODES: dict[str, int] = {"tables": 0, "morelli": 1}
-"""The ``model`` argument of `plant_rows` for each name of `f16.aero.MODELS`."""
+"""The ``model`` argument of `plant_rows` for each name of `f16.aircraft.aero.MODELS`."""
 
 N_FACTORS = len(UNCERTAIN_COEFFICIENTS)
 

@@ -54,7 +54,7 @@ class SensitivityRow:
     Attributes
     ----------
     name, bound, multiplies, affine, reason
-        As in `f16.uncertainty.UncertainCoefficient`.
+        As in `f16.aircraft.uncertainty.UncertainCoefficient`.
     entries : tuple of EntryChange
         The entries that move most (up to three, each by at least 1 % of its row's scale).
     model_spread : tuple of float or None

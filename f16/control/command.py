@@ -1,7 +1,7 @@
 """The flight-path-angle command of the doublet campaigns and the ideal model's response to it.
 
 The command (`Doublet`) is piecewise constant. The ideal response is the
-interconnection's ideal model (`f16.interconnection.ideal_model`) driven by the same
+interconnection's ideal model (`f16.control.interconnection.ideal_model`) driven by the same
 command, computed by its exact zero-order-hold discretisation on a grid whose step divides the
 switching times (exact, since the command is then constant within every step).
 """
@@ -101,7 +101,7 @@ def ideal_response(weights: Weights, doublet: Doublet, t: np.ndarray, dt: float)
 
     Parameters
     ----------
-    weights : f16.interconnection.Weights
+    weights : f16.control.interconnection.Weights
         Source of the ideal model.
     doublet : Doublet
         The command; constant within every step of ``dt``.

@@ -301,7 +301,7 @@ def generalized_plant(
         raise InputError(f"lin must be an f16.Linearization; got {type(lin).__name__}")
     w = weights or Weights()
     if not isinstance(w, Weights):
-        raise InputError(f"weights must be an f16.interconnection.Weights; got {type(w).__name__}")
+        raise InputError(f"weights must be an f16.Weights; got {type(w).__name__}")
     if uncertainty is None:
         uncertainty = [(lin.A_cmq, np.zeros((5, 2)))]
     mats = _matrices(lin.A, lin.B, w)

@@ -35,7 +35,7 @@ from ..aircraft.lpv_model import lpv_model
 from ..control.interconnection import weighted_lpv_plant
 from ..control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
 from ..sim.metrics import doublet_rates, scheduling_history
-from ..sim.simulate import simulate_controllers
+from ..sim.simulate import SimulationSettings, simulate_controllers
 from .stages import doublet_campaign, doublet_summary, frozen_norms, run_ellipsoid
 
 V_MID, V_HALF = 180.0, 20.0
@@ -166,7 +166,7 @@ def between_grid_points(controllers: dict, deltas=(-1.0, 0.0, 1.0), *,
 
     The F-16 is trimmed and linearised at `robustlmi.lpv.LPVController.cell_centres`
     (the reproduction's LPV model and weights, `f16.lpv_model`,
-    `f16.interconnection.weighted_lpv_plant`), each controller is interpolated there,
+    `f16.control.interconnection.weighted_lpv_plant`), each controller is interpolated there,
     and the closed loops at the frozen Cmq factors ``deltas`` are measured: the largest real
     part of their poles [1/s] and their H∞ norm (``inf`` when unstable). Where the
     interpolated controller loses the loop, this shows it; the LMIs say nothing there.
@@ -336,9 +336,9 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
     cmq, doublet = doublet_campaign(cfg)
     frozen_rate = rl.lpv.LPVController(gp.points, ctrl.A, ctrl.B, ctrl.C, gp.names,
                                        gamma=gamma, D=ctrl.D)
-    run, run_frozen = simulate_controllers([ctrl, frozen_rate], cmq=cmq, doublet=doublet,
-                                           scheduling_rate="measured", progress=ctx.progress,
-                                           executor=ctx.executor)
+    flight = SimulationSettings(doublet=doublet, scheduling_rate="measured")
+    run, run_frozen = simulate_controllers([ctrl, frozen_rate], cmq=cmq, settings=flight,
+                                           progress=ctx.progress, executor=ctx.executor)
     out["simulation"] = doublet_summary(run)
     out["simulation_frozen"] = doublet_summary(run_frozen)
     if np.all(run.departed):  # nothing completed: no rates, no rate term to measure

@@ -30,7 +30,7 @@ from ..control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS, VERTEX_SO
 from ..driver import Context, save_figure
 from ..sim.metrics import doublet_metrics, doublet_rates, summarize
 from ..sim.plots import plot_doublet_responses
-from ..sim.simulate import simulate_controllers
+from ..sim.simulate import SimulationSettings, simulate_controllers
 from .config import ReproduceConfig
 from .plots import plot_frequency_responses
 
@@ -97,7 +97,7 @@ def _model_summary(model, gp) -> dict:
 
 def _engine_gains(throttles) -> list[dict]:
     """Linearised engine at the equilibrium power of each throttle (central differences of
-    `f16.engine.power_rate`): throttle → power-rate gain [percent/s per unit throttle]
+    `f16.aircraft.engine.power_rate`): throttle → power-rate gain [percent/s per unit throttle]
     and power-lag rate [1/s]."""
     h = 1e-6
     out = []
@@ -312,7 +312,8 @@ def simulation_stage(ctx: Context, gp, closed: dict) -> dict:
                                                     gamma=c["gamma"])
     # One batch: the plant is integrated once per stage for every controller; each
     # controller's result equals a run of its own.
-    runs = simulate_controllers(list(controllers.values()), cmq=cmq, doublet=doublet,
+    runs = simulate_controllers(list(controllers.values()), cmq=cmq,
+                                settings=SimulationSettings(doublet=doublet),
                                 progress=ctx.progress, executor=ctx.executor)
     results = dict(zip(controllers, runs, strict=True))
     summaries = {name: doublet_summary(res) for name, res in results.items()}
@@ -349,7 +350,7 @@ def doublet_campaign(cfg: ReproduceConfig) -> tuple[np.ndarray, Any]:
 
 
 def doublet_summary(res) -> dict:
-    """One controller's doublet metrics (`f16.metrics.summarize`), hull exits, pole."""
+    """One controller's doublet metrics (`f16.sim.metrics.summarize`), hull exits, pole."""
     return asdict(summarize(doublet_metrics(res))) | {
         "n_clipped": int(np.any(res.clipped, axis=0).sum()),
         "controller_pole_max": res.controller_pole_max,

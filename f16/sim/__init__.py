@@ -10,9 +10,16 @@ and `f16.sim.plots` (the doublet responses, the paper's Figure 2). Imports
 
 from .metrics import DoubletMetrics, MetricSummary, doublet_metrics, doublet_rates, summarize
 from .plots import plot_doublet_responses
-from .simulate import Doublet, SimulationResult, simulate, simulate_controllers
+from .simulate import (
+    Doublet,
+    SimulationResult,
+    SimulationSettings,
+    simulate,
+    simulate_controllers,
+)
 
 __all__ = [
-    "Doublet", "DoubletMetrics", "MetricSummary", "SimulationResult", "doublet_metrics",
+    "Doublet", "DoubletMetrics", "MetricSummary", "SimulationResult", "SimulationSettings",
+    "doublet_metrics",
     "doublet_rates", "plot_doublet_responses", "simulate", "simulate_controllers", "summarize",
 ]

@@ -1,4 +1,4 @@
-r"""Right-hand side of the gain-scheduled nonlinear closed loop, for `f16.imex`.
+r"""Right-hand side of the gain-scheduled nonlinear closed loop, for `f16.sim.imex`.
 
 ::
 
@@ -26,7 +26,7 @@ partial pivoting, 32 samples at a time in SIMD lanes. Every lane runs the same I
 
 Each stage of the integrator is one compiled pass over the rows (`_implicit_pass`,
 `_explicit_pass`), ``_CHUNK`` rows at a time: measurements, the controller kernel, the
-limits, the plant's right-hand side (`f16.plant_kernel.plant_row`, equal to
+limits, the plant's right-hand side (`f16.aircraft.plant_kernel.plant_row`, equal to
 `f16.state_derivative`) and the actuator — no NumPy temporaries and no Python call per
 piece. Only the interpolation weights (`robustlmi.lpv.LPVController.interpolation_weights`)
 are computed before the pass, once per stage for all controllers on the same grid.
@@ -425,7 +425,7 @@ def _clamp(v, lo, hi):  # pragma: no cover - compiled
 def _explicit_rows(x, u, delta, thr0, de0, a, rate, xcg, model, f):  # pragma: no cover
     """Airframe, engine and actuator derivatives f (Q, 7) of every row, from the controller
     output u (Q, 2): the limits of `ClosedLoop.actuation`, the plant
-    (`f16.plant_kernel.plant_row`) and ``δe' = a (cmd − δe)``, limited to ±rate
+    (`f16.aircraft.plant_kernel.plant_row`) and ``δe' = a (cmd − δe)``, limited to ±rate
     (``inf``: no rate limit)."""
     for r in range(x.shape[0]):
         thr = _clamp(thr0 + u[r, 0], _THR_LO, _THR_HI)
@@ -523,7 +523,7 @@ def _kernel_data(controller: LPVController, with_rate: bool) -> tuple[np.ndarray
 
 
 class ClosedLoop:
-    """Closed-loop right-hand side in the form `f16.imex.IMEXProblem` asks for.
+    """Closed-loop right-hand side in the form `f16.sim.imex.IMEXProblem` asks for.
 
     Rows of the batch are samples, in consecutive blocks of ``blocks[c]`` rows per controller c. The
     stage functions take the command γ_cmd [rad] (held over the step) as their extra
@@ -539,7 +539,7 @@ class ClosedLoop:
         Uncertainty factors of every row, as `f16.state_derivative` takes them.
     op : TrimResult
         The trim: initial state and the origin of the measurements and controls.
-    weights : f16.interconnection.Weights
+    weights : f16.control.interconnection.Weights
         Source of the actuator bandwidth.
     xcg : float
         Centre of gravity [fraction of c̄].

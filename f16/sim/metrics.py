@@ -225,7 +225,7 @@ def _step_measures(t, g, switch, levels, duration, band):
 
 
 def doublet_metrics(result, *, band: float = 0.05) -> DoubletMetrics:
-    """Per-sample metrics of a `f16.simulate.SimulationResult` (see the module notes).
+    """Per-sample metrics of a `f16.sim.simulate.SimulationResult` (see the module notes).
 
     Parameters
     ----------
@@ -239,7 +239,7 @@ def doublet_metrics(result, *, band: float = 0.05) -> DoubletMetrics:
     DoubletMetrics
     """
     if not isinstance(result, SimulationResult):
-        raise InputError(f"result must be an f16.simulate.SimulationResult; got {type(result)}")
+        raise InputError(f"result must be an f16.sim.simulate.SimulationResult; got {type(result)}")
     if not (0 < band < 1):
         raise InputError(f"band must lie in (0, 1); got {band!r}")
     t = result.t

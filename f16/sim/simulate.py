@@ -4,15 +4,15 @@ What runs
 ---------
 * Plant: `f16.state_derivative` (nonlinear, with altitude), Cmq multiplied by
   ``1 + Δ`` (the paper's campaign: ``cmq=`` or drawn samples), or any of
-  `f16.UNCERTAIN_COEFFICIENTS` multiplied by their own ``1 + Δ_k`` (``delta=``); Δ is
+  `f16.UNCERTAIN_COEFFICIENTS` multiplied by their own ``1 + Δ_k`` (``deltas=``); Δ is
   fixed during a run. Every run starts at the *nominal* trim, so a coefficient that moves the
   force or moment balance starts its sample off equilibrium (as in the uncertain LPV model).
   The closed loop — measurements, limits, elevator actuator, scheduled controller — is
-  `f16.closedloop.ClosedLoop`: controller matrices interpolated at every stage from
+  `f16.sim.closedloop.ClosedLoop`: controller matrices interpolated at every stage from
   the measured (V, α), projected onto the grid's hull
   (`robustlmi.lpv.LPVController.project`) when ρ leaves it, flagged in ``clipped``.
 * Measurements and controls are those of the weighted plant
-  (`f16.interconnection.MEASUREMENT_NAMES`: ft/s, rad/s, rad, rad;
+  (`f16.control.interconnection.MEASUREMENT_NAMES`: ft/s, rad/s, rad, rad;
   `CONTROL_NAMES`: throttle [-], elevator command [deg]), as
   deviations from the trim at the design point.
 * Elevator actuator: the weighted plant's first-order servo ``a/(s + a)``,
@@ -21,16 +21,16 @@ What runs
   (``elevator_rate_limit``, deg/s; Stevens & Lewis use 60°/s) is off by default because the
   synthesis model has none. Throttle acts directly (the engine lag is in the model), limited
   to [0, 1].
-* Command: a flight-path-angle doublet (`f16.command.Doublet`), by default +10° on
+* Command: a flight-path-angle doublet (`f16.control.command.Doublet`), by default +10° on
   [1 s, 6 s), −10° on [6 s, 11 s), 0 afterwards, 20 s in all, from the level trim at
-  (180 ft/s, 30°); the ideal response is `f16.command.ideal_response`.
+  (180 ft/s, 30°); the ideal response is `f16.control.command.ideal_response`.
 
 Integrator, and how the stiffness is handled
 --------------------------------------------
 Controllers (16)–(18) built near the nominal optimum have poles at 1e6–1e8 rad/s (I − RS is
 nearly singular), robust ones at 1e3–1e4 rad/s; the airframe, engine and actuator are slower
 than ≈ 50 rad/s. The loop is integrated by the fixed-step IMEX Runge–Kutta solver
-`f16.imex.IMEXRungeKutta` with Kennedy & Carpenter's ARK4(3)6L[2]SA (order 4):
+`f16.sim.imex.IMEXRungeKutta` with Kennedy & Carpenter's ARK4(3)6L[2]SA (order 4):
 airframe, engine and actuator explicitly (4th-order explicit RK, real stability boundary
 ≈ 4.2/h), the controller states implicitly (L-stable, stiffly accurate ESDIRK, γ = 1/4), so
 modes with |λ| h ≫ 1 are damped instead of exploding. The implicit part has no component in
@@ -51,7 +51,7 @@ each step. The default dt = 0.01 s.
 Departure
 ---------
 After every step a sample whose new state is non-finite, whose α leaves the aerodynamic
-tables' range (`f16.aero.ALPHA_RANGE_DEG`, −10°…45°, beyond which the tables are only
+tables' range (`f16.aircraft.aero.ALPHA_RANGE_DEG`, −10°…45°, beyond which the tables are only
 extrapolated) or whose airspeed falls below ``v_min`` (default `V_MIN_DEPARTURE`,
 80 ft/s: less than half the trim speed, far below the 160 ft/s edge of the envelope) is
 flagged as departed. The step is rejected for that sample: its state stays at the last valid
@@ -71,6 +71,7 @@ batch (the plant's right-hand side is then evaluated once per stage for all of t
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import os
 import warnings
@@ -103,6 +104,7 @@ __all__ = [
     "Doublet",
     "FastUnstablePoleWarning",
     "SimulationResult",
+    "SimulationSettings",
     "simulate",
     "simulate_controllers",
     "simulate_solve_ivp",
@@ -121,6 +123,94 @@ _TASKS = 4  # default number of chunks on an executor (a fixed split: see simula
 class FastUnstablePoleWarning(UserWarning):
     """The controller has an unstable pole too fast for the step: the L-stable integrator
     would damp it, so the simulation would not show the (real) instability."""
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """How a doublet campaign is flown: one frozen object shared by `simulate`,
+    `simulate_controllers` and `simulate_solve_ivp`.
+
+    The samples (``cmq``, ``deltas``, ``distribution``, ``std``, ``rng``) and where the work
+    runs (``progress``, ``executor``, ``chunk_size``) stay keywords of the functions.
+
+    Attributes
+    ----------
+    doublet : Doublet, optional
+        Command (default `Doublet()`: ±10°, steps at 1, 6, 11 s, 20 s long).
+    dt : float
+        Fixed step [s]; must divide the doublet's switching times and duration.
+    trim_point : TrimResult, optional
+        Initial trim; default ``f16.trim(180 ft/s, 30°, xcg=xcg)``, level flight at the
+        design point. Measurements are deviations from it.
+    xcg : float
+        Centre of gravity [fraction of c̄] (default 0.30, the study's).
+    model : {"tables", "morelli"}
+        Aerodynamic model.
+    weights : f16.control.interconnection.Weights, optional
+        Source of the actuator bandwidth and the ideal model (must be those of the design).
+    elevator_rate_limit : float, optional
+        Elevator rate limit [deg/s]; None (default) for none.
+    scheduling_rate : {"measured", "zero"}
+        ρ̇ given to a rate-dependent controller (a design with a parameter-dependent
+        Lyapunov function, ``controller.has_rate_terms``): "measured" (default) = the
+        airframe's own (V̇ [ft/s²], α̇ [deg/s]) at every stage, "zero" = the rate terms
+        dropped (the frozen controller). No effect on other controllers (see
+        `f16.sim.closedloop`).
+    v_min : float
+        Departure airspeed [ft/s].
+    record_every : int
+        Record every k-th step (the integration step is ``dt`` regardless).
+    """
+
+    doublet: Doublet | None = None
+    dt: float = 0.01
+    trim_point: TrimResult | None = None
+    xcg: float = XCG_STUDY
+    model: str = "tables"
+    weights: Weights | None = None
+    elevator_rate_limit: float | None = None
+    scheduling_rate: str = "measured"
+    v_min: float = V_MIN_DEPARTURE
+    record_every: int = 1
+
+    def replace(self, **changes) -> SimulationSettings:
+        """A copy with ``changes`` (field names as keywords)."""
+        return dataclasses.replace(self, **changes)
+
+
+SETTING_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(SimulationSettings))
+"""The fields of `SimulationSettings`: also accepted, deprecated, as keywords of the
+simulation functions (one release), where they override ``settings``."""
+
+
+def _resolve_settings(settings, legacy: dict, where: str) -> SimulationSettings:
+    """``settings`` with the deprecated keywords ``legacy`` applied (a DeprecationWarning)."""
+    if settings is None:
+        settings = SimulationSettings()
+    elif not isinstance(settings, SimulationSettings):
+        raise InputError(f"settings must be an f16.SimulationSettings; got "
+                         f"{type(settings).__name__}")
+    unknown = sorted(set(legacy) - set(SETTING_NAMES))
+    if unknown:
+        raise InputError(f"{where}() got unexpected keyword argument(s) {unknown}; its settings "
+                         f"are the fields of SimulationSettings: {', '.join(SETTING_NAMES)}")
+    if not legacy:
+        return settings
+    given = ", ".join(f"{k}=..." for k in legacy)
+    warnings.warn(f"{where}({given}) is deprecated: pass settings=SimulationSettings({given})",
+                  DeprecationWarning, stacklevel=3)
+    return settings.replace(**legacy)
+
+
+def _resolve_deltas(deltas, delta, where: str):
+    """``deltas=``, or its deprecated alias ``delta=`` (a DeprecationWarning)."""
+    if delta is None:
+        return deltas
+    if deltas is not None:
+        raise InputError(f"{where}: give deltas (delta is its deprecated alias), not both")
+    warnings.warn(f"{where}(delta=...) is deprecated: the Δ factors are deltas=",
+                  DeprecationWarning, stacklevel=3)
+    return delta
 
 
 @dataclass
@@ -261,47 +351,47 @@ def _check_controller(controller, name: str = "controller") -> None:
         )
 
 
-def _given_delta(delta) -> np.ndarray:
-    """The ``delta=`` mapping as factors (N, len(UNCERTAIN_COEFFICIENTS)), checked."""
-    if not isinstance(delta, Mapping) or not delta:
+def _given_deltas(deltas) -> np.ndarray:
+    """The ``deltas=`` mapping as factors (N, len(UNCERTAIN_COEFFICIENTS)), checked."""
+    if not isinstance(deltas, Mapping) or not deltas:
         raise InputError(
-            "delta must be a non-empty mapping {name: array (N,) of relative factors} with "
-            f"names from {UNCERTAIN_COEFFICIENTS}; got {type(delta).__name__}"
-            + (" (empty)" if isinstance(delta, Mapping) else "")
+            "deltas must be a non-empty mapping {name: array (N,) of relative factors} with "
+            f"names from {UNCERTAIN_COEFFICIENTS}; got {type(deltas).__name__}"
+            + (" (empty)" if isinstance(deltas, Mapping) else "")
         )
-    check_names(list(delta), "delta")
+    check_names(list(deltas), "deltas")
     values = {}
-    for name, v in delta.items():
+    for name, v in deltas.items():
         try:
             arr = np.asarray(v, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise InputError(f"delta[{name!r}] must be real factors; {exc}") from exc
+            raise InputError(f"deltas[{name!r}] must be real factors; {exc}") from exc
         if arr.ndim > 1:
             raise InputError(
-                f"delta[{name!r}] must be a number or a 1-D array (N,); got shape {arr.shape}"
+                f"deltas[{name!r}] must be a number or a 1-D array (N,); got shape {arr.shape}"
             )
         if not np.all(np.isfinite(arr)):
-            raise InputError(f"delta[{name!r}] must be finite; got NaN or infinite factors")
+            raise InputError(f"deltas[{name!r}] must be finite; got NaN or infinite factors")
         values[name] = arr
     try:
         shape = np.broadcast_shapes(*(v.shape for v in values.values()))
     except ValueError:
         shapes = {k: v.shape for k, v in values.items()}
         raise InputError(
-            f"delta's arrays must all have the same length N (or be numbers); got {shapes}"
+            f"deltas' arrays must all have the same length N (or be numbers); got {shapes}"
         ) from None
     n = shape[0] if shape else 1
     if n < 1:
-        raise InputError("delta's arrays must not be empty; got length 0")
+        raise InputError("deltas' arrays must not be empty; got length 0")
     return factors(values, (n,))
 
 
-def _samples(n_samples, cmq, delta, distribution, std, rng) -> tuple[np.ndarray, str, Any]:
+def _samples(n_samples, cmq, deltas, distribution, std, rng) -> tuple[np.ndarray, str, Any]:
     """Factors (N, len(UNCERTAIN_COEFFICIENTS)) of every sample, how they came, the seed."""
-    if delta is not None:
+    if deltas is not None:
         if cmq is not None:
-            raise InputError("give cmq or delta, not both (delta={'Cmq': ...} holds Cmq too)")
-        return _given_delta(delta), "given", None
+            raise InputError("give cmq or deltas, not both (deltas={'Cmq': ...} holds Cmq too)")
+        return _given_deltas(deltas), "given", None
     if cmq is not None:
         arr = np.asarray(cmq, dtype=float)
         if arr.ndim == 0:
@@ -336,10 +426,10 @@ def _setup(trim_point, xcg, model, weights, doublet):
     aero.check_model(model)
     w = weights if weights is not None else Weights()
     if not isinstance(w, Weights):
-        raise InputError(f"weights must be an f16.interconnection.Weights; got {type(w).__name__}")
+        raise InputError(f"weights must be an f16.Weights; got {type(w).__name__}")
     d = doublet if doublet is not None else Doublet()
     if not isinstance(d, Doublet):
-        raise InputError(f"doublet must be an f16.simulate.Doublet; got {type(d).__name__}")
+        raise InputError(f"doublet must be an f16.Doublet; got {type(d).__name__}")
     if trim_point is None:
         op = trim(DESIGN_POINT[0], np.radians(DESIGN_POINT[1]), xcg=xcg, model=model)
     elif isinstance(trim_point, TrimResult):
@@ -547,24 +637,17 @@ def simulate_controllers(
     controllers: Sequence[LPVController],
     n_samples: int = 100,
     *,
+    settings: SimulationSettings | None = None,
     cmq=None,
-    delta: Mapping[str, Any] | None = None,
+    deltas: Mapping[str, Any] | None = None,
     distribution: str | Distribution = "uniform",
     std: float = 0.5,
     rng: np.random.Generator | int | None = None,
-    doublet: Doublet | None = None,
-    dt: float = 0.01,
-    trim_point: TrimResult | None = None,
-    xcg: float = XCG_STUDY,
-    model: str = "tables",
-    weights: Weights | None = None,
-    elevator_rate_limit: float | None = None,
-    scheduling_rate: str = "measured",
-    v_min: float = V_MIN_DEPARTURE,
-    record_every: int = 1,
     progress: bool = False,
     executor: Any = None,
     chunk_size: int | None = None,
+    delta: Mapping[str, Any] | None = None,
+    **legacy: Any,
 ) -> list[SimulationResult]:
     """Closed-loop doublet responses of several controllers on the same samples, at once.
 
@@ -579,8 +662,7 @@ def simulate_controllers(
         Gain-scheduled controllers on (V ft/s, α deg) with the weighted plant's 4 measurements
         and 2 controls; orders may differ. A feedthrough ``D_k`` (attribute ``D``, shape
         (m, 2, 4)) is used when present.
-    n_samples, cmq, delta, distribution, std, rng, doublet, dt, trim_point, xcg, model, \
-weights, elevator_rate_limit, scheduling_rate, v_min, record_every
+    n_samples, settings, cmq, deltas, distribution, std, rng, delta, **legacy
         As in `simulate`.
     progress : bool
         Show a tqdm bar: over the time steps when serial, over the tasks on an executor.
@@ -602,11 +684,13 @@ weights, elevator_rate_limit, scheduling_rate, v_min, record_every
     Raises
     ------
     InputError
-        Bad controllers, samples (``delta``: unknown or repeated names, arrays of different
+        Bad controllers, samples (``deltas``: unknown or repeated names, arrays of different
         lengths or more than one axis, non-finite factors, a mass or inertia factor
-        ``1 + Δ ≤ 0``; ``cmq`` and ``delta`` together), step, options, or recorded trajectories
+        ``1 + Δ ≤ 0``; ``cmq`` and ``deltas`` together), settings, or recorded trajectories
         too large for this machine's memory.
     """
+    cfg = _resolve_settings(settings, legacy, "simulate_controllers")
+    deltas = _resolve_deltas(deltas, delta, "simulate_controllers")
     ctrls = list(controllers) if isinstance(controllers, Sequence) else None
     if not ctrls:
         raise InputError(
@@ -615,20 +699,22 @@ weights, elevator_rate_limit, scheduling_rate, v_min, record_every
         )
     for i, k in enumerate(ctrls):
         _check_controller(k, f"controllers[{i}]" if len(ctrls) > 1 else "controller")
-    op, w, d = _setup(trim_point, xcg, model, weights, doublet)
-    n_steps = d.steps(dt)
-    _check_options(record_every, n_steps, elevator_rate_limit, v_min)
-    _check_scheduling_rate(scheduling_rate)
-    delta_s, dist_name, seed = _samples(n_samples, cmq, delta, distribution, std, rng)
+    op, w, d = _setup(cfg.trim_point, cfg.xcg, cfg.model, cfg.weights, cfg.doublet)
+    n_steps = d.steps(cfg.dt)
+    record_every = cfg.record_every
+    _check_options(record_every, n_steps, cfg.elevator_rate_limit, cfg.v_min)
+    _check_scheduling_rate(cfg.scheduling_rate)
+    delta_s, dist_name, seed = _samples(n_samples, cmq, deltas, distribution, std, rng)
     cmq_s = delta_s[:, INDEX["Cmq"]].copy()
-    N, h = delta_s.shape[0], float(dt)
+    N, h = delta_s.shape[0], float(cfg.dt)
     n_rec = n_steps // record_every + 1
     _check_memory(n_rec, N * len(ctrls))
     if chunk_size is not None:
         chunk_size = positive_int("chunk_size", chunk_size)
     poles = [_pole_check(k, h) for k in ctrls]
-    spec = _Campaign(tuple(ctrls), op, w, float(xcg), model, d, h, n_steps,
-                     elevator_rate_limit, float(v_min), int(record_every), scheduling_rate)
+    spec = _Campaign(tuple(ctrls), op, w, float(cfg.xcg), cfg.model, d, h, n_steps,
+                     cfg.elevator_rate_limit, float(cfg.v_min), int(record_every),
+                     cfg.scheduling_rate)
     if executor is None:
         parts = _split(_run_batch(spec, delta_s, progress), len(ctrls))
     else:
@@ -649,7 +735,7 @@ weights, elevator_rate_limit, scheduling_rate, v_min, record_every
             f"{N} samples, {n_steps} steps of {h:g} s ({ARK436L2SA.name} IMEX); "
             f"{nd} departed; {int(p['clipped'].any(axis=0).sum())} left the grid hull "
             f"(clipped); controller poles up to {pole_max:.3g} rad/s"
-            + (f"; rate terms given ρ̇ {scheduling_rate}" if k.has_rate_terms else "")
+            + (f"; rate terms given ρ̇ {cfg.scheduling_rate}" if k.has_rate_terms else "")
         )
         results.append(SimulationResult(
             t=t_rec, command=command, ideal=ideal, cmq=cmq_s.copy(), trim=op, dt=h, doublet=d,
@@ -664,24 +750,17 @@ def simulate(
     controller: LPVController,
     n_samples: int = 100,
     *,
+    settings: SimulationSettings | None = None,
     cmq=None,
-    delta: Mapping[str, Any] | None = None,
+    deltas: Mapping[str, Any] | None = None,
     distribution: str | Distribution = "uniform",
     std: float = 0.5,
     rng: np.random.Generator | int | None = None,
-    doublet: Doublet | None = None,
-    dt: float = 0.01,
-    trim_point: TrimResult | None = None,
-    xcg: float = XCG_STUDY,
-    model: str = "tables",
-    weights: Weights | None = None,
-    elevator_rate_limit: float | None = None,
-    scheduling_rate: str = "measured",
-    v_min: float = V_MIN_DEPARTURE,
-    record_every: int = 1,
     progress: bool = False,
     executor: Any = None,
     chunk_size: int | None = None,
+    delta: Mapping[str, Any] | None = None,
+    **legacy: Any,
 ) -> SimulationResult:
     """Closed-loop doublet response of the nonlinear F-16 for N uncertainty samples at once.
 
@@ -690,49 +769,28 @@ def simulate(
     controller : robustlmi.lpv.LPVController
         Gain-scheduled controller on (V ft/s, α deg) with the weighted plant's 4 measurements
         and 2 controls (e.g. from `robustlmi.lpv.synthesize_controller` on
-        `f16.interconnection.weighted_lpv_plant`); a feedthrough ``D_k`` (attribute
+        `f16.control.interconnection.weighted_lpv_plant`); a feedthrough ``D_k`` (attribute
         ``D``, shape (m, 2, 4)) is used when present.
     n_samples : int
-        Number N of Cmq samples to draw (ignored when ``cmq`` or ``delta`` is given).
+        Number N of Cmq samples to draw (ignored when ``cmq`` or ``deltas`` is given).
+    settings : SimulationSettings, optional
+        How the campaign is flown: doublet, step, trim point, c.g., aerodynamic model,
+        weights, elevator rate limit, scheduling rate, departure speed, recording (default
+        `SimulationSettings()`).
     cmq : array_like (N,), optional
         Explicit Cmq factors Δ (Cmq multiplied by 1 + Δ), instead of drawing them.
-    delta : mapping {name: array_like (N,)}, optional
-        Explicit factors of several uncertain quantities, instead of ``cmq`` or drawing:
+    deltas : mapping {name: array_like (N,)}, optional
+        Explicit factors Δ of several uncertain quantities, instead of ``cmq`` or drawing:
         names from `f16.UNCERTAIN_COEFFICIENTS`, the quantity multiplied by ``1 + Δ``
-        (sample q: ``1 + delta[name][q]``); all arrays of one length N, a number applies to
-        every sample, missing names are nominal (Δ = 0). ``delta={"Cmq": c}`` is ``cmq=c``.
-        Example: ``delta={"Cmq": c, "Cm": 0.2 * d, "mass": 0.15 * e}``.
+        (sample q: ``1 + deltas[name][q]``); all arrays of one length N, a number applies to
+        every sample, missing names are nominal (Δ = 0). ``deltas={"Cmq": c}`` is ``cmq=c``.
+        Example: ``deltas={"Cmq": c, "Cm": 0.2 * d, "mass": 0.15 * e}``.
     distribution : {"uniform", "normal"} or robustlmi Distribution
         Uniform on [-1, 1], or N(0, std²) truncated to [-1, 1], or any scalar distribution.
     std : float
         Standard deviation of the ``"normal"`` option [-].
     rng : numpy Generator, int or None
         Random source for the samples (the seed is recorded).
-    doublet : Doublet, optional
-        Command (default ±10°, steps at 1, 6, 11 s, 20 s long).
-    dt : float
-        Fixed step [s]; must divide the doublet's switching times and duration.
-    trim_point : TrimResult, optional
-        Initial trim; default ``f16.trim(180 ft/s, 30°, xcg=xcg)``, level flight at the
-        design point. Measurements are deviations from it.
-    xcg : float
-        Centre of gravity [fraction of c̄] (default 0.30, the study's).
-    model : {"tables", "morelli"}
-        Aerodynamic model.
-    weights : f16.interconnection.Weights, optional
-        Source of the actuator bandwidth and the ideal model (must be those of the design).
-    elevator_rate_limit : float, optional
-        Elevator rate limit [deg/s]; None (default) for none.
-    scheduling_rate : {"measured", "zero"}
-        ρ̇ given to a rate-dependent controller (a design with a parameter-dependent
-        Lyapunov function, ``controller.has_rate_terms``): "measured" (default) = the
-        airframe's own (V̇ [ft/s²], α̇ [deg/s]) at every stage, "zero" = the rate terms
-        dropped (the frozen controller). No effect on other controllers (see
-        `f16.closedloop`).
-    v_min : float
-        Departure airspeed [ft/s].
-    record_every : int
-        Record every k-th step (the integration step is ``dt`` regardless).
     progress : bool
         Show a tqdm bar (over the time steps; over the tasks on an executor).
     executor : None, concurrent.futures.Executor or Dask Client
@@ -740,6 +798,13 @@ def simulate(
         results are identical to a serial run.
     chunk_size : int, optional
         Samples per task on an executor.
+    delta : mapping, optional
+        Deprecated alias of ``deltas`` (a DeprecationWarning; to be removed).
+    **legacy
+        Deprecated: the fields of `SimulationSettings` as keywords (``doublet=``, ``dt=``,
+        ``trim_point=``, ``xcg=``, ``model=``, ``weights=``, ``elevator_rate_limit=``,
+        ``scheduling_rate=``, ``v_min=``, ``record_every=``) keep working for one release,
+        with a DeprecationWarning; they override the same fields of ``settings``.
 
     Returns
     -------
@@ -748,20 +813,20 @@ def simulate(
     Raises
     ------
     InputError
-        Bad controller dimensions, sample count, distribution, ``delta`` (see
-        `simulate_controllers`), step or options.
+        Bad controller dimensions, sample count, distribution, ``deltas`` (see
+        `simulate_controllers`), settings, or an unknown keyword.
 
     Warns
     -----
     FastUnstablePoleWarning
         The controller has an unstable pole the step cannot resolve.
     """
+    cfg = _resolve_settings(settings, legacy, "simulate")
+    deltas = _resolve_deltas(deltas, delta, "simulate")
     return simulate_controllers(
-        [controller], n_samples, cmq=cmq, delta=delta, distribution=distribution, std=std,
-        rng=rng,
-        doublet=doublet, dt=dt, trim_point=trim_point, xcg=xcg, model=model, weights=weights,
-        elevator_rate_limit=elevator_rate_limit, scheduling_rate=scheduling_rate, v_min=v_min,
-        record_every=record_every, progress=progress, executor=executor, chunk_size=chunk_size,
+        [controller], n_samples, settings=cfg, cmq=cmq, deltas=deltas,
+        distribution=distribution, std=std, rng=rng, progress=progress, executor=executor,
+        chunk_size=chunk_size,
     )[0]
 
 
@@ -769,17 +834,12 @@ def simulate_solve_ivp(
     controller: LPVController,
     cmq: float = 0.0,
     *,
-    doublet: Doublet | None = None,
+    settings: SimulationSettings | None = None,
     t_eval=None,
     method: str = "Radau",
     rtol: float = 1e-10,
     atol: float = 1e-12,
-    trim_point: TrimResult | None = None,
-    xcg: float = XCG_STUDY,
-    model: str = "tables",
-    weights: Weights | None = None,
-    elevator_rate_limit: float | None = None,
-    scheduling_rate: str = "measured",
+    **legacy: Any,
 ) -> SimulationResult:
     """One sample of the same closed loop integrated by `scipy.integrate.solve_ivp`.
 
@@ -793,8 +853,9 @@ def simulate_solve_ivp(
         As in `simulate`.
     cmq : float
         The Cmq factor Δ.
-    doublet : Doublet, optional
-        The command.
+    settings : SimulationSettings, optional
+        As in `simulate`; its ``dt``, ``v_min`` and ``record_every`` are not used (the solver
+        adapts its steps, departure is not checked, ``t_eval`` sets the output times).
     t_eval : array_like, optional
         Output times [s] (default: every 0.01 s).
     method : str
@@ -802,8 +863,8 @@ def simulate_solve_ivp(
         controllers.
     rtol, atol : float
         solve_ivp tolerances (atol in the state units, applied to all states).
-    trim_point, xcg, model, weights, elevator_rate_limit, scheduling_rate
-        As in `simulate`.
+    **legacy
+        Deprecated settings keywords, as in `simulate`.
 
     Returns
     -------
@@ -812,9 +873,10 @@ def simulate_solve_ivp(
     """
     from scipy.integrate import solve_ivp
 
+    cfg = _resolve_settings(settings, legacy, "simulate_solve_ivp")
     _check_controller(controller)
-    _check_scheduling_rate(scheduling_rate)
-    op, w, d = _setup(trim_point, xcg, model, weights, doublet)
+    _check_scheduling_rate(cfg.scheduling_rate)
+    op, w, d = _setup(cfg.trim_point, cfg.xcg, cfg.model, cfg.weights, cfg.doublet)
     cmq_v = float(cmq)
     if not np.isfinite(cmq_v):
         raise InputError(f"cmq must be a finite factor; got {cmq!r}")
@@ -826,8 +888,8 @@ def simulate_solve_ivp(
             f"t_eval must be increasing times within [0, {d.duration}] s; got shape {te.shape}"
         )
     pole_max, fast_unstable = _pole_check(controller, 1e-3)
-    loop = ClosedLoop([controller], [1], delta_cmq(np.array([cmq_v])), op, w, xcg, model,
-                      elevator_rate_limit, scheduling_rate)
+    loop = ClosedLoop([controller], [1], delta_cmq(np.array([cmq_v])), op, w, cfg.xcg,
+                      cfg.model, cfg.elevator_rate_limit, cfg.scheduling_rate)
     x, z = loop.initial_state()
     state = np.concatenate([x[0], z[0]])
     bounds = [0.0, *[s for s in d.switch_times if 0 < s < d.duration], d.duration]

@@ -21,7 +21,7 @@ from ..control.command import Doublet
 from ..driver import save_figure
 from ..sim.metrics import doublet_metrics, summarize
 from ..sim.plots import plot_doublet_responses
-from ..sim.simulate import simulate_controllers
+from ..sim.simulate import SimulationSettings, simulate_controllers
 from .lmi import nominal_plant, study_plant
 
 
@@ -64,10 +64,11 @@ def doublet_stage(ctx, model, rows: list[dict], designs: dict[int, dict]) -> dic
     rng = cfg.rng("doublet")
     d = rng.uniform(-1.0, 1.0, (cfg.n_sim, p))
     bounds = dict(zip(model.uncertain, model.bounds, strict=True))
-    delta = {n: bounds[n] * d[:, k] for k, n in enumerate(names)}
+    deltas = {n: bounds[n] * d[:, k] for k, n in enumerate(names)}
     doublet = Doublet(duration=cfg.sim_duration, start=1.0,
                       width=min(5.0, (cfg.sim_duration - 2.0) / 2))
-    runs = simulate_controllers(list(controllers.values()), delta=delta, doublet=doublet,
+    runs = simulate_controllers(list(controllers.values()), deltas=deltas,
+                                settings=SimulationSettings(doublet=doublet),
                                 progress=ctx.progress, executor=ctx.executor)
     summaries = {}
     for label, res in zip(controllers, runs, strict=True):

@@ -3,18 +3,18 @@
 For every p of `StudyConfig.p_values` the first p names of the study's coefficients
 (`f16.UNCERTAIN_COEFFICIENTS`'s order: the eight affine ones, then ``Iyy`` and ``mass``,
 which enter non-affinely) are uncertain together, each δ_k uniform on [−1, 1] (Δ_k = b_k δ_k).
-Each method's minimum γ of (13)-(15) is found (`f16.study_methods`), and every design is
+Each method's minimum γ of (13)-(15) is found (`f16.study.methods`), and every design is
 tested on ONE common Monte Carlo sample of Δ per p (Clopper–Pearson 95 % interval).
 
 Stages (stored and resumable exactly like ``reproduce``: `f16.reproduce.Context`,
-`f16.stages.StageStore`):
+`f16.driver.store.StageStore`):
 
 1. ``model`` (not stored) — trim and linearise the 10 grid points with every coefficient.
 2. ``nominal`` — γ* and (R, S) at Δ = 0.
-3. ``p<p>`` for every p — compile (13)-(15) (`f16.study_lmi.GammaFamily`), run every
+3. ``p<p>`` for every p — compile (13)-(15) (`f16.study.lmi.GammaFamily`), run every
    (method, ε) as one task on the executor, then the Monte Carlo probabilities.
 4. ``doublet`` — the nonlinear doublet campaign of the worst-case and the ε = 0.99 designs
-   (`f16.study_doublet`).
+   (`f16.study.doublet`).
 5. ``figures`` (not stored) — γ vs p, cost vs p, γ vs ε (and the doublet responses).
 
 Rows.  ``method`` names the algorithm, ``eps`` its probability level ε (None for the
@@ -59,7 +59,7 @@ class StudyConfig:
     coefficients : tuple of str
         The uncertain coefficients, in the order they are added.
     points : tuple of (V ft/s, α deg)
-        The LPV grid (default `f16.lpv_model.DESIGN_POINTS`, the 10 points).
+        The LPV grid (default `f16.aircraft.lpv_model.DESIGN_POINTS`, the 10 points).
     p_values : tuple of int
         The numbers of coefficients studied (each ≤ len(coefficients)).
     methods : tuple of str

@@ -175,7 +175,7 @@ def _doublet_words(d: dict | None) -> list[str]:
                      f"{_num(med.get('rms_error'))} | {_num(med.get('max_error'))} | "
                      f"{_num(med.get('overshoot'))} |")
     lines += ["", "Errors of the flight-path angle against the ideal model's, over the samples "
-              "that did not depart (units of f16.metrics)."]
+              "that did not depart (units of f16.sim.metrics)."]
     return [*lines, "", f"![doublets]({d['figure']})", ""]
 
 

@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
-from f16 import UNCERTAIN_COEFFICIENTS, XCG_STUDY, trim
+from f16 import UNCERTAIN_COEFFICIENTS, XCG_STUDY, SimulationSettings, trim
 from f16.control.command import ideal_response
 from f16.control.interconnection import Weights
 from f16.sim.imex import ARK436L2SA
@@ -92,10 +92,12 @@ def test_matches_solve_ivp_nonstiff(ctrl, op_smooth):
     Non-stiff scheduled controller (poles ≤ 22 rad/s) on a smooth part of the model (see
     SMOOTH). The measured deviation is ≈ 1e-8 or below.
     """
-    r = simulate(ctrl, cmq=[0.6], doublet=SMOOTH, dt=0.01, trim_point=op_smooth)
+    r = simulate(ctrl, settings=SimulationSettings(doublet=SMOOTH, dt=0.01, trim_point=op_smooth),
+                 cmq=[0.6])
     _assert_smooth_region(r)
-    ref = simulate_solve_ivp(ctrl, 0.6, doublet=SMOOTH, t_eval=r.t, method="DOP853",
-                             rtol=1e-10, atol=1e-12, trim_point=op_smooth)
+    ref = simulate_solve_ivp(ctrl, 0.6,
+                             settings=SimulationSettings(doublet=SMOOTH, trim_point=op_smooth),
+                             t_eval=r.t, method="DOP853", rtol=1e-10, atol=1e-12)
     x, xr = r.states[:, 0], ref.states[:, 0]
     scale = np.max(np.abs(xr), axis=0)
     # q is zero at trim: measure it against its own range over the run
@@ -110,17 +112,23 @@ def test_matches_solve_ivp_nonstiff(ctrl, op_smooth):
 @pytest.mark.slow
 def test_fourth_order_convergence(ctrl, op_smooth):
     """Halving the step divides the error by ≈ 16 (order 4) on the smooth, non-stiff loop."""
-    kw = dict(cmq=[0.0], doublet=SMOOTH, trim_point=op_smooth)
-    ref = simulate(ctrl, dt=0.0025, **kw).states[::4, 0]
-    e1 = np.max(np.abs(simulate(ctrl, dt=0.02, **kw).states[:, 0] - ref[::2]), axis=0)
-    e2 = np.max(np.abs(simulate(ctrl, dt=0.01, **kw).states[:, 0] - ref), axis=0)
+    flight = SimulationSettings(doublet=SMOOTH, trim_point=op_smooth)
+
+    def run(dt):
+        return simulate(ctrl, cmq=[0.0], settings=flight.replace(dt=dt)).states[:, 0]
+
+    ref = run(0.0025)[::4]
+    e1 = np.max(np.abs(run(0.02) - ref[::2]), axis=0)
+    e2 = np.max(np.abs(run(0.01) - ref), axis=0)
     ratio = e1 / e2
     assert np.all(ratio > 10), ratio
 
 
 def test_trim_held(ctrl, op):
     """Zero command, Δ = 0: the trim is held to 1e-6 over 20 s (controller starts at rest)."""
-    r = simulate(ctrl, cmq=[0.0], doublet=Doublet(amplitude_deg=0.0), trim_point=op)
+    r = simulate(ctrl,
+                 settings=SimulationSettings(doublet=Doublet(amplitude_deg=0.0), trim_point=op),
+                 cmq=[0.0])
     drift = np.max(np.abs(r.states[:, 0] - op.x), axis=0)
     assert r.t[-1] == pytest.approx(20.0)
     assert np.all(drift <= 1e-6), drift
@@ -129,9 +137,11 @@ def test_trim_held(ctrl, op):
 
 def test_stiff_controller_is_integrated_stably(ctrl, hand_controller):
     """A 1e8 rad/s controller mode (|λ| dt = 1e6) stays bounded and acts like its static limit."""
-    slow = simulate(hand_controller(fast=1e3), cmq=[0.3, -0.3], doublet=SMALL)
-    stiff = simulate(hand_controller(fast=1e8), cmq=[0.3, -0.3], doublet=SMALL)
-    base = simulate(ctrl, cmq=[0.3, -0.3], doublet=SMALL)
+    slow = simulate(hand_controller(fast=1e3), settings=SimulationSettings(doublet=SMALL),
+                    cmq=[0.3, -0.3])
+    stiff = simulate(hand_controller(fast=1e8), settings=SimulationSettings(doublet=SMALL),
+                     cmq=[0.3, -0.3])
+    base = simulate(ctrl, settings=SimulationSettings(doublet=SMALL), cmq=[0.3, -0.3])
     assert np.all(np.isfinite(stiff.states)) and not stiff.departed.any()
     # 1e3 and 1e8 differ by O(1/1e3) of the response; both differ from the base controller
     d_stiff_slow = np.max(np.abs(stiff.gamma - slow.gamma))
@@ -144,7 +154,7 @@ def test_fast_unstable_pole_warns(ctrl):
     bad = LPVController(ctrl.points, ctrl.A.copy(), ctrl.B, ctrl.C, ctrl.names)
     bad.A[:, 2, 2] = 1e6
     with pytest.warns(FastUnstablePoleWarning):
-        r = simulate(bad, cmq=[0.0], doublet=Doublet(duration=0.5))
+        r = simulate(bad, settings=SimulationSettings(doublet=Doublet(duration=0.5)), cmq=[0.0])
     assert r.fast_unstable_poles
 
 
@@ -155,8 +165,8 @@ def test_departing_sample_is_frozen_and_harmless(ctrl):
     """A sample with pitch damping reversed departs; the others equal a run without it."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the departing sample's overflow must not leak
-        r = simulate(ctrl, cmq=[0.4, -60.0, -0.7], doublet=SMALL)
-    alone = simulate(ctrl, cmq=[0.4, -0.7], doublet=SMALL)
+        r = simulate(ctrl, settings=SimulationSettings(doublet=SMALL), cmq=[0.4, -60.0, -0.7])
+    alone = simulate(ctrl, settings=SimulationSettings(doublet=SMALL), cmq=[0.4, -0.7])
     assert r.departed.tolist() == [False, True, False]
     assert r.status == "departed" and not r.success
     assert np.isfinite(r.departure_time[1]) and r.departure_reason[1] in {"alpha", "non-finite"}
@@ -186,10 +196,10 @@ def test_batch_equals_single_runs(ctrl):
     """Every sample's numbers are those of a run alone, bit for bit (one departs)."""
     cm = [0.9, -0.9, 0.1, -60.0, 0.5]
     short = Doublet(amplitude_deg=2.0, start=0.5, width=1.0, duration=3.0)
-    batch = simulate(ctrl, cmq=cm, doublet=short)
+    batch = simulate(ctrl, settings=SimulationSettings(doublet=short), cmq=cm)
     assert batch.departed.tolist() == [False, False, False, True, False]
     for i, c in enumerate(cm):
-        one = simulate(ctrl, cmq=[c], doublet=short)
+        one = simulate(ctrl, settings=SimulationSettings(doublet=short), cmq=[c])
         for name in _FIELDS:
             got = getattr(batch, name)
             got = got[:, i : i + 1] if got.ndim > 1 else got[i : i + 1]
@@ -201,10 +211,10 @@ def test_several_controllers_in_one_batch_equal_separate_runs(ctrl, hand_control
     short = Doublet(amplitude_deg=2.0, start=0.5, width=1.0, duration=3.0)
     ks = [ctrl, to_dense(hand_controller(fast=1e6)), hand_controller(fast=1e3)]
     cm = [0.9, -0.9, 0.1]
-    together = simulate_controllers(ks, cmq=cm, doublet=short)
+    together = simulate_controllers(ks, settings=SimulationSettings(doublet=short), cmq=cm)
     assert len(together) == 3
     for k, r in zip(ks, together, strict=True):
-        _assert_same(r, simulate(k, cmq=cm, doublet=short))
+        _assert_same(r, simulate(k, settings=SimulationSettings(doublet=short), cmq=cm))
         assert r.controller_pole_max == pytest.approx(k.pole_magnitude_max())
 
 
@@ -214,10 +224,12 @@ def test_executor_chunks_are_bit_identical_to_serial(ctrl, hand_controller):
 
     short = Doublet(amplitude_deg=2.0, start=0.5, width=1.0, duration=2.0)
     ks = [ctrl, hand_controller(fast=1e6)]
-    serial = simulate_controllers(ks, 5, rng=11, doublet=short, record_every=5)
+    serial = simulate_controllers(ks, 5, settings=SimulationSettings(doublet=short, record_every=5),
+                                  rng=11)
     with ProcessPoolExecutor(2) as pool:
-        pooled = simulate_controllers(ks, 5, rng=11, doublet=short, record_every=5,
-                                      executor=pool, chunk_size=2, progress=True)
+        pooled = simulate_controllers(ks, 5,
+                                      settings=SimulationSettings(doublet=short, record_every=5),
+                                      rng=11, executor=pool, chunk_size=2, progress=True)
     for a, b in zip(serial, pooled, strict=True):
         _assert_same(a, b)
         np.testing.assert_array_equal(a.cmq, b.cmq)
@@ -225,20 +237,21 @@ def test_executor_chunks_are_bit_identical_to_serial(ctrl, hand_controller):
 
 
 def test_cmq_changes_the_response(ctrl):
-    r = simulate(ctrl, cmq=[-1.0, 1.0], doublet=SMALL)
+    r = simulate(ctrl, settings=SimulationSettings(doublet=SMALL), cmq=[-1.0, 1.0])
     assert np.max(np.abs(r.states[:, 0, 2] - r.states[:, 1, 2])) > 1e-3
 
 
 def test_samples_reproducible_and_recorded(ctrl):
     short = Doublet(duration=0.2)
-    a = simulate(ctrl, 5, rng=7, doublet=short)
-    b = simulate(ctrl, 5, rng=7, doublet=short)
-    c = simulate(ctrl, 5, rng=8, doublet=short)
+    a = simulate(ctrl, 5, settings=SimulationSettings(doublet=short), rng=7)
+    b = simulate(ctrl, 5, settings=SimulationSettings(doublet=short), rng=7)
+    c = simulate(ctrl, 5, settings=SimulationSettings(doublet=short), rng=8)
     np.testing.assert_array_equal(a.cmq, b.cmq)
     assert not np.array_equal(a.cmq, c.cmq)
     assert a.seed == 7 and a.distribution == "uniform"
     assert np.all(np.abs(a.cmq) <= 1)
-    n = simulate(ctrl, 200, rng=1, distribution="normal", std=0.3, doublet=Doublet(duration=0.01))
+    n = simulate(ctrl, 200, settings=SimulationSettings(doublet=Doublet(duration=0.01)), rng=1,
+                 distribution="normal", std=0.3)
     assert np.all(np.abs(n.cmq) <= 1)
     assert np.std(n.cmq) == pytest.approx(0.3, rel=0.2)
 
@@ -246,8 +259,10 @@ def test_samples_reproducible_and_recorded(ctrl):
 def test_clipping_is_recorded(ctrl):
     """Start near the hull's lower edge (190 ft/s, 25°): a nose-down command pushes α below."""
     op = trim(190.0, np.radians(25.0), xcg=XCG_STUDY)
-    r = simulate(ctrl, cmq=[0.0], trim_point=op, doublet=Doublet(amplitude_deg=-3.0,
-                                                                  width=3.0, duration=8.0))
+    r = simulate(ctrl,
+                 settings=SimulationSettings(trim_point=op, doublet=Doublet(amplitude_deg=-3.0,
+                                                                  width=3.0, duration=8.0)),
+                 cmq=[0.0])
     assert r.clipped_any[0]
     alpha = np.degrees(r.states[:, 0, 1])
     # every recorded time with α well below the hull (lowest α 25°) is flagged
@@ -257,7 +272,7 @@ def test_clipping_is_recorded(ctrl):
 def test_ideal_response_is_the_second_order_model(ctrl):
     """Ideal γ equals the analytic step responses of ω²/(s² + 2ζωs + ω²) superposed."""
     w = Weights()
-    r = simulate(ctrl, cmq=[0.0], doublet=Doublet(duration=3.0))
+    r = simulate(ctrl, settings=SimulationSettings(doublet=Doublet(duration=3.0)), cmq=[0.0])
     wn, z = w.model_frequency, w.model_damping
     wd = wn * np.sqrt(1 - z**2)
 
@@ -272,9 +287,10 @@ def test_ideal_response_is_the_second_order_model(ctrl):
 
 
 def test_record_every_and_progress(ctrl):
-    full = simulate(ctrl, cmq=[0.2], doublet=Doublet(duration=1.0))
-    thin = simulate(ctrl, cmq=[0.2], doublet=Doublet(duration=1.0), record_every=10,
-                    progress=True)
+    full = simulate(ctrl, settings=SimulationSettings(doublet=Doublet(duration=1.0)), cmq=[0.2])
+    thin = simulate(ctrl,
+                    settings=SimulationSettings(doublet=Doublet(duration=1.0), record_every=10),
+                    cmq=[0.2], progress=True)
     np.testing.assert_array_equal(thin.t, full.t[::10])
     np.testing.assert_allclose(thin.states, full.states[::10], rtol=0, atol=0)
     assert isinstance(thin, SimulationResult)
@@ -309,15 +325,15 @@ def test_bad_controller(ctrl):
 
 def test_bad_step_and_options(ctrl):
     with pytest.raises(InputError, match="dt must divide"):
-        simulate(ctrl, 1, dt=0.3)
+        simulate(ctrl, 1, settings=SimulationSettings(dt=0.3))
     with pytest.raises(InputError, match="dt must be"):
-        simulate(ctrl, 1, dt=-0.01)
+        simulate(ctrl, 1, settings=SimulationSettings(dt=-0.01))
     with pytest.raises(InputError, match="record_every"):
-        simulate(ctrl, 1, record_every=7)
+        simulate(ctrl, 1, settings=SimulationSettings(record_every=7))
     with pytest.raises(InputError, match="cmq"):
         simulate(ctrl, cmq=[np.nan])
     with pytest.raises(InputError, match="v_min"):
-        simulate(ctrl, 1, v_min=0.0)
+        simulate(ctrl, 1, settings=SimulationSettings(v_min=0.0))
     with pytest.raises(InputError, match="Doublet"):
         Doublet(width=0.0)
     with pytest.raises(InputError, match="chunk_size"):
@@ -389,7 +405,7 @@ def test_metrics_on_prescribed_responses(op):
 def test_metrics_argument_errors(ctrl):
     with pytest.raises(InputError, match="result"):
         doublet_metrics(object())
-    r = simulate(ctrl, cmq=[0.0], doublet=Doublet(duration=1.0))
+    r = simulate(ctrl, settings=SimulationSettings(doublet=Doublet(duration=1.0)), cmq=[0.0])
     with pytest.raises(InputError, match="band"):
         doublet_metrics(r, band=2.0)
     with pytest.raises(InputError, match="metrics"):
@@ -417,16 +433,16 @@ def test_figure2_panels(op):
     plt.close("all")
 
 
-# --- many uncertain coefficients (delta=) ----------------------------------------------------
+# --- many uncertain coefficients (deltas=) ---------------------------------------------------
 
 _SHORT = Doublet(amplitude_deg=2.0, start=0.5, width=1.0, duration=2.0)
 
 
 def test_delta_cmq_equals_cmq(ctrl):
-    """delta={"Cmq": c} is the same campaign as cmq=c, bit for bit, and records its factors."""
+    """deltas={"Cmq": c} is the same campaign as cmq=c, bit for bit, and records its factors."""
     c = np.array([0.7, -0.4, 0.0])
-    a = simulate(ctrl, cmq=c, doublet=_SHORT)
-    b = simulate(ctrl, delta={"Cmq": c}, doublet=_SHORT)
+    a = simulate(ctrl, settings=SimulationSettings(doublet=_SHORT), cmq=c)
+    b = simulate(ctrl, settings=SimulationSettings(doublet=_SHORT), deltas={"Cmq": c})
     _assert_same(a, b)
     np.testing.assert_array_equal(a.cmq, b.cmq)
     np.testing.assert_array_equal(a.delta, b.delta)
@@ -438,20 +454,24 @@ def test_delta_cmq_equals_cmq(ctrl):
 def test_delta_other_coefficients_change_the_trajectory(ctrl, hand_controller):
     """A non-Cmq factor moves the loop; a zero one does not; a number applies to every sample;
     several controllers see the same factors."""
-    nominal = simulate(ctrl, cmq=[0.0, 0.0], doublet=_SHORT)
-    zero = simulate(ctrl, delta={"Cm": [0.0, 0.0], "mass": 0.0}, doublet=_SHORT)
+    nominal = simulate(ctrl, settings=SimulationSettings(doublet=_SHORT), cmq=[0.0, 0.0])
+    zero = simulate(ctrl, settings=SimulationSettings(doublet=_SHORT),
+                    deltas={"Cm": [0.0, 0.0], "mass": 0.0})
     _assert_same(nominal, zero)
     for name, value in (("Cm", 0.2), ("thrust", -0.1), ("mass", 0.15), ("elevator", 0.25)):
-        r = simulate(ctrl, delta={name: [value, 0.0], "Cmq": 0.3}, doublet=_SHORT)
-        ref = simulate(ctrl, cmq=[0.3, 0.3], doublet=_SHORT)
+        r = simulate(ctrl, settings=SimulationSettings(doublet=_SHORT),
+                     deltas={name: [value, 0.0], "Cmq": 0.3})
+        ref = simulate(ctrl, settings=SimulationSettings(doublet=_SHORT), cmq=[0.3, 0.3])
         moved = np.max(np.abs(r.states[:, 0] - ref.states[:, 0]), axis=0)
         assert moved.max() > 1e-6, name
         np.testing.assert_array_equal(r.states[:, 1], ref.states[:, 1], err_msg=name)
         np.testing.assert_array_equal(r.cmq, [0.3, 0.3])
     two = simulate_controllers([ctrl, hand_controller(fast=1e3)],
-                               delta={"Cz": [0.1, -0.1]}, doublet=_SHORT)
+                               settings=SimulationSettings(doublet=_SHORT),
+                               deltas={"Cz": [0.1, -0.1]})
     np.testing.assert_array_equal(two[0].delta, two[1].delta)
-    _assert_same(two[0], simulate(ctrl, delta={"Cz": [0.1, -0.1]}, doublet=_SHORT))
+    _assert_same(two[0], simulate(ctrl, settings=SimulationSettings(doublet=_SHORT),
+                                  deltas={"Cz": [0.1, -0.1]}))
 
 
 @pytest.mark.parametrize(
@@ -460,20 +480,61 @@ def test_delta_other_coefficients_change_the_trajectory(ctrl, hand_controller):
         ({"Cmqq": [0.1]}, "unknown"),
         ({}, "non-empty mapping"),
         ([0.1, 0.2], "mapping"),
-        ({"Cmq": [0.1, np.nan]}, r"delta\['Cmq'\] must be finite"),
-        ({"Cm": [np.inf]}, r"delta\['Cm'\] must be finite"),
-        ({"Cmq": [[0.1, 0.2]]}, r"delta\['Cmq'\] must be a number or a 1-D array"),
+        ({"Cmq": [0.1, np.nan]}, r"deltas\['Cmq'\] must be finite"),
+        ({"Cm": [np.inf]}, r"deltas\['Cm'\] must be finite"),
+        ({"Cmq": [[0.1, 0.2]]}, r"deltas\['Cmq'\] must be a number or a 1-D array"),
         ({"Cmq": [0.1, 0.2], "Cm": [0.1, 0.2, 0.3]}, "same length"),
         ({"Cmq": []}, "empty"),
-        ({"Cmq": ["a"]}, r"delta\['Cmq'\] must be real"),
+        ({"Cmq": ["a"]}, r"deltas\['Cmq'\] must be real"),
         ({"mass": [-1.0]}, "must be > -1"),
     ],
 )
 def test_delta_refused(ctrl, delta, match):
     with pytest.raises(InputError, match=match):
-        simulate(ctrl, delta=delta, doublet=_SHORT)
+        simulate(ctrl, settings=SimulationSettings(doublet=_SHORT), deltas=delta)
 
 
 def test_delta_and_cmq_together_refused(ctrl):
-    with pytest.raises(InputError, match="cmq or delta"):
-        simulate(ctrl, cmq=[0.1], delta={"Cm": [0.1]}, doublet=_SHORT)
+    with pytest.raises(InputError, match="cmq or deltas"):
+        simulate(ctrl, settings=SimulationSettings(doublet=_SHORT), cmq=[0.1], deltas={"Cm": [0.1]})
+
+
+# --- SimulationSettings, and the deprecated keywords ------------------------------------------
+
+def test_the_deprecated_keywords_warn_and_fly_the_same_campaign(ctrl, hand_controller, op):
+    """Each settings keyword (and delta=) still works for one release, with a
+    DeprecationWarning, and gives the campaign of settings= bit for bit."""
+    flight = SimulationSettings(doublet=_SHORT, dt=0.005, trim_point=op, record_every=2,
+                                elevator_rate_limit=60.0, v_min=90.0)
+    new = simulate(ctrl, settings=flight, deltas={"Cmq": [0.3, -0.2], "Cm": 0.1})
+    with pytest.warns(DeprecationWarning) as caught:
+        old = simulate(ctrl,
+                       settings=SimulationSettings(doublet=_SHORT, dt=0.005, trim_point=op, record_every=2, elevator_rate_limit=60.0, v_min=90.0),
+                       deltas={"Cmq": [0.3, -0.2], "Cm": 0.1})
+    _assert_same(new, old)
+    text = " ".join(str(w.message) for w in caught)
+    assert "settings=SimulationSettings(" in text and "deltas=" in text
+    # a keyword overrides that field of settings=
+    with pytest.warns(DeprecationWarning, match="dt="):
+        mixed = simulate(ctrl, settings=flight.replace(dt=0.01), dt=0.005,
+                         deltas={"Cmq": [0.3, -0.2], "Cm": 0.1})
+    _assert_same(new, mixed)
+    ks = [ctrl, hand_controller(fast=1e3)]
+    with pytest.warns(DeprecationWarning, match="simulate_controllers"):
+        both = simulate_controllers(ks, settings=SimulationSettings(doublet=_SHORT), cmq=[0.1])
+    again = simulate_controllers(ks, cmq=[0.1], settings=SimulationSettings(doublet=_SHORT))
+    for a, b in zip(both, again, strict=True):
+        _assert_same(a, b)
+
+
+def test_settings_are_frozen_and_checked(ctrl):
+    flight = SimulationSettings(doublet=_SHORT)
+    with pytest.raises(AttributeError):
+        flight.dt = 0.02  # frozen
+    assert flight.replace(dt=0.02).dt == 0.02 and flight.dt == 0.01
+    with pytest.raises(InputError, match=r"settings must be an f16\.SimulationSettings"):
+        simulate(ctrl, cmq=[0.0], settings={"dt": 0.01})
+    with pytest.raises(InputError, match=r"unexpected keyword argument\(s\) \['dtt'\]"):
+        simulate(ctrl, cmq=[0.0], dtt=0.01)
+    with pytest.raises(InputError, match="not both"):
+        simulate(ctrl, deltas={"Cm": [0.1]}, deltas={"Cm": [0.1]})

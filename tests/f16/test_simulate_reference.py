@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from f16 import XCG_STUDY, trim
+from f16 import XCG_STUDY, SimulationSettings, trim
 from f16.aircraft import aero
 from f16.aircraft.dynamics import ELEVATOR_LIMITS_DEG, THROTTLE_LIMITS, state_derivative
 from f16.control.interconnection import Weights
@@ -225,7 +225,7 @@ def test_same_trajectories_as_the_unoptimised_loop(hand_controller, to_dense, wi
         base = hand_controller()
         k = with_feedthrough(base, _feedthrough_gain(base.A.shape[0]))
     cmq = [0.4, -60.0, -0.7]
-    got = simulate(k, cmq=cmq, doublet=SMALL, trim_point=op)
+    got = simulate(k, settings=SimulationSettings(doublet=SMALL, trim_point=op), cmq=cmq)
     ref = reference_simulate(k, cmq, doublet=SMALL, op=op)
     assert got.departed.tolist() == [False, True, False]
     assert got.clipped.any()
@@ -241,13 +241,13 @@ def test_feedthrough_is_used_and_zero_feedthrough_changes_nothing(hand_controlle
                                                                   with_feedthrough, op):
     base = hand_controller()
     m = base.A.shape[0]
-    plain = simulate(base, cmq=[0.2], doublet=SMALL, trim_point=op)
-    zero = simulate(with_feedthrough(base, np.zeros((m, 2, 4))), cmq=[0.2], doublet=SMALL,
-                    trim_point=op)
+    plain = simulate(base, settings=SimulationSettings(doublet=SMALL, trim_point=op), cmq=[0.2])
+    zero = simulate(with_feedthrough(base, np.zeros((m, 2, 4))),
+                    settings=SimulationSettings(doublet=SMALL, trim_point=op), cmq=[0.2])
     np.testing.assert_array_equal(plain.states, zero.states)
     np.testing.assert_array_equal(plain.controller_output, zero.controller_output)
-    fed = simulate(with_feedthrough(base, _feedthrough_gain(m)), cmq=[0.2], doublet=SMALL,
-                   trim_point=op)
+    fed = simulate(with_feedthrough(base, _feedthrough_gain(m)),
+                   settings=SimulationSettings(doublet=SMALL, trim_point=op), cmq=[0.2])
     assert np.max(np.abs(fed.states[..., 2] - plain.states[..., 2])) > 1e-4
 
 
@@ -266,8 +266,9 @@ def test_feedthrough_equals_its_fast_state_realisation(hand_controller, with_fee
     B[:, nk:] = a * np.eye(4)
     C[:, :, nk:] = D
     lag = LPVController(base.points, A, B, C, base.names)
-    fed = simulate(with_feedthrough(base, D), cmq=[0.2, -0.5], doublet=SMALL, trim_point=op)
-    fast = simulate(lag, cmq=[0.2, -0.5], doublet=SMALL, trim_point=op)
+    fed = simulate(with_feedthrough(base, D),
+                   settings=SimulationSettings(doublet=SMALL, trim_point=op), cmq=[0.2, -0.5])
+    fast = simulate(lag, settings=SimulationSettings(doublet=SMALL, trim_point=op), cmq=[0.2, -0.5])
     scale = np.ptp(fed.states, axis=0)
     dev = np.max(np.abs(fed.states - fast.states) / np.where(scale > 0, scale, 1.0))
     assert dev < 1e-6, dev
@@ -303,7 +304,7 @@ def test_design_controllers_match_the_unoptimised_loop(design_controllers, op, n
     k = design_controllers[name]
     cmq = [-0.8, 0.1, 0.9]
     d = Doublet()
-    got = simulate(k, cmq=cmq, doublet=d, trim_point=op)
+    got = simulate(k, settings=SimulationSettings(doublet=d, trim_point=op), cmq=cmq)
     ref = reference_simulate(k, cmq, doublet=d, op=op)
     floor = _deviation(reference_simulate(k, cmq, doublet=d, op=op, solve=_scaled_solve), ref)
     devs = _compare(got, ref, floor)
@@ -321,7 +322,8 @@ def test_several_coefficients_same_as_the_unoptimised_loop(hand_controller, mode
     delta = {"Cmq": [0.5, -60.0, -0.8, 0.2], "Cm": [0.1, 0.0, -0.2, 0.2],
              "thrust": [0.05, 0.0, -0.1, 0.1], "mass": [0.1, 0.0, -0.1, 0.15],
              "elevator": [0.0, 0.0, 0.25, -0.25]}
-    got = simulate(k, delta=delta, doublet=d, trim_point=op_m, model=model)
+    got = simulate(k, settings=SimulationSettings(doublet=d, trim_point=op_m, model=model),
+                   deltas=delta)
     ref = reference_simulate(k, None, doublet=d, op=op_m, model=model, delta=got.delta)
     assert got.departed.tolist() == [False, True, False, False]
     assert np.abs(got.delta).sum(axis=0).astype(bool).sum() == 5
@@ -349,7 +351,7 @@ def test_measured_rate_matches_the_unoptimised_loop(hand_controller, op):
     `f16.state_derivative`; and the rate terms change the trajectories."""
     k = _with_rate_terms(hand_controller())
     cmq = [0.4, -0.7, 0.9]
-    got = simulate(k, cmq=cmq, doublet=SMALL, trim_point=op)
+    got = simulate(k, settings=SimulationSettings(doublet=SMALL, trim_point=op), cmq=cmq)
     ref = reference_simulate(k, cmq, doublet=SMALL, op=op, measured_rate=True)
     _compare(got, ref)
     frozen = reference_simulate(k, cmq, doublet=SMALL, op=op)
@@ -362,9 +364,10 @@ def test_zero_rate_is_the_frozen_controller(hand_controller, op):
     base = hand_controller()
     k = _with_rate_terms(base)
     cmq = [0.4, -0.7]
-    zero = simulate(k, cmq=cmq, doublet=SMALL, trim_point=op, scheduling_rate="zero")
-    plain = simulate(base, cmq=cmq, doublet=SMALL, trim_point=op)
-    plain_zero = simulate(base, cmq=cmq, doublet=SMALL, trim_point=op, scheduling_rate="zero")
+    flight = SimulationSettings(doublet=SMALL, trim_point=op)
+    zero = simulate(k, settings=flight.replace(scheduling_rate="zero"), cmq=cmq)
+    plain = simulate(base, settings=flight, cmq=cmq)
+    plain_zero = simulate(base, settings=flight.replace(scheduling_rate="zero"), cmq=cmq)
     for key in (*_KEYS, "clipped", "departed"):
         np.testing.assert_array_equal(getattr(zero, key), getattr(plain, key))
         np.testing.assert_array_equal(getattr(plain_zero, key), getattr(plain, key))
@@ -376,9 +379,10 @@ def test_measured_rate_is_batch_independent(hand_controller, op):
     base = hand_controller()
     k = _with_rate_terms(base)
     cmq = [0.4, -0.7, 0.1]
-    alone = simulate(k, cmq=cmq, doublet=SMALL, trim_point=op)
-    both = simulate_controllers([base, k], cmq=cmq, doublet=SMALL, trim_point=op)
-    part = simulate(k, cmq=cmq[1:], doublet=SMALL, trim_point=op)
+    alone = simulate(k, settings=SimulationSettings(doublet=SMALL, trim_point=op), cmq=cmq)
+    both = simulate_controllers([base, k],
+                                settings=SimulationSettings(doublet=SMALL, trim_point=op), cmq=cmq)
+    part = simulate(k, settings=SimulationSettings(doublet=SMALL, trim_point=op), cmq=cmq[1:])
     for key in _KEYS:
         np.testing.assert_array_equal(getattr(both[1], key), getattr(alone, key))
         np.testing.assert_array_equal(getattr(part, key), getattr(alone, key)[:, 1:])
@@ -407,5 +411,5 @@ def test_rho_dot_is_the_airframe_derivative(hand_controller, op):
 
 def test_scheduling_rate_is_checked(hand_controller, op):
     with pytest.raises(InputError, match="scheduling_rate must be one of"):
-        simulate(hand_controller(), cmq=[0.0], doublet=SMALL, trim_point=op,
-                 scheduling_rate="estimated")
+        simulate(hand_controller(), cmq=[0.0], settings=SimulationSettings(
+            doublet=SMALL, trim_point=op, scheduling_rate="estimated"))
