@@ -507,21 +507,22 @@ def test_the_deprecated_keywords_warn_and_fly_the_same_campaign(ctrl, hand_contr
     flight = SimulationSettings(doublet=_SHORT, dt=0.005, trim_point=op, record_every=2,
                                 elevator_rate_limit=60.0, v_min=90.0)
     new = simulate(ctrl, settings=flight, deltas={"Cmq": [0.3, -0.2], "Cm": 0.1})
+    legacy = dict(doublet=_SHORT, dt=0.005, trim_point=op, record_every=2,
+                  elevator_rate_limit=60.0, v_min=90.0)
     with pytest.warns(DeprecationWarning) as caught:
-        old = simulate(ctrl,
-                       settings=SimulationSettings(doublet=_SHORT, dt=0.005, trim_point=op, record_every=2, elevator_rate_limit=60.0, v_min=90.0),
-                       deltas={"Cmq": [0.3, -0.2], "Cm": 0.1})
+        old = simulate(ctrl, delta={"Cmq": [0.3, -0.2], "Cm": 0.1}, **legacy)
     _assert_same(new, old)
     text = " ".join(str(w.message) for w in caught)
     assert "settings=SimulationSettings(" in text and "deltas=" in text
     # a keyword overrides that field of settings=
     with pytest.warns(DeprecationWarning, match="dt="):
-        mixed = simulate(ctrl, settings=flight.replace(dt=0.01), dt=0.005,
-                         deltas={"Cmq": [0.3, -0.2], "Cm": 0.1})
+        mixed = simulate(ctrl, settings=flight.replace(dt=0.01), deltas={"Cmq": [0.3, -0.2],
+                                                                          "Cm": 0.1},
+                         **{"dt": 0.005})
     _assert_same(new, mixed)
     ks = [ctrl, hand_controller(fast=1e3)]
     with pytest.warns(DeprecationWarning, match="simulate_controllers"):
-        both = simulate_controllers(ks, settings=SimulationSettings(doublet=_SHORT), cmq=[0.1])
+        both = simulate_controllers(ks, cmq=[0.1], **{"doublet": _SHORT})
     again = simulate_controllers(ks, cmq=[0.1], settings=SimulationSettings(doublet=_SHORT))
     for a, b in zip(both, again, strict=True):
         _assert_same(a, b)
@@ -537,4 +538,4 @@ def test_settings_are_frozen_and_checked(ctrl):
     with pytest.raises(InputError, match=r"unexpected keyword argument\(s\) \['dtt'\]"):
         simulate(ctrl, cmq=[0.0], dtt=0.01)
     with pytest.raises(InputError, match="not both"):
-        simulate(ctrl, deltas={"Cm": [0.1]}, deltas={"Cm": [0.1]})
+        simulate(ctrl, deltas={"Cm": [0.1]}, **{"delta": {"Cm": [0.1]}})
