@@ -122,8 +122,7 @@ def _state(V, alpha, h, thtl, gamma):
     return np.array([V, alpha, 0.0, alpha + gamma, float(engine.tgear(thtl)), h])
 
 
-# C901: the two trim problems (level flight; h solved) and their checks, to be split
-def trim(  # noqa: C901
+def trim(
     V: float,
     alpha: float | None = None,
     *,
@@ -162,113 +161,149 @@ def trim(  # noqa: C901
     TrimError
         No trim within the limits; the message gives the best residual.
     """
-    aero.check_model(model)
-    V = real_number("V", V)
-    if V <= 0:
-        raise InputError(f"V must be a positive airspeed in ft/s; got {V}")
-    gamma = real_number("gamma", gamma)
-    if abs(gamma) >= np.pi / 2:
-        raise InputError(f"gamma must satisfy |gamma| < pi/2 rad; got {gamma}")
-    xcg = real_number("xcg", xcg)
-    if not 0.0 <= xcg <= 1.0:
-        raise InputError(f"xcg must be a fraction of cbar in [0, 1]; got {xcg}")
-    lo_a, hi_a = (np.radians(a) for a in aero.ALPHA_MODEL_RANGE_DEG)
-    if (alpha is None) == (h is None):
-        raise InputError(
-            "give exactly one of alpha (altitude is solved) or h (alpha is solved); got "
-            f"alpha={alpha!r}, h={h!r}"
-        )
-    if alpha is not None:
-        alpha = real_number("alpha", alpha)
-        if not lo_a <= alpha <= hi_a:
+    problem = _TrimProblem.checked(V, alpha, h, gamma, xcg, model)
+    best, best_bounded = _search(problem)
+    _, z, r, inside = best
+    if not inside or r > RESIDUAL_TOL:
+        raise TrimError(_no_trim_message(problem, z, r, inside, best_bounded))
+    a, hh = problem.unpack(z)
+    x = _state(problem.V, a, hh, z[0], problem.gamma)
+    res = float(np.max(np.abs(state_derivative(x, z[:2], xcg=problem.xcg,
+                                               model=problem.model)[:5])))
+    return TrimResult(
+        V=problem.V, alpha=float(a), q=0.0, theta=float(a + problem.gamma), pow=float(x[4]),
+        h=float(hh), throttle=float(z[0]), elevator=float(z[1]), residual=res,
+        gamma=problem.gamma, xcg=problem.xcg, model=problem.model, status="optimal",
+        success=True, message=f"trimmed {problem.what()}; residual {res:.2e}",
+    )
+
+
+class _TrimProblem:
+    """One trim problem: unknowns ``z = [throttle, elevator deg, alpha rad | h/1e4]`` (α is
+    solved when ``h`` is given, the altitude when ``alpha`` is), the residual (V̇, α̇, q̇) from
+    the compiled plant (equal to `f16.state_derivative`, without its per-call overhead: the
+    solver calls it thousands of times), the bounds and the starting points."""
+
+    def __init__(self, V: float, gamma: float, xcg: float, model: str, solve_h: bool,
+                 fixed: float) -> None:
+        self.V, self.gamma, self.xcg, self.model = V, gamma, xcg, model
+        self.solve_h, self.fixed = solve_h, fixed
+        self._code, self._nominal = MODEL_CODES[model], np.zeros((1, N_FACTORS))
+        self._xd, self._u = np.empty((1, 6)), np.empty((1, 2))
+        lo_a, hi_a = (np.radians(a) for a in aero.ALPHA_MODEL_RANGE_DEG)
+        if solve_h:
+            third_lo, third_hi = ALTITUDE_RANGE_FT[0] / 1e4, ALTITUDE_RANGE_FT[1] / 1e4
+            self.thirds = [0.0, 0.5, 1.0, 1.5, 2.5]
+        else:
+            third_lo, third_hi = lo_a, hi_a
+            self.thirds = list(np.radians([2.0, 10.0, 20.0, 30.0, 40.0, 47.0]))
+        self.lower = [THROTTLE_LIMITS[0], ELEVATOR_LIMITS_DEG[0], third_lo]
+        self.upper = [THROTTLE_LIMITS[1], ELEVATOR_LIMITS_DEG[1], third_hi]
+
+    @classmethod
+    def checked(cls, V, alpha, h, gamma, xcg, model) -> _TrimProblem:
+        """The problem of `trim`'s arguments, each checked (InputError naming it)."""
+        aero.check_model(model)
+        V = real_number("V", V)
+        if V <= 0:
+            raise InputError(f"V must be a positive airspeed in ft/s; got {V}")
+        gamma = real_number("gamma", gamma)
+        if abs(gamma) >= np.pi / 2:
+            raise InputError(f"gamma must satisfy |gamma| < pi/2 rad; got {gamma}")
+        xcg = real_number("xcg", xcg)
+        if not 0.0 <= xcg <= 1.0:
+            raise InputError(f"xcg must be a fraction of cbar in [0, 1]; got {xcg}")
+        lo_a, hi_a = (np.radians(a) for a in aero.ALPHA_MODEL_RANGE_DEG)
+        if (alpha is None) == (h is None):
             raise InputError(
-                f"alpha must be inside the model's range [{lo_a:.6f}, {hi_a:.6f}] rad "
-                f"({aero.ALPHA_MODEL_RANGE_DEG} deg: the tables and one extrapolated cell); "
-                f"got {alpha} rad ({np.degrees(alpha):.3f} deg)"
+                "give exactly one of alpha (altitude is solved) or h (alpha is solved); got "
+                f"alpha={alpha!r}, h={h!r}"
             )
-        fixed = alpha
-    else:
+        if alpha is not None:
+            alpha = real_number("alpha", alpha)
+            if not lo_a <= alpha <= hi_a:
+                raise InputError(
+                    f"alpha must be inside the model's range [{lo_a:.6f}, {hi_a:.6f}] rad "
+                    f"({aero.ALPHA_MODEL_RANGE_DEG} deg: the tables and one extrapolated "
+                    f"cell); got {alpha} rad ({np.degrees(alpha):.3f} deg)"
+                )
+            return cls(V, gamma, xcg, model, True, alpha)
         h = real_number("h", h)
         if not ALTITUDE_RANGE_FT[0] <= h <= ALTITUDE_RANGE_FT[1]:
             raise InputError(f"h must be in {ALTITUDE_RANGE_FT} ft; got {h}")
-        fixed = h
-    solve_h = alpha is not None
+        return cls(V, gamma, xcg, model, False, h)
 
-    # unknowns z = [throttle, elevator deg, alpha rad | h/1e4]
-    def unpack(z):
-        if solve_h:
-            return fixed, z[2] * 1e4
-        return z[2], fixed
+    def unpack(self, z) -> tuple[float, float]:
+        """(α [rad], h [ft]) of the unknowns ``z``."""
+        if self.solve_h:
+            return self.fixed, z[2] * 1e4
+        return z[2], self.fixed
 
-    # the compiled plant (equal to f16.state_derivative, without its per-call overhead: the
-    # solver calls this thousands of times)
-    code, nominal = MODEL_CODES[model], np.zeros((1, N_FACTORS))
-    xd, u = np.empty((1, 6)), np.empty((1, 2))
+    def residual(self, z) -> np.ndarray:
+        """(V̇, α̇, q̇) at the unknowns ``z``."""
+        a, hh = self.unpack(z)
+        x = _state(self.V, a, hh, z[0], self.gamma)
+        self._u[0, 0], self._u[0, 1] = z[0], z[1]
+        plant_rows(x[None], self._u, self._nominal, self.xcg, self._code, self._xd)
+        return self._xd[0, :3].copy()
 
-    def residual(z):
-        a, hh = unpack(z)
-        x = _state(V, a, hh, z[0], gamma)
-        u[0, 0], u[0, 1] = z[0], z[1]
-        plant_rows(x[None], u, nominal, xcg, code, xd)
-        return xd[0, :3].copy()
+    def what(self) -> str:
+        """The flight condition in words (for the messages)."""
+        return f"V={self.V} ft/s, " + (f"alpha={np.degrees(self.fixed):.4g} deg" if self.solve_h
+                                       else f"h={self.fixed} ft")
 
-    if solve_h:
-        third_lo, third_hi = ALTITUDE_RANGE_FT[0] / 1e4, ALTITUDE_RANGE_FT[1] / 1e4
-        thirds = [0.0, 0.5, 1.0, 1.5, 2.5]
-    else:
-        third_lo, third_hi = lo_a, hi_a
-        thirds = list(np.radians([2.0, 10.0, 20.0, 30.0, 40.0, 47.0]))
-    lower = [THROTTLE_LIMITS[0], ELEVATOR_LIMITS_DEG[0], third_lo]
-    upper = [THROTTLE_LIMITS[1], ELEVATOR_LIMITS_DEG[1], third_hi]
-    best = None  # (key, z, residual, inside) over the polished solutions
-    best_bounded = None  # (residual, z) of the bounded least-squares solutions
-    for third in thirds:
+
+def _search(problem: _TrimProblem) -> tuple[tuple, tuple]:
+    """Bounded least squares from every start, each polished by Newton steps.
+
+    Returns ``best`` = (key, z, residual, inside the bounds) of the polished solutions and
+    ``best_bounded`` = (residual, z) of the bounded least-squares ones; the search stops at
+    the first start value of the third unknown that gives a trim inside the bounds.
+    """
+    lower, upper = problem.lower, problem.upper
+    best = None
+    best_bounded = None
+    for third in problem.thirds:
         for thtl0 in (0.2, 0.6):
             z0 = np.array([thtl0, -3.0, third])
             sol = least_squares(
-                residual, z0, bounds=(lower, upper), x_scale=[0.1, 1.0, 0.1],
+                problem.residual, z0, bounds=(lower, upper), x_scale=[0.1, 1.0, 0.1],
                 xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=400,
             )
-            rb = float(np.max(np.abs(residual(sol.x))))
+            rb = float(np.max(np.abs(problem.residual(sol.x))))
             if best_bounded is None or rb < best_bounded[0]:
                 best_bounded = (rb, sol.x)
-            z = _polish(residual, sol.x)
-            r = float(np.max(np.abs(residual(z))))
+            z = _polish(problem.residual, sol.x)
+            r = float(np.max(np.abs(problem.residual(z))))
             inside = all(lower[k] - 1e-12 <= z[k] <= upper[k] + 1e-12 for k in range(3))
             key = (not inside, r)
             if best is None or key < best[0]:
                 best = (key, z, r, inside)
         if best[3] and best[2] <= RESIDUAL_TOL:
             break
-    _, z, r, inside = best
-    what = f"V={V} ft/s, " + (f"alpha={np.degrees(fixed):.4g} deg" if solve_h else f"h={fixed} ft")
-    if not inside or r > RESIDUAL_TOL:
-        rb, zb = best_bounded
-        ab, hb = unpack(zb)
-        text = (
-            f"no trim for {what}, gamma={gamma} rad, xcg={xcg}, model={model!r} within "
-            f"throttle {THROTTLE_LIMITS}, elevator {ELEVATOR_LIMITS_DEG} deg, "
-            + (f"h {ALTITUDE_RANGE_FT} ft" if solve_h
-               else f"alpha {aero.ALPHA_MODEL_RANGE_DEG} deg")
-            + f"; best residual max|xdot| within the limits = {rb:.3e} at throttle={zb[0]:.4f}, "
-            f"elevator={zb[1]:.3f} deg, alpha={np.degrees(ab):.3f} deg, h={hb:.1f} ft"
-        )
-        if not inside and r <= RESIDUAL_TOL:
-            a_u, h_u = unpack(z)
-            text += (
-                f" (the equations balance only outside the limits: throttle={z[0]:.4f}, "
-                f"elevator={z[1]:.3f} deg, alpha={np.degrees(a_u):.3f} deg, h={h_u:.1f} ft)"
-            )
-        raise TrimError(text)
-    a, hh = unpack(z)
-    x = _state(V, a, hh, z[0], gamma)
-    res = float(np.max(np.abs(state_derivative(x, z[:2], xcg=xcg, model=model)[:5])))
-    return TrimResult(
-        V=V, alpha=float(a), q=0.0, theta=float(a + gamma), pow=float(x[4]), h=float(hh),
-        throttle=float(z[0]), elevator=float(z[1]), residual=res, gamma=gamma, xcg=xcg,
-        model=model, status="optimal", success=True,
-        message=f"trimmed {what}; residual {res:.2e}",
+    return best, best_bounded
+
+
+def _no_trim_message(problem: _TrimProblem, z, r: float, inside: bool, best_bounded) -> str:
+    """Why no trim was found: the limits, and the best residual within them."""
+    rb, zb = best_bounded
+    ab, hb = problem.unpack(zb)
+    text = (
+        f"no trim for {problem.what()}, gamma={problem.gamma} rad, xcg={problem.xcg}, "
+        f"model={problem.model!r} within "
+        f"throttle {THROTTLE_LIMITS}, elevator {ELEVATOR_LIMITS_DEG} deg, "
+        + (f"h {ALTITUDE_RANGE_FT} ft" if problem.solve_h
+           else f"alpha {aero.ALPHA_MODEL_RANGE_DEG} deg")
+        + f"; best residual max|xdot| within the limits = {rb:.3e} at throttle={zb[0]:.4f}, "
+        f"elevator={zb[1]:.3f} deg, alpha={np.degrees(ab):.3f} deg, h={hb:.1f} ft"
     )
+    if not inside and r <= RESIDUAL_TOL:
+        a_u, h_u = problem.unpack(z)
+        text += (
+            f" (the equations balance only outside the limits: throttle={z[0]:.4f}, "
+            f"elevator={z[1]:.3f} deg, alpha={np.degrees(a_u):.3f} deg, h={h_u:.1f} ft)"
+        )
+    return text
 
 
 def _polish(fun, z: np.ndarray, iterations: int = 8) -> np.ndarray:

@@ -1,12 +1,23 @@
-"""The run driver below both pipelines: run context, resumable stage store, strict JSON,
-figures, warnings capture.
+"""The run driver below both pipelines: run context, resumable and versioned stage store,
+typed stage records, strict JSON, figures, warnings capture.
 
 It knows neither pipeline: ``f16.paper`` (``f16-robust reproduce``) and ``f16.study``
 (``f16-robust study``) pass it their settings, their stages and their renderer.
 """
 
+from .records import ABSENT, StageRecord
 from .run import Context, recording_warnings, run_command, save_figure, to_json
-from .store import STORE_FORMAT, DamagedStageError, StageStore, read_stage, write_text_atomic
+from .store import (
+    STORE_FORMAT,
+    DamagedStageError,
+    OlderStageError,
+    StageStore,
+    read_stage,
+    write_text_atomic,
+)
 
-__all__ = ["STORE_FORMAT", "Context", "DamagedStageError", "StageStore", "read_stage",
-           "recording_warnings", "run_command", "save_figure", "to_json", "write_text_atomic"]
+__all__ = [
+    "ABSENT", "STORE_FORMAT", "Context", "DamagedStageError", "OlderStageError", "StageRecord",
+    "StageStore", "read_stage", "recording_warnings", "run_command", "save_figure", "to_json",
+    "write_text_atomic",
+]

@@ -2,6 +2,7 @@
 
 * `Context` — what every stage needs (settings, stage store, output folder, what to
   print, the executor) and the run's record (seconds, reused stages, warnings per stage);
+  `Context.cached` stores and reloads typed stage records (`f16.driver.records`);
 * `run_command` — opens the executor, runs the pipeline's stages with a resumable
   `StageStore`, writes ``report.json`` (strict JSON) and ``report.md``;
 * `to_json` — strict JSON values (NumPy to Python, null for every non-finite float);
@@ -26,7 +27,7 @@ import numpy as np
 
 import robustlmi as rl
 
-from .store import StageStore, write_text_atomic
+from .store import OlderStageError, StageStore, write_text_atomic
 
 
 @dataclass
@@ -71,21 +72,34 @@ class Context:
     warnings: dict[str, list[dict]] = field(default_factory=dict)
     executor: Any = None
 
-    def cached(self, name: str, compute: Callable[[], dict]) -> dict:
-        """Stage ``name``: loaded from the store, or computed (see `run`) and saved."""
+    def cached(self, name: str, compute: Callable[[], Any], record: type | None = None) -> Any:
+        """Stage ``name``: loaded from the store, or computed (see `run`) and saved.
+
+        With ``record`` (a `StageRecord` class) ``compute`` returns such a record: it is
+        stored as ``record.to_json()`` and a stored one is rebuilt by ``record.from_json``
+        (one written by an older version, with other fields, is recomputed). Without, the
+        stage is a plain dict.
+        """
         self.stored.append(name)
         data = self.store.load(name)
         if data is not None:
-            self.timings[name] = float(data.pop("__seconds__", 0.0))
-            self.warnings[name] = list(data.pop("__warnings__", []))
-            self.reused.append(name)
-            self.say(f"stage {name}: reused from {self.store.path(name)} (computed in "
-                     f"{self.timings[name]:.1f} s by an earlier run)")
-            return data
-        data = self.run(name, compute)
+            seconds = float(data.pop("__seconds__", 0.0))
+            warned = list(data.pop("__warnings__", []))
+            try:
+                value = data if record is None else record.from_json(data)
+            except OlderStageError as exc:
+                self.store.older(name, str(exc))
+            else:
+                self.timings[name], self.warnings[name] = seconds, warned
+                self.reused.append(name)
+                self.say(f"stage {name}: reused from {self.store.path(name)} (computed in "
+                         f"{self.timings[name]:.1f} s by an earlier run)")
+                return value
+        value = self.run(name, compute)
+        data = value if record is None else value.to_json()
         self.store.save(name, data | {"__seconds__": self.timings[name],
                                       "__warnings__": self.warnings[name]})
-        return data
+        return value
 
     def run(self, name: str, compute: Callable[[], Any]) -> Any:
         """Run stage ``name``: its lines, its time and the warnings it raised are recorded."""

@@ -8,9 +8,15 @@ so an interrupted run never leaves a half-written stage under the real name.
 
 ``--resume`` reloads a stage only if its file reads back completely, its manifest
 matches its arrays and its configuration is the current one.  A truncated,
-corrupted or foreign file (another program's ``.npz``, an older store format) is
-named in one line, set aside as ``<name>.npz.damaged`` and the stage is
-recomputed; it never ends the run with a zipfile traceback.
+corrupted or foreign file (another program's ``.npz``) is named in one line, set
+aside as ``<name>.npz.damaged`` and the stage is recomputed; it never ends the run
+with a zipfile traceback.
+
+The store is versioned twice: `STORE_FORMAT` is the file layout, and the pipeline's
+stage format (``stage_format`` of its configuration key) the content of its stages.
+A stage written by an older version (an older store format, an older stage format,
+or a record whose fields have changed) is recomputed, and the run says so in one
+line, once (`StageStore.older`).
 """
 
 from __future__ import annotations
@@ -31,6 +37,18 @@ STORE_FORMAT = "f16.stages/2"
 
 class DamagedStageError(Exception):
     """A stage file that cannot be reused: truncated, corrupted or of another format."""
+
+
+class OlderStageError(DamagedStageError):
+    """A stage file written by an older version of the store or of the pipeline's stages."""
+
+
+def _format_number(name: object) -> int | None:
+    """N of a store format name ``f16.stages/N`` (None for anything else)."""
+    prefix = STORE_FORMAT.rsplit("/", 1)[0] + "/"
+    if isinstance(name, str) and name.startswith(prefix) and name[len(prefix):].isdigit():
+        return int(name[len(prefix):])
+    return None
 
 
 def _split(data: Any, arrays: dict[str, np.ndarray], prefix: str = "") -> Any:
@@ -105,6 +123,9 @@ def _read_archive(archive) -> tuple[dict[str, Any], str]:
     meta = json.loads(str(archive["__meta__"]))
     if not isinstance(meta, dict) or meta.get("__format__") != STORE_FORMAT:
         found = meta.get("__format__", "none") if isinstance(meta, dict) else "none"
+        older = _format_number(found)
+        if older is not None and older < _format_number(STORE_FORMAT):
+            raise OlderStageError(f"store format {found}; this version reads {STORE_FORMAT}")
         raise DamagedStageError(f"store format {found!r}, expected {STORE_FORMAT!r}")
     manifest = meta.pop("__manifest__", None)
     key = meta.pop("__config__", None)
@@ -136,7 +157,8 @@ class StageStore:
         Whether stored stages may be reused at all.
     log : callable, optional
         Receives one line for every stored stage that is not reused and why
-        (damaged, foreign, other configuration); default: print to stderr.
+        (damaged, foreign, other configuration; stages of an older version: one line for
+        all of them); default: print to stderr.
     """
 
     def __init__(self, root, config: dict, *, resume: bool,
@@ -146,6 +168,7 @@ class StageStore:
         self.key = json.dumps(config, sort_keys=True, default=str)
         self.resume = resume
         self.log = log or _stderr
+        self._older_said = False
         for stale in self.dir.glob(".*.tmp.npz"):  # left by a run killed while saving
             stale.unlink(missing_ok=True)
 
@@ -161,6 +184,9 @@ class StageStore:
             return None
         try:
             data, key = read_stage(path)
+        except OlderStageError as exc:
+            self.older(name, str(exc))
+            return None
         except DamagedStageError as exc:
             aside = path.with_name(path.name + ".damaged")
             path.replace(aside)
@@ -168,10 +194,22 @@ class StageStore:
                      f"{aside.name}, recomputing the stage")
             return None
         if key != self.key:
-            self.log(f"stage {name}: {path} was made with another configuration; "
-                     "recomputing the stage")
+            older = _older_stage_format(key, self.key)
+            if older is not None:
+                self.older(name, older)
+            else:
+                self.log(f"stage {name}: {path} was made with another configuration; "
+                         "recomputing the stage")
             return None
         return data
+
+    def older(self, name: str, why: str) -> None:
+        """Stage ``name`` was stored by an older version (``why``): said in one line, the first
+        time only; the stage (and every other one stored so) is recomputed."""
+        if not self._older_said:
+            self._older_said = True
+            self.log(f"resume: stage {name} and any other stage in {self.dir} stored by an "
+                     f"older version ({why}) are recomputed")
 
     def save(self, name: str, data: dict[str, Any]) -> None:
         """Write stage ``name`` atomically (temporary file, fsync, rename)."""
@@ -187,6 +225,21 @@ class StageStore:
             fh.flush()
             os.fsync(fh.fileno())
         tmp.replace(self.path(name))
+
+
+def _older_stage_format(stored: str, current: str) -> str | None:
+    """``"stage format 6; this version writes 7"`` when the two configuration keys differ
+    only by an older ``stage_format``; None otherwise."""
+    try:
+        a, b = json.loads(stored), json.loads(current)
+    except ValueError:
+        return None
+    if not (isinstance(a, dict) and isinstance(b, dict)):
+        return None
+    old, new = a.pop("stage_format", None), b.pop("stage_format", None)
+    if a != b or not isinstance(old, int) or not isinstance(new, int) or old >= new:
+        return None
+    return f"stage format {old}; this version writes {new}"
 
 
 def write_text_atomic(path: Path, text: str) -> None:

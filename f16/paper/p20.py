@@ -341,124 +341,190 @@ def closed_loop_lmi_investigation(gp: GriddedPlant, *, gamma: float, x_nominal, 
                             progress)
 
 
-# C901: every measurement of the investigation in sequence, to be split
-def _investigate(  # noqa: C901
-    gp, gamma, x_nominal, x_ellipsoid, x_vertex, config, ellipsoid_summary, settings, problem,
-    progress,
-) -> dict:
+def _investigate(gp, gamma, x_nominal, x_ellipsoid, x_vertex, config, ellipsoid_summary,
+                 settings, problem, progress) -> dict:
+    """Every measurement of `closed_loop_lmi_investigation`, in order (its arguments checked
+    by it; ``gamma`` a float, ``settings`` given).
+
+    The answers (nominal, ellipsoid, vertex) and the segment between the ellipsoid's and the
+    vertex answer, then the levers: Algorithm 1 with margins τ, with the LMIs at a lower γ,
+    the controller built for a higher γ, other factorisations of I − RS, starts from the
+    nominal LMIs' interior, further seeds, and the vertex SDP with a margin. One common Δ
+    sample (stream ``p20``) serves every Monte Carlo; the seconds of each part are recorded.
+    """
     t_start = time.perf_counter()
     rob = problem if problem is not None else robust_hinf_problem(gp, gamma, UNIFORM)
     if not np.isclose(float(rob.gamma.value), gamma, rtol=1e-12, atol=0.0):
         raise rl.InputError(f"problem is stated at γ = {float(rob.gamma.value):.12g}, not at "
                             f"gamma = {gamma:.12g}")
-    aff = rob.problem.compile()
-    layout = _Layout(aff, rob)
-    rng = config.rng("p20")
-    samples = aff.uncertainty.sample(settings.n_samples, rng)
-    lam_samples = aff.uncertainty.sample(settings.n_lambda, rng)
+    inv = _Investigation(gp, gamma, rob, config, settings)
     x_ell = np.asarray(x_ellipsoid, dtype=float)
     named = {"nominal": x_nominal, "ellipsoid": x_ell}
     if x_vertex is not None:
         named["vertex"] = np.asarray(x_vertex, dtype=float)
-    bar = _bar(progress, len(named) + len(settings.segment) * (x_vertex is not None)
-               + len(settings.margins) + len(settings.lmi_gamma_factors)
-               + len(settings.controller_gamma_factors) + 1
-               + 2 * len(settings.centre_gamma_factors) + settings.extra_seeds
-               + len(settings.vertex_margins))
-
-    seconds: dict[str, float] = {}
-    clock = [time.perf_counter()]
-
-    def tick(what: str, part: str) -> None:
-        now = time.perf_counter()
-        seconds[part] = seconds.get(part, 0.0) + now - clock[0]
-        clock[0] = now
-        if bar is not None:
-            bar.set_postfix_str(what, refresh=False)
-            bar.update(1)
-
-    def loop_row(x, gamma_c=gamma, factors=None) -> dict:
-        return _closed_loop_row(gp, layout, x, gamma_c, samples, factors)
-
-    def run(x0, stream: str, margin: float = 0.0, problem_lmi=aff) -> dict:
-        return _ellipsoid_row(gp, layout, problem_lmi, x0, gamma, config, samples, stream,
-                              margin)
-
+    inv.open_bar(progress, len(named) + len(settings.segment) * (x_vertex is not None)
+                 + len(settings.margins) + len(settings.lmi_gamma_factors)
+                 + len(settings.controller_gamma_factors) + 1
+                 + 2 * len(settings.centre_gamma_factors) + settings.extra_seeds
+                 + len(settings.vertex_margins))
     out: dict[str, Any] = {"answers": {}, "segment": [], "margins": [], "lmi_gamma": [],
                            "controller_gamma": [], "factorisation": {}, "start": [],
                            "seeds": []}
-    for name, x in named.items():
-        out["answers"][name] = _inside(aff, x, samples, lam_samples) | loop_row(x)
-        tick(name, "answers")
-    for t in settings.segment if x_vertex is not None else ():
-        x = (1.0 - t) * x_ell + t * named["vertex"]
-        out["segment"].append({"t": float(t), "p13_15": float(np.mean(aff.feasible(x, samples)))}
-                              | loop_row(x))
-        tick(f"segment t = {t:g}", "segment")
-    if ellipsoid_summary is not None:
-        out["margins"].append({"tau": 0.0, "source": "the given answer"}
-                              | {k: ellipsoid_summary[k] for k in ("status", "iterations",
-                                                                   "updates")}
-                              | {"seconds": float(ellipsoid_summary["elapsed"]),
-                                 "p13_15": out["answers"]["ellipsoid"]["p13_15"]}
-                              | loop_row(x_ell))
-    for tau in settings.margins:
-        row = run(x_nominal, f"ellipsoid:{gamma:.12g}", float(tau))
-        row |= {"tau": float(tau), "source": "rerun",
-                "same_as_given": bool(np.array_equal(row.pop("x"), x_ell))}
-        out["margins"].append(row)
-        tick(f"margin τ = {tau:g}", "margins")
-    for f in settings.lmi_gamma_factors:
-        # a problem of its own, so that the caller's stays compiled at γ
-        lower = robust_hinf_problem(gp, f * gamma, UNIFORM).problem.compile()
-        row = run(x_nominal, f"ellipsoid:{f * gamma:.12g}", problem_lmi=lower)
-        row.pop("x")
-        out["lmi_gamma"].append({"factor": float(f), "gamma_lmi": f * gamma} | row)
-        tick(f"LMIs at {f:g}·γ", "lmi_gamma")
-    for f in settings.controller_gamma_factors:
-        out["controller_gamma"].append({"factor": float(f), "gamma_controller": f * gamma}
-                                       | loop_row(x_ell, f * gamma))
-        tick(f"controller at {f:g}·γ", "controller_gamma")
-    n_x = gp.plants[0].nominal.n_x
-    T = np.diag(np.logspace(-3.0, 3.0, n_x))
-    for name, factors in (("svd (default)", None), ("paper: M = R, N = R⁻¹ − S", _paper_factors),
-                          ("svd, controller state scaled by 10⁻³…10³",
-                           lambda R, S: _scaled_factors(rl.lpv.coupling_factors(R, S), T))):
-        out["factorisation"][name] = loop_row(x_ell, factors=factors)
-    tick("factorisations", "factorisation")
-    for f in settings.centre_gamma_factors:
-        t0 = time.perf_counter()
-        x_centre, status = _centre(gp, layout, f * gamma)
-        row = {"factor": float(f), "gamma_centre": f * gamma, "sdp_status": status,
-               "sdp_seconds": time.perf_counter() - t0,
-               "centre": _inside(aff, x_centre, samples, lam_samples) | loop_row(x_centre)}
-        tick(f"nominal centre at {f:g}·γ", "start")
-        row["ellipsoid"] = run(x_centre, f"p20:centre:{f * gamma:.12g}")
-        row["ellipsoid"].pop("x")
-        out["start"].append(row)
-        tick(f"ellipsoid from the centre at {f:g}·γ", "start")
-    for i in range(settings.extra_seeds):
-        for tau in (0.0, *settings.margins):
-            row = run(x_nominal, f"p20:seed:{i}", float(tau))
-            row.pop("x")
-            out["seeds"].append({"stream": f"p20:seed:{i}", "tau": float(tau)} | row)
-        tick(f"seed {i}", "seeds")
-    out["vertex_margins"] = []
-    for tau in settings.vertex_margins:
-        with warnings.catch_warnings():  # the status goes into the table, not to stderr
-            warnings.simplefilter("ignore")
-            res = rob.problem.solve_vertices(margin=float(tau), radius=1e4)
-        out["vertex_margins"].append({"tau": float(tau), "status": res.status,
-                                      "success": bool(res.success)})
-        tick(f"vertex SDP at τ = {tau:g}", "vertex_margins")
-    if bar is not None:
-        bar.close()
+    inv.answers(named, out)
+    if x_vertex is not None:
+        inv.segment(x_ell, named["vertex"], out)
+    inv.margins(x_nominal, x_ell, ellipsoid_summary, out)
+    inv.lmi_gamma(x_nominal, out)
+    inv.controller_gamma(x_ell, out)
+    inv.factorisations(x_ell, out)
+    inv.starts(out)
+    inv.seeds(x_nominal, out)
+    inv.vertex_margins(out)
+    if inv.bar is not None:
+        inv.bar.close()
     out["settings"] = asdict(settings) | {
-        "gamma": gamma, "distribution": "uniform [-1, 1]", "block_names": list(aff.names),
+        "gamma": gamma, "distribution": "uniform [-1, 1]", "block_names": list(inv.aff.names),
         "sample_stream": "p20"}
     out["seconds"] = time.perf_counter() - t_start
-    out["seconds_by_part"] = seconds
+    out["seconds_by_part"] = inv.seconds
     return _plain(out)
+
+
+class _Investigation:
+    """The state the parts of `_investigate` share: the compiled (13)-(15) at γ, its layout,
+    the common Δ samples, the progress bar and the seconds per part."""
+
+    def __init__(self, gp, gamma: float, rob, config, settings) -> None:
+        self.gp, self.gamma, self.rob, self.config, self.settings = gp, gamma, rob, config, settings
+        self.aff = rob.problem.compile()
+        self.layout = _Layout(self.aff, rob)
+        rng = config.rng("p20")
+        self.samples = self.aff.uncertainty.sample(settings.n_samples, rng)
+        self.lam_samples = self.aff.uncertainty.sample(settings.n_lambda, rng)
+        self.bar = None
+        self.seconds: dict[str, float] = {}
+        self._clock = time.perf_counter()
+
+    def open_bar(self, progress: bool, total: int) -> None:
+        """The progress bar over ``total`` steps (None without progress)."""
+        self.bar = _bar(progress, total)
+        self._clock = time.perf_counter()
+
+    def tick(self, what: str, part: str) -> None:
+        """One step of ``part`` done: its seconds added, the bar moved on."""
+        now = time.perf_counter()
+        self.seconds[part] = self.seconds.get(part, 0.0) + now - self._clock
+        self._clock = now
+        if self.bar is not None:
+            self.bar.set_postfix_str(what, refresh=False)
+            self.bar.update(1)
+
+    def loop_row(self, x, gamma_c=None, factors=None) -> dict:
+        """P(20) and the controller of ``x`` (the controller built for ``gamma_c``)."""
+        gamma_c = self.gamma if gamma_c is None else gamma_c
+        return _closed_loop_row(self.gp, self.layout, x, gamma_c, self.samples, factors)
+
+    def run(self, x0, stream: str, margin: float = 0.0, problem_lmi=None) -> dict:
+        """Algorithm 1 from ``x0`` (random stream ``stream``) on (13)-(15) or ``problem_lmi``."""
+        lmi = self.aff if problem_lmi is None else problem_lmi
+        return _ellipsoid_row(self.gp, self.layout, lmi, x0, self.gamma, self.config,
+                              self.samples, stream, margin)
+
+    def answers(self, named: dict, out: dict) -> None:
+        """How far inside (13)-(15) each answer lies, and its P(20)."""
+        for name, x in named.items():
+            out["answers"][name] = (_inside(self.aff, x, self.samples, self.lam_samples)
+                                    | self.loop_row(x))
+            self.tick(name, "answers")
+
+    def segment(self, x_ell, x_vertex, out: dict) -> None:
+        """P(13-15) and P(20) along x(t) = (1 − t)·x_ellipsoid + t·x_vertex."""
+        for t in self.settings.segment:
+            x = (1.0 - t) * x_ell + t * x_vertex
+            out["segment"].append({"t": float(t),
+                                   "p13_15": float(np.mean(self.aff.feasible(x, self.samples)))}
+                                  | self.loop_row(x))
+            self.tick(f"segment t = {t:g}", "segment")
+
+    def margins(self, x_nominal, x_ell, ellipsoid_summary, out: dict) -> None:
+        """The given answer (τ = 0) and Algorithm 1 with F ≺ −τI for every τ."""
+        if ellipsoid_summary is not None:
+            out["margins"].append({"tau": 0.0, "source": "the given answer"}
+                                  | {k: ellipsoid_summary[k] for k in ("status", "iterations",
+                                                                       "updates")}
+                                  | {"seconds": float(ellipsoid_summary["elapsed"]),
+                                     "p13_15": out["answers"]["ellipsoid"]["p13_15"]}
+                                  | self.loop_row(x_ell))
+        for tau in self.settings.margins:
+            row = self.run(x_nominal, f"ellipsoid:{self.gamma:.12g}", float(tau))
+            row |= {"tau": float(tau), "source": "rerun",
+                    "same_as_given": bool(np.array_equal(row.pop("x"), x_ell))}
+            out["margins"].append(row)
+            self.tick(f"margin τ = {tau:g}", "margins")
+
+    def lmi_gamma(self, x_nominal, out: dict) -> None:
+        """Algorithm 1 with the LMIs at factor·γ (the controller at γ)."""
+        for f in self.settings.lmi_gamma_factors:
+            # a problem of its own, so that the caller's stays compiled at γ
+            lower = robust_hinf_problem(self.gp, f * self.gamma, UNIFORM).problem.compile()
+            row = self.run(x_nominal, f"ellipsoid:{f * self.gamma:.12g}", problem_lmi=lower)
+            row.pop("x")
+            out["lmi_gamma"].append({"factor": float(f), "gamma_lmi": f * self.gamma} | row)
+            self.tick(f"LMIs at {f:g}·γ", "lmi_gamma")
+
+    def controller_gamma(self, x_ell, out: dict) -> None:
+        """The ellipsoid's answer with the controller built for factor·γ."""
+        for f in self.settings.controller_gamma_factors:
+            out["controller_gamma"].append({"factor": float(f),
+                                            "gamma_controller": f * self.gamma}
+                                           | self.loop_row(x_ell, f * self.gamma))
+            self.tick(f"controller at {f:g}·γ", "controller_gamma")
+
+    def factorisations(self, x_ell, out: dict) -> None:
+        """The ellipsoid's answer with other factorisations M Nᵀ = I − RS."""
+        n_x = self.gp.plants[0].nominal.n_x
+        T = np.diag(np.logspace(-3.0, 3.0, n_x))
+        for name, factors in (("svd (default)", None),
+                              ("paper: M = R, N = R⁻¹ − S", _paper_factors),
+                              ("svd, controller state scaled by 10⁻³…10³",
+                               lambda R, S: _scaled_factors(rl.lpv.coupling_factors(R, S), T))):
+            out["factorisation"][name] = self.loop_row(x_ell, factors=factors)
+        self.tick("factorisations", "factorisation")
+
+    def starts(self, out: dict) -> None:
+        """Algorithm 1 from the interior of the nominal LMIs at factor·γ."""
+        for f in self.settings.centre_gamma_factors:
+            t0 = time.perf_counter()
+            x_centre, status = _centre(self.gp, self.layout, f * self.gamma)
+            row = {"factor": float(f), "gamma_centre": f * self.gamma, "sdp_status": status,
+                   "sdp_seconds": time.perf_counter() - t0,
+                   "centre": (_inside(self.aff, x_centre, self.samples, self.lam_samples)
+                              | self.loop_row(x_centre))}
+            self.tick(f"nominal centre at {f:g}·γ", "start")
+            row["ellipsoid"] = self.run(x_centre, f"p20:centre:{f * self.gamma:.12g}")
+            row["ellipsoid"].pop("x")
+            out["start"].append(row)
+            self.tick(f"ellipsoid from the centre at {f:g}·γ", "start")
+
+    def seeds(self, x_nominal, out: dict) -> None:
+        """Further runs of Algorithm 1 with other seeds, at τ = 0 and every margin."""
+        for i in range(self.settings.extra_seeds):
+            for tau in (0.0, *self.settings.margins):
+                row = self.run(x_nominal, f"p20:seed:{i}", float(tau))
+                row.pop("x")
+                out["seeds"].append({"stream": f"p20:seed:{i}", "tau": float(tau)} | row)
+            self.tick(f"seed {i}", "seeds")
+
+    def vertex_margins(self, out: dict) -> None:
+        """Whether the vertex SDP meets the radius-10⁴ ball with F ≼ −τI at every vertex."""
+        out["vertex_margins"] = []
+        for tau in self.settings.vertex_margins:
+            with warnings.catch_warnings():  # the status goes into the table, not to stderr
+                warnings.simplefilter("ignore")
+                res = self.rob.problem.solve_vertices(margin=float(tau), radius=1e4)
+            out["vertex_margins"].append({"tau": float(tau), "status": res.status,
+                                          "success": bool(res.success)})
+            self.tick(f"vertex SDP at τ = {tau:g}", "vertex_margins")
 
 
 def _plain(obj):

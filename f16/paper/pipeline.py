@@ -49,6 +49,16 @@ from ..driver import Context, run_command
 from .config import P20_QUICK, PAPER, STAGE_FORMAT, ReproduceConfig
 from .p20 import closed_loop_lmi_investigation
 from .rate_bounded import rate_bounded_stage, report_entry, stage_status
+from .records import (
+    ClosedLoopStage,
+    EllipsoidStage,
+    NominalStage,
+    P20Stage,
+    ProbabilityStage,
+    RateBoundedStage,
+    SimulationStage,
+    VertexStage,
+)
 from .report import compose_notes, render_markdown
 from .stages import (
     RobustProblems,
@@ -110,68 +120,69 @@ def run_stages(ctx: Context) -> dict:
     """Run every stage (reusing stored ones) and return the report dictionary."""
     cfg = ctx.config
     gp, model_info = ctx.run("model", model_stage)
-    nominal = ctx.cached("nominal", lambda: nominal_stage(gp, cfg))
-    gamma_star = nominal["gamma"]
+    nominal = ctx.cached("nominal", lambda: nominal_stage(gp, cfg), NominalStage)
+    gamma_star = nominal.gamma
     gamma_design = cfg.gamma_factor * gamma_star
     problems = RobustProblems(gp)
-    x_nominal = problems.at(gamma_design).x0((nominal["R"], nominal["S"]))
+    x_nominal = problems.at(gamma_design).x0((nominal.R, nominal.S))
     ell = ctx.cached("ellipsoid",
-                     lambda: ellipsoid_stage(ctx, problems, x_nominal, gamma_design))
-    gamma_used = float(ell["gamma"])
-    robust = rl.EllipsoidResult(**ell["result"])
+                     lambda: ellipsoid_stage(ctx, problems, x_nominal, gamma_design),
+                     EllipsoidStage)
+    gamma_used = float(ell.gamma)
+    robust = ell.run
     normal = rl.TruncatedNormal(0.0, cfg.normal_std, -1.0, 1.0)
     ell_n = ctx.cached("ellipsoid_normal", lambda: ellipsoid_record(run_ellipsoid(
         ctx, problems.affine(gamma_used, normal), x_nominal, gamma_used, "ellipsoid_normal"),
-        gamma_used, []))
-    robust_normal = rl.EllipsoidResult(**ell_n["result"])
-    vertex = ctx.cached("vertex_baseline", lambda: vertex_stage(gp, problems, gamma_used, cfg))
+        gamma_used, []), EllipsoidStage)
+    robust_normal = ell_n.run
+    vertex = ctx.cached("vertex_baseline", lambda: vertex_stage(gp, problems, gamma_used, cfg),
+                        VertexStage)
+    x_vertex = vertex.x if vertex.has("x") else None
     points = {"nominal": x_nominal, "robust": robust.x, "robust_normal": robust_normal.x}
-    if "x" in vertex:
-        points["vertex"] = vertex["x"]
+    if x_vertex is not None:
+        points["vertex"] = x_vertex
     prob = ctx.cached("probability", lambda: probability_stage(
-        ctx, problems.affine(gamma_used), problems.affine(gamma_used, normal), points))
+        ctx, problems.affine(gamma_used), problems.affine(gamma_used, normal), points),
+        ProbabilityStage)
     rob = problems.at(gamma_used)
-    designs = {"nominal": (nominal["R"], nominal["S"], gamma_used),
+    designs = {"nominal": (nominal.R, nominal.S, gamma_used),
                "robust": (*rob.unpack(robust.x), gamma_used)}
-    if "x" in vertex:
-        designs["vertex"] = (*rob.unpack(vertex["x"]), gamma_used)
-    closed = ctx.cached("closed_loop", lambda: closed_loop_stage(ctx, gp, designs))
-    p20 = ctx.cached("p20", lambda: closed_loop_lmi_investigation(
+    if x_vertex is not None:
+        designs["vertex"] = (*rob.unpack(x_vertex), gamma_used)
+    closed = ctx.cached("closed_loop", lambda: closed_loop_stage(ctx, gp, designs),
+                        ClosedLoopStage)
+    p20 = ctx.cached("p20", lambda: P20Stage.from_json(closed_loop_lmi_investigation(
         gp, gamma=gamma_used, x_nominal=x_nominal, x_ellipsoid=robust.x,
-        x_vertex=vertex.get("x"), config=cfg, ellipsoid_summary=ell["result"],
-        problem=rob, progress=ctx.progress, settings=P20_QUICK if cfg.quick else None))
-    simulation = ctx.cached("simulation", lambda: simulation_stage(ctx, gp, closed))
+        x_vertex=x_vertex, config=cfg, ellipsoid_summary=ell.result,
+        problem=rob, progress=ctx.progress, settings=P20_QUICK if cfg.quick else None)),
+        P20Stage)
+    simulation = ctx.cached("simulation", lambda: simulation_stage(ctx, gp, closed),
+                            SimulationStage)
     figures = ctx.run("figures", lambda: figures_stage(ctx, robust))
-    figures["figure2_doublet"] = simulation["figure"]
+    figures["figure2_doublet"] = simulation.figure
     rb = None
     if cfg.rate_bounded:
         rb = ctx.cached("rate_bounded", lambda: rate_bounded_stage(
-            ctx, gp, nominal=nominal, simulation=simulation, closed=closed))
+            ctx, gp, nominal=nominal, simulation=simulation, closed=closed), RateBoundedStage)
     report = {
         "figures": figures,
-        "figure_panels": {"figure2_doublet": simulation["figure_panels"]},
+        "figure_panels": {"figure2_doublet": simulation.figure_panels},
         "paper": PAPER, "config": asdict(cfg), "seed": cfg.seed,
         "model": model_info,
         "gamma_nominal": gamma_star, "gamma_design": gamma_design, "gamma_used": gamma_used,
-        "nominal": {k: nominal[k] for k in ("status", "success", "verified", "message",
-                                             "controller_pole_max", "norm")},
+        "nominal": nominal.summary(),
         "n": int(robust.x.size),
         "ellipsoid": {k: getattr(robust, k) for k in (
             "status", "iterations", "updates", "max_updates", "log10_volume_initial",
             "log10_volume_final", "kappa", "seed", "elapsed", "message")},
-        "bisection": ell["bisection"],
+        "bisection": ell.bisection,
         "ellipsoid_normal": {k: getattr(robust_normal, k) for k in (
             "status", "iterations", "updates", "log10_volume_final", "elapsed")},
-        "probability": prob | {"closed_loop": closed["robust"]["probability"]},
-        "p20": p20,
-        "vertex_baseline": {k: v for k, v in vertex.items() if k != "x"},
-        "simulation": {k: v for k, v in simulation.items()
-                       if k not in ("figure", "figure_panels")},
-        "controllers": {name: {k: c[k] for k in ("gamma", "pole_max", "probability",
-                                                  "worst_hinf_norm", "fraction_below_gamma")}
-                        | {"coupling_sigma_min": _coupling_sigma_min(*designs[name][:2]),
-                           "n_delta_grid": len(c["delta_grid"])}
-                        for name, c in closed.items()},
+        "probability": prob.to_json() | {"closed_loop": closed.designs["robust"].probability},
+        "p20": p20.to_json(),
+        "vertex_baseline": vertex.report_entry(),
+        "simulation": simulation.report_entry(),
+        "controllers": _controller_entries(closed, designs),
         "conditioning": {"nominal_margin": NOMINAL_MARGIN,
                          "nominal_solver_options": NOMINAL_SOLVER_OPTIONS,
                          "vertex_solver_options": VERTEX_SOLVER_OPTIONS},
@@ -181,14 +192,23 @@ def run_stages(ctx: Context) -> dict:
         report["rate_bounded"] = report_entry(rb)
         statuses["rate_bounded"] = stage_status(rb)
     report["stages"] = _stage_records(ctx, statuses | {
-        "nominal": nominal["status"],
+        "nominal": nominal.status,
         "ellipsoid": robust.status,
         "ellipsoid_normal": robust_normal.status,
-        "vertex_baseline": f"min γ: {vertex['gamma_min_status']}; "
-                           f"at γ = {gamma_used:.4f}: {vertex['status']}",
+        "vertex_baseline": f"min γ: {vertex.gamma_min_status}; "
+                           f"at γ = {gamma_used:.4f}: {vertex.status}",
     })
     report["notes"] = compose_notes(report)
     return report
+
+
+def _controller_entries(closed: ClosedLoopStage, designs: dict) -> dict:
+    """The report's line per controller: its closed-loop numbers and σ_min(I − RS)."""
+    return {name: {k: getattr(c, k) for k in ("gamma", "pole_max", "probability",
+                                              "worst_hinf_norm", "fraction_below_gamma")}
+            | {"coupling_sigma_min": _coupling_sigma_min(*designs[name][:2]),
+               "n_delta_grid": len(c.delta_grid)}
+            for name, c in closed.designs.items()}
 
 
 def _coupling_sigma_min(R, S) -> float:

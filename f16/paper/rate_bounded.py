@@ -36,6 +36,13 @@ from ..control.interconnection import weighted_lpv_plant
 from ..control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
 from ..sim.metrics import doublet_rates, scheduling_history
 from ..sim.simulate import SimulationSettings, simulate_controllers
+from .records import (
+    ClosedLoopDesign,
+    ClosedLoopStage,
+    NominalStage,
+    RateBoundedStage,
+    SimulationStage,
+)
 from .stages import doublet_campaign, doublet_summary, frozen_norms, run_ellipsoid
 
 V_MID, V_HALF = 180.0, 20.0
@@ -205,7 +212,8 @@ def between_grid_points(controllers: dict, deltas=(-1.0, 0.0, 1.0), *,
 
 
 # --------------------------------------------------------------------------- the stage
-def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict) -> dict:
+def rate_bounded_stage(ctx, gp, *, nominal: NominalStage, simulation: SimulationStage,
+                       closed: ClosedLoopStage) -> RateBoundedStage:
     """The optional stage ``rate_bounded``: the constant design's steps with {1, V̂, α̂}.
 
     Parameters
@@ -214,17 +222,17 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
         The run (settings, store, executor).
     gp : robustlmi.lpv.GriddedPlant
         The reproduction's weighted plant (Cmq uncertain).
-    nominal : dict
+    nominal : NominalStage
         The stored ``nominal`` stage (γ* of the constant pair).
-    simulation : dict
+    simulation : SimulationStage
         The stored ``simulation`` stage: its robust controller's doublet rates give the
         rate bounds, its summary is the constant design's line of the comparison.
-    closed : dict
+    closed : ClosedLoopStage
         The stored ``closed_loop`` stage (the constant robust controller's frozen norms).
 
     Returns
     -------
-    dict
+    RateBoundedStage
         Every number of the report's section (see `f16.paper.report`); ``success`` False with
         the failing step's status and message where a solver did not deliver.
 
@@ -233,19 +241,14 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
     InputError
         When an input stage lacks what this stage needs.
     """
-    FALLBACK_SOLVER_OPTIONS = {**NOMINAL_SOLVER_OPTIONS, "tol_gap_rel": FALLBACK_GAP_REL}
+    seen, gamma_star = _stage_inputs(nominal, simulation, closed)
+    out = _stage_data(ctx, gp, seen, gamma_star, closed.designs["robust"])
+    return RateBoundedStage.from_json(out)
 
+
+def _stage_data(ctx, gp, seen: dict, gamma_star: float, robust: ClosedLoopDesign) -> dict:
+    """The stage's steps in order; its data so far where one fails."""
     cfg = ctx.config
-    robust_sim = (simulation.get("controllers") or {}).get("robust") or {}
-    seen = robust_sim.get("rates")
-    if not seen:
-        raise InputError("the simulation stage holds no doublet rates of the robust controller "
-                         "(stage format too old: rerun without --resume)")
-    gamma_star = float(nominal["gamma"])
-    if not np.isfinite(gamma_star) or gamma_star <= 0:
-        raise InputError(f"the nominal stage's γ* must be a number > 0; got {gamma_star!r}")
-    if "robust" not in closed:
-        raise InputError("the closed_loop stage holds no robust controller")
     bounds = rate_bounds(seen)
     lyap = rl.lpv.lyapunov_basis(lyapunov_basis_functions(), bounds, gp.points, gp.names)
     out: dict[str, Any] = {
@@ -255,10 +258,46 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
         "gamma_nominal_constant": gamma_star, "gamma_factor": float(cfg.gamma_factor),
         "success": False,
     }
-    # 1. nominal min γ with the basis (the constant stage's radius, margin and tolerances;
-    #    the documented looser gap only where Clarabel fails with those)
+    nom = _nominal_with_basis(gp, cfg, lyap, out)
+    if nom.gamma is None or not nom.verified:
+        out["failed"] = "nominal"
+        return out
+    gamma = cfg.gamma_factor * float(nom.gamma)
+    out["gamma_design"] = gamma
+    rob, res = _robust_with_basis(ctx, gp, gamma, lyap, nom, out)
+    if not res.success:
+        out["failed"] = "ellipsoid"
+        return out
+    ctrl = _controller_with_basis(ctx, gp, gamma, lyap, *rob.unpack(res.x), out)
+    _frozen_loops_with_basis(ctx, gp, ctrl, gamma, robust, out)
+    _doublets_with_basis(ctx, gp, ctrl, gamma, out)
+    out["n_sim"] = int(cfg.n_sim)
+    out["success"] = True
+    return out
+
+
+def _stage_inputs(nominal: NominalStage, simulation: SimulationStage,
+                  closed: ClosedLoopStage) -> tuple[dict, float]:
+    """The robust controller's doublet rates and γ* of the stages this one builds on."""
+    robust_sim = (simulation.controllers or {}).get("robust") or {}
+    seen = robust_sim.get("rates")
+    if not seen:
+        raise InputError("the simulation stage holds no doublet rates of the robust controller "
+                         "(stage format too old: rerun without --resume)")
+    gamma_star = float(nominal.gamma)
+    if not np.isfinite(gamma_star) or gamma_star <= 0:
+        raise InputError(f"the nominal stage's γ* must be a number > 0; got {gamma_star!r}")
+    if "robust" not in closed.designs:
+        raise InputError("the closed_loop stage holds no robust controller")
+    return seen, gamma_star
+
+
+def _nominal_with_basis(gp, cfg, lyap, out: dict):
+    """1. The nominal min γ with the basis: the constant stage's radius, margin and
+    tolerances, and the documented looser gap only where Clarabel fails with those."""
+    fallback = {**NOMINAL_SOLVER_OPTIONS, "tol_gap_rel": FALLBACK_GAP_REL}
     attempts = []
-    for opts in (NOMINAL_SOLVER_OPTIONS, FALLBACK_SOLVER_OPTIONS):
+    for opts in (NOMINAL_SOLVER_OPTIONS, fallback):
         t0 = time.perf_counter()
         nom = rl.lpv.nominal_hinf(gp, radius=cfg.nominal_radius, margin=NOMINAL_MARGIN,
                                   solver_options=opts, basis=lyap)
@@ -269,12 +308,14 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
         if nom.gamma is not None and nom.verified:
             break
     out["nominal"] = attempts[-1] | {"attempts": attempts}
-    if nom.gamma is None or not nom.verified:
-        out["failed"] = "nominal"
-        return out
-    gamma = cfg.gamma_factor * float(nom.gamma)
-    out["gamma_design"] = gamma
-    # 2. Algorithm 1 from the nominal rate-bounded pair, the run's ε, δ, μ, radius
+    return nom
+
+
+def _robust_with_basis(ctx, gp, gamma: float, lyap, nom, out: dict):
+    """2. Algorithm 1 from the nominal rate-bounded pair (the run's ε, δ, μ, radius), and
+    P(13-15) of its answer on the probability stage's uniform samples (its stream, its first
+    draw)."""
+    cfg = ctx.config
     rob = rl.lpv.robust_hinf_problem(gp, gamma, rl.Uniform(-1.0, 1.0), basis=lyap)
     aff = rob.problem.compile()
     x0 = rob.x0((nom.R, nom.S))
@@ -285,15 +326,15 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
         "status", "iterations", "updates", "max_updates", "log10_volume_initial",
         "log10_volume_final", "elapsed", "message")}
     out["x"] = np.asarray(res.x)
-    # the probability stage's uniform samples (its stream, its first draw)
     samples = aff.uncertainty.sample(cfg.n_mc, cfg.rng("probability"))
     out["p13_15"] = rl.probability_of_feasibility(aff, res.x, None, samples=samples,
                                                   executor=ctx.executor).as_dict()
-    if not res.success:
-        out["failed"] = "ellipsoid"
-        return out
-    # 3. the controller (every grid point, every rate vertex) and P(20) with its own P(ρ)
-    R, S = rob.unpack(res.x)
+    return rob, res
+
+
+def _controller_with_basis(ctx, gp, gamma: float, lyap, R, S, out: dict):
+    """3. The controller (every grid point, every rate vertex) and P(20) with its own P(ρ)."""
+    cfg = ctx.config
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         ctrl = rl.lpv.synthesize_controller(gp, R, S, gamma, basis=lyap)
@@ -310,30 +351,35 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
                                                executor=ctx.executor).as_dict()
     out["p20_blocks"] = len(cl_lmi.blocks)
     out["pole_max"] = ctrl.pole_magnitude_max()
-    # 4. frozen loops (ρ̇ = 0) at Δ = −1, 0, 1 by independent H∞ norms
+    return ctrl
 
+
+def _frozen_loops_with_basis(ctx, gp, ctrl, gamma: float, c: ClosedLoopDesign,
+                             out: dict) -> None:
+    """4. Frozen loops (ρ̇ = 0) at Δ = −1, 0, 1 by independent H∞ norms, beside the constant
+    robust controller ``c`` (the closed_loop stage's); the same between the grid points."""
     deltas = np.array([-1.0, 0.0, 1.0])
     frozen = list(zip(ctrl.A, ctrl.B, ctrl.C, ctrl.D, strict=True))
     norms = np.array(rl.parallel.map_tasks(
         frozen_norms, [([p.at([d]) for p in gp.plants], frozen) for d in deltas],
         executor=ctx.executor, desc="rate_bounded frozen norms"))
-    c = closed["robust"]
-    grid = np.asarray(c["delta_grid"])
-    const = np.array([np.asarray(c["hinf_norms"])[int(np.argmin(np.abs(grid - d)))]
+    grid = np.asarray(c.delta_grid)
+    const = np.array([np.asarray(c.hinf_norms)[int(np.argmin(np.abs(grid - d)))]
                       for d in deltas])
     out["frozen"] = {"delta": deltas, "norms": norms, "worst": float(norms.max()),
                      "all_below_gamma": bool(np.all(norms <= gamma)),
                      "constant_norms": const, "constant_worst": float(const.max()),
-                     "constant_gamma": float(c["gamma"])}
-    # 4b. the same between the grid points (cell centres), beside the constant robust one
-    const = rl.lpv.LPVController(gp.points, np.asarray(c["A"]), np.asarray(c["B"]),
-                                 np.asarray(c["C"]), gp.names)
+                     "constant_gamma": float(c.gamma)}
+    const = rl.lpv.LPVController(gp.points, np.asarray(c.A), np.asarray(c.B),
+                                 np.asarray(c.C), gp.names)
     out["between"] = between_grid_points({"constant": const, "rate_bounded": ctrl},
                                          executor=ctx.executor)
-    # 5. the doublet campaign (same samples): the controller given the measured ρ̇ (the
-    # design as meant), and beside it the frozen one (ρ̇ = 0: its rate terms dropped)
 
-    cmq, doublet = doublet_campaign(cfg)
+
+def _doublets_with_basis(ctx, gp, ctrl, gamma: float, out: dict) -> None:
+    """5. The doublet campaign (the same samples): the controller given the measured ρ̇ (the
+    design as meant), and beside it the frozen one (ρ̇ = 0: its rate terms dropped)."""
+    cmq, doublet = doublet_campaign(ctx.config)
     frozen_rate = rl.lpv.LPVController(gp.points, ctrl.A, ctrl.B, ctrl.C, gp.names,
                                        gamma=gamma, D=ctrl.D)
     flight = SimulationSettings(doublet=doublet, scheduling_rate="measured")
@@ -347,23 +393,20 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
     else:
         out["simulation"]["rates"] = doublet_rates(run)
         out["dropped_rate_term"] = dropped_rate_term(ctrl, run)
-    out["n_sim"] = int(cfg.n_sim)
-    out["success"] = True
-    return out
 
 
-def stage_status(rb: dict) -> str:
+def stage_status(rb: RateBoundedStage) -> str:
     """The stage's solver statuses in one line (for the report's stage table)."""
-    tries = rb["nominal"].get("attempts") or [rb["nominal"]]
+    tries = rb.nominal.get("attempts") or [rb.nominal]
     parts = ["nominal: " + " → ".join(t["status"] for t in tries)]
-    if "ellipsoid" in rb:
-        parts.append(f"ellipsoid: {rb['ellipsoid']['status']}")
+    if rb.has("ellipsoid"):
+        parts.append(f"ellipsoid: {rb.ellipsoid['status']}")
     return "; ".join(parts)
 
 
-def report_entry(rb: dict) -> dict:
+def report_entry(rb: RateBoundedStage) -> dict:
     """The stage's data for report.json (the decision vector left out)."""
-    return {k: v for k, v in rb.items() if k != "x"}
+    return {k: v for k, v in rb.to_json().items() if k != "x"}
 
 
 __all__ = ["A_HALF", "A_MID", "FALLBACK_GAP_REL", "RATE_MARGIN", "V_HALF", "V_MID",

@@ -33,6 +33,15 @@ from ..sim.plots import plot_doublet_responses
 from ..sim.simulate import SimulationSettings, simulate_controllers
 from .config import ReproduceConfig
 from .plots import plot_frequency_responses
+from .records import (
+    ClosedLoopDesign,
+    ClosedLoopStage,
+    EllipsoidStage,
+    NominalStage,
+    ProbabilityStage,
+    SimulationStage,
+    VertexStage,
+)
 
 
 class RobustProblems:
@@ -121,19 +130,19 @@ def _lower_alpha_trim(model) -> dict:
     return {"V": V, "alpha_deg": alpha, "trims": True, "h": op.h}
 
 
-def nominal_stage(gp, cfg: ReproduceConfig) -> dict:
+def nominal_stage(gp, cfg: ReproduceConfig) -> NominalStage:
     """Minimum γ* of (13)-(15) at Δ = 0 (Clarabel), its (R, S) and the controller's check."""
     res = rl.lpv.nominal_hinf(gp, radius=cfg.nominal_radius, margin=NOMINAL_MARGIN,
                               solver_options=NOMINAL_SOLVER_OPTIONS)
     if res.gamma is None:
         raise SolverError(f"the nominal H∞ SDP failed: {res.status}: {res.message}")
     check = rl.lpv.verify_controller(gp, rl.lpv.synthesize_controller(gp, res.R, res.S, res.gamma))
-    return {
+    return NominalStage(**{
         "gamma": float(res.gamma), "R": res.R, "S": res.S, "status": res.status,
         "success": bool(res.success), "verified": check.verified, "message": res.message,
         "controller_pole_max": check.pole_max, "closed_loop_norms": check.norms,
         "norm": _radius_norm(res),
-    }
+    })
 
 
 def run_ellipsoid(ctx: Context, problem: rl.AffineLMI, x0, gamma: float,
@@ -153,13 +162,15 @@ def run_ellipsoid(ctx: Context, problem: rl.AffineLMI, x0, gamma: float,
     return res
 
 
-def ellipsoid_record(res: rl.EllipsoidResult, gamma: float, bisection: list[dict]) -> dict:
+def ellipsoid_record(res: rl.EllipsoidResult, gamma: float, bisection: list[dict]
+                     ) -> EllipsoidStage:
     """A stored ellipsoid stage: the γ it ran at, the upward search, and the result's fields
     (`robustlmi.EllipsoidResult` is rebuilt from them with ``EllipsoidResult(**...)``)."""
-    return {"gamma": float(gamma), "bisection": bisection, "result": asdict(res)}
+    return EllipsoidStage(gamma=float(gamma), bisection=bisection, result=asdict(res))
 
 
-def ellipsoid_stage(ctx: Context, problems: RobustProblems, x0, gamma_design: float) -> dict:
+def ellipsoid_stage(ctx: Context, problems: RobustProblems, x0, gamma_design: float
+                    ) -> EllipsoidStage:
     """Algorithm 1 at the design γ; if it finds no solution, bisect upward (every step kept).
 
     Returns
@@ -184,7 +195,8 @@ def ellipsoid_stage(ctx: Context, problems: RobustProblems, x0, gamma_design: fl
     return ellipsoid_record(found[gamma], gamma, steps)
 
 
-def vertex_stage(gp, problems: RobustProblems, gamma: float, cfg: ReproduceConfig) -> dict:
+def vertex_stage(gp, problems: RobustProblems, gamma: float, cfg: ReproduceConfig
+                 ) -> VertexStage:
     """Deterministic robust design: every grid point at both Cmq vertices (exact here)."""
     t0 = time.perf_counter()
     corners = [p.at([s]) for p in gp.plants for s in (-1.0, 1.0)]
@@ -204,7 +216,7 @@ def vertex_stage(gp, problems: RobustProblems, gamma: float, cfg: ReproduceConfi
     }
     if feas.success:
         out["x"] = feas.x
-    return out
+    return VertexStage(**out)
 
 
 def _radius_norm(res) -> float | None:
@@ -228,17 +240,17 @@ def probability_stage(ctx: Context, aff: rl.AffineLMI, aff_normal: rl.AffineLMI,
                                              executor=ctx.executor).as_dict()
 
     extra = {"vertex": mc(x["vertex"], common_u)} if "vertex" in x else {}
-    return extra | {
+    return ProbabilityStage(**extra, **{
         "nominal": mc(x["nominal"], common_u),
         "robust": mc(x["robust"], common_u),
         "robust_normal": mc(x["robust_normal"], common_n),
         "robust_uniform_design_normal_test": mc(x["robust"], common_n),
         "robust_normal_design_uniform_test": mc(x["robust_normal"], common_u),
         "nominal_normal": mc(x["nominal"], common_n),
-    }
+    })
 
 
-def closed_loop_stage(ctx: Context, gp, designs: dict[str, tuple]) -> dict:
+def closed_loop_stage(ctx: Context, gp, designs: dict[str, tuple]) -> ClosedLoopStage:
     """Controllers (16)-(18) per design, the probability of (20), and frozen-Δ H∞ norms.
 
     (20) is tested with the one Lyapunov matrix P built from (R, S); it is sufficient, not
@@ -268,7 +280,7 @@ def closed_loop_stage(ctx: Context, gp, designs: dict[str, tuple]) -> dict:
                 frozen_norms, [([p.at([d]) for p in gp.plants], frozen) for d in grid],
                 executor=ctx.executor, desc=f"closed_loop {name}"))
             bar.update(grid.size)
-            out[name] = {
+            out[name] = ClosedLoopDesign(**{
                 "gamma": gamma,
                 "pole_max": ctrl.pole_magnitude_max(),
                 "probability": prob.as_dict(),
@@ -277,8 +289,8 @@ def closed_loop_stage(ctx: Context, gp, designs: dict[str, tuple]) -> dict:
                 "worst_hinf_norm": float(np.max(norms)),
                 "fraction_below_gamma": float(np.mean(np.all(norms < gamma, axis=1))),
                 "A": ctrl.A, "B": ctrl.B, "C": ctrl.C,
-            }
-    return out
+            })
+    return ClosedLoopStage(out)
 
 
 def frozen_norms(plants, controllers) -> list[float]:
@@ -291,25 +303,24 @@ def frozen_norms(plants, controllers) -> list[float]:
     return norms
 
 
-def simulation_stage(ctx: Context, gp, closed: dict) -> dict:
+def simulation_stage(ctx: Context, gp, closed: ClosedLoopStage) -> SimulationStage:
     """Nonlinear doublet campaign: every controller on the same Cmq samples; Figure 2."""
     from matplotlib.figure import Figure
-
 
     cfg = ctx.config
     cmq, doublet = doublet_campaign(cfg)
     j = int(np.flatnonzero(np.all(gp.points == DESIGN_POINT, axis=1))[0])
     controllers = {}
-    for name, c in closed.items():
-        controllers[name] = rl.lpv.LPVController(gp.points, c["A"], c["B"], c["C"], gp.names,
-                                                 gamma=c["gamma"])
+    for name, c in closed.designs.items():
+        controllers[name] = rl.lpv.LPVController(gp.points, c.A, c.B, c.C, gp.names,
+                                                 gamma=c.gamma)
     # Diagnostic: the robust controller frozen at the design point (no scheduling) separates
     # what the design achieves from what interpolating its gains across the grid does.
     frozen_name = f"robust, frozen at ({DESIGN_POINT[0]:g}, {DESIGN_POINT[1]:g}°)"
-    c = closed["robust"]
-    frozen = [np.repeat(c[k][j : j + 1], gp.n_points, axis=0) for k in ("A", "B", "C")]
+    c = closed.designs["robust"]
+    frozen = [np.repeat(m[j : j + 1], gp.n_points, axis=0) for m in (c.A, c.B, c.C)]
     controllers[frozen_name] = rl.lpv.LPVController(gp.points, *frozen, gp.names,
-                                                    gamma=c["gamma"])
+                                                    gamma=c.gamma)
     # One batch: the plant is integrated once per stage for every controller; each
     # controller's result equals a run of its own.
     runs = simulate_controllers(list(controllers.values()), cmq=cmq,
@@ -330,15 +341,15 @@ def simulation_stage(ctx: Context, gp, closed: dict) -> dict:
     plot_doublet_responses([results[n] for n in names], ax=axes[: len(names)],
                            titles=[f"({'abcdefgh'[i]}) {n}" for i, n in enumerate(names)])
     save_figure(fig, fig_dir / "figure2.png")
-    return {
-        "controllers": summaries,
-        "frozen_controller": frozen_name,
-        "design_point": list(DESIGN_POINT),
-        "figure": "figures/figure2.png",
-        "figure_panels": [a.get_title() for a in fig.axes],
-        "doublet": asdict(doublet),
-        "n_samples": int(cfg.n_sim),
-    }
+    return SimulationStage(
+        controllers=summaries,
+        frozen_controller=frozen_name,
+        design_point=list(DESIGN_POINT),
+        figure="figures/figure2.png",
+        figure_panels=[a.get_title() for a in fig.axes],
+        doublet=asdict(doublet),
+        n_samples=int(cfg.n_sim),
+    )
 
 
 def doublet_campaign(cfg: ReproduceConfig) -> tuple[np.ndarray, Any]:

@@ -2,12 +2,19 @@
 
 import json
 import zipfile
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
-from f16.driver import Context
-from f16.driver.store import STORE_FORMAT, DamagedStageError, StageStore, read_stage
+from f16.driver import ABSENT, Context, StageRecord
+from f16.driver.store import (
+    STORE_FORMAT,
+    DamagedStageError,
+    OlderStageError,
+    StageStore,
+    read_stage,
+)
 from f16.paper.config import ReproduceConfig
 
 
@@ -92,8 +99,8 @@ def _directory(path):
     path.mkdir()
 
 
-DAMAGE = [_truncate, _garbage, _foreign_npz, _other_store_format, _altered_array,
-          _missing_array, _npy_file, _directory]
+DAMAGE = [_truncate, _garbage, _foreign_npz, _altered_array, _missing_array, _npy_file,
+          _directory]
 
 
 @pytest.mark.parametrize("damage", DAMAGE, ids=lambda f: f.__name__.strip("_"))
@@ -152,3 +159,74 @@ def test_interrupted_stage_is_not_saved_and_finished_ones_are_reused(tmp_path):
     assert again.cached("done", lambda: calls.append(1) or {"v": 0}) == {"v": 42}
     assert calls == [] and again.reused == ["done"]
     assert again.timings["done"] == ctx.timings["done"]
+
+
+# --- versions: an older store or stage format, an older record ------------------------------
+
+def test_an_older_store_format_is_recomputed_and_said_in_one_line(tmp_path):
+    cfg = ReproduceConfig.make(quick=True)
+    first = Context(cfg, StageStore(tmp_path, {"k": 0}, resume=True), tmp_path, progress=False,
+                    verbose=False)
+    for name in ("a", "b"):
+        first.cached(name, _data)
+        _other_store_format(first.store.path(name))  # written as f16.stages/1
+    with pytest.raises(OlderStageError, match=r"store format f16\.stages/1"):
+        read_stage(first.store.path("a"))
+    lines, calls = [], []
+    again = Context(cfg, StageStore(tmp_path, {"k": 0}, resume=True, log=lines.append),
+                    tmp_path, progress=False, verbose=False)
+    for name in ("a", "b"):
+        again.cached(name, lambda: calls.append(1) or _data())
+    assert calls == [1, 1] and again.reused == []
+    assert len(lines) == 1 and "older version" in lines[0] and "f16.stages/1" in lines[0]
+    assert not list(tmp_path.glob("stages/*.damaged"))  # not damaged: just old
+    assert read_stage(first.store.path("a"))[0]["nested"]["s"] == "text"  # rewritten
+
+
+def test_an_older_stage_format_is_recomputed_and_said_in_one_line(tmp_path):
+    StageStore(tmp_path, {"k": 0, "stage_format": 6}, resume=True).save("stage", {"v": 1})
+    lines = []
+    store = StageStore(tmp_path, {"k": 0, "stage_format": 7}, resume=True, log=lines.append)
+    assert store.load("stage") is None
+    assert lines == [f"resume: stage stage and any other stage in {store.dir} stored by an "
+                     "older version (stage format 6; this version writes 7) are recomputed"]
+    # another setting is another configuration, not an older version
+    assert StageStore(tmp_path, {"k": 1, "stage_format": 7}, resume=True,
+                      log=lines.append).load("stage") is None
+    assert "another configuration" in lines[-1]
+
+
+@dataclass
+class _Record(StageRecord):
+    OPTIONAL = ("extra",)
+    x: np.ndarray
+    label: str
+    extra: float = ABSENT
+
+
+def test_a_record_round_trips_through_the_store(tmp_path):
+    cfg = ReproduceConfig.make(quick=True)
+    ctx = Context(cfg, StageStore(tmp_path, {"k": 0}, resume=True), tmp_path, progress=False,
+                  verbose=False)
+    made = ctx.cached("rec", lambda: _Record(np.arange(3.0), "a"), _Record)
+    assert made.to_json().keys() == {"x", "label"} and not made.has("extra")
+    again = Context(cfg, StageStore(tmp_path, {"k": 0}, resume=True), tmp_path, progress=False,
+                    verbose=False)
+    back = again.cached("rec", lambda: pytest.fail("recomputed"), _Record)
+    assert isinstance(back, _Record) and back.label == "a" and back.extra is ABSENT
+    np.testing.assert_array_equal(back.x, made.x)
+
+
+def test_a_stored_stage_with_other_fields_is_an_older_record(tmp_path):
+    cfg = ReproduceConfig.make(quick=True)
+    ctx = Context(cfg, StageStore(tmp_path, {"k": 0}, resume=True), tmp_path, progress=False,
+                  verbose=False)
+    ctx.cached("rec", lambda: {"x": np.arange(3.0), "name": "renamed field"})
+    with pytest.raises(OlderStageError, match=r"missing \['label'\]; unknown \['name'\]"):
+        _Record.from_json({"x": 1, "name": "a"})
+    lines = []
+    again = Context(cfg, StageStore(tmp_path, {"k": 0}, resume=True, log=lines.append),
+                    tmp_path, progress=False, verbose=False)
+    rec = again.cached("rec", lambda: _Record(np.zeros(2), "new"), _Record)
+    assert rec.label == "new" and again.reused == []
+    assert len(lines) == 1 and "older version" in lines[0] and "_Record fields" in lines[0]

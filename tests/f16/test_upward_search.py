@@ -30,17 +30,17 @@ def test_no_solution_at_design_gamma_triggers_an_upward_bisection(tmp_path, smal
     cfg = ReproduceConfig(radius=1.0, mu=1e-4)
     ctx = Context(cfg, StageStore(tmp_path, {}, resume=False), tmp_path, progress=False)
     out = ellipsoid_stage(ctx, problems, x0, gamma_star)
-    steps, result = out["bisection"], rl.EllipsoidResult(**out["result"])
-    assert result.status == "feasible" and out["gamma"] > gamma_star
+    steps, result = out.bisection, out.run
+    assert result.status == "feasible" and out.gamma > gamma_star
     assert steps and all(s["status"] in ("feasible", "no_solution") for s in steps)
     # the bracket: the returned γ succeeded, every tried γ below it failed
-    assert all(not s["success"] for s in steps if s["value"] < out["gamma"])
-    assert any(s["value"] == out["gamma"] and s["success"] for s in steps)
+    assert all(not s["success"] for s in steps if s["value"] < out.gamma)
+    assert any(s["value"] == out.gamma and s["success"] for s in steps)
     # the stored result is the run at the returned γ: a problem built from scratch at that γ
     # with the stage's stream gives the same centre
-    fresh = rl.lpv.robust_hinf_problem(problems.plants, out["gamma"], rl.Uniform(-1, 1))
+    fresh = rl.lpv.robust_hinf_problem(problems.plants, out.gamma, rl.Uniform(-1, 1))
     rerun = rl.ellipsoid(fresh.problem, x0, 1.0, eps=cfg.eps, delta=cfg.delta, mu=1e-4,
-                         rng=cfg.rng(f"ellipsoid:{out['gamma']:.12g}"))
+                         rng=cfg.rng(f"ellipsoid:{out.gamma:.12g}"))
     np.testing.assert_array_equal(rerun.x, result.x)
     assert rerun.iterations == result.iterations
     # and the design γ itself really has no probabilistic solution (case 2 of the rule)
