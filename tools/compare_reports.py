@@ -2,8 +2,9 @@
 
 Left out: every key containing ``seconds`` and every ``elapsed`` (wall times),
 ``timings``, ``peak_rss_mb``, ``paths`` (they name the output folder), ``executor``, the
-study's ``p_star`` (the first p where a randomized search took less wall time than the vertex
-SDP: a comparison of measured times) and any key containing ``version``. A string that holds
+study's ``p_star`` and ``findings.cost[*].randomized`` (the first p where a randomized search
+took less wall time than the vertex SDP, and the randomized run of least wall time at each p:
+comparisons of measured times) and any key containing ``version``. A string that holds
 a measured time (a ``not_run`` row's prediction "... and 9 min") is compared with its durations
 masked, and the source paths the report's notes name are read in the layout of issue 22
 (`MOVED`: ``f16/simulate.py`` is ``f16/sim/simulate.py``). Numbers are compared with
@@ -33,6 +34,9 @@ MOVED = {
 }
 """Source paths named in a report's text before the move into rooms, and where they are now."""
 
+SKIP_PATHS = (re.compile(r"^/findings/cost\[\d+\]/randomized$"),)
+"""Paths (as `differences` writes them) whose values are chosen by measured wall times."""
+
 _DURATION = re.compile(r"\b\d+(\.\d+)?\s*(s|ms|min|h|µs|days?|hours?)\b")
 
 
@@ -46,7 +50,7 @@ def differences(a: Any, b: Any, where: str = "") -> list[str]:
     if isinstance(a, dict) and isinstance(b, dict):
         out = []
         for key in sorted(set(a) | set(b)):
-            if skipped(key):
+            if skipped(key) or any(p.match(f"{where}/{key}") for p in SKIP_PATHS):
                 continue
             if key not in a or key not in b:
                 out.append(f"{where}/{key}: only in {'new' if key in b else 'baseline'}")

@@ -164,12 +164,37 @@ def run_stages(ctx: Context) -> dict:
     if cfg.rate_bounded:
         rb = ctx.cached("rate_bounded", lambda: rate_bounded_stage(
             ctx, gp, nominal=nominal, simulation=simulation, closed=closed), RateBoundedStage)
-    report = {
+    report = _report(cfg, model_info, figures, gamma_design, designs, nominal=nominal, ell=ell,
+                     ell_n=ell_n, vertex=vertex, prob=prob, closed=closed, p20=p20,
+                     simulation=simulation)
+    statuses = {}
+    if rb is not None:
+        report["rate_bounded"] = report_entry(rb)
+        statuses["rate_bounded"] = stage_status(rb)
+    report["stages"] = _stage_records(ctx, statuses | {
+        "nominal": nominal.status,
+        "ellipsoid": robust.status,
+        "ellipsoid_normal": robust_normal.status,
+        "vertex_baseline": f"min γ: {vertex.gamma_min_status}; "
+                           f"at γ = {gamma_used:.4f}: {vertex.status}",
+    })
+    report["notes"] = compose_notes(report)
+    return report
+
+
+def _report(cfg: ReproduceConfig, model_info: dict, figures: dict, gamma_design: float,
+            designs: dict, *, nominal: NominalStage, ell: EllipsoidStage, ell_n: EllipsoidStage,
+            vertex: VertexStage, prob: ProbabilityStage, closed: ClosedLoopStage,
+            p20: P20Stage, simulation: SimulationStage) -> dict:
+    """The report's entries from the stage records (report.json before the stage table)."""
+    robust, robust_normal = ell.run, ell_n.run
+    return {
         "figures": figures,
         "figure_panels": {"figure2_doublet": simulation.figure_panels},
         "paper": PAPER, "config": asdict(cfg), "seed": cfg.seed,
         "model": model_info,
-        "gamma_nominal": gamma_star, "gamma_design": gamma_design, "gamma_used": gamma_used,
+        "gamma_nominal": nominal.gamma, "gamma_design": gamma_design,
+        "gamma_used": float(ell.gamma),
         "nominal": nominal.summary(),
         "n": int(robust.x.size),
         "ellipsoid": {k: getattr(robust, k) for k in (
@@ -187,19 +212,6 @@ def run_stages(ctx: Context) -> dict:
                          "nominal_solver_options": NOMINAL_SOLVER_OPTIONS,
                          "vertex_solver_options": VERTEX_SOLVER_OPTIONS},
     }
-    statuses = {}
-    if rb is not None:
-        report["rate_bounded"] = report_entry(rb)
-        statuses["rate_bounded"] = stage_status(rb)
-    report["stages"] = _stage_records(ctx, statuses | {
-        "nominal": nominal.status,
-        "ellipsoid": robust.status,
-        "ellipsoid_normal": robust_normal.status,
-        "vertex_baseline": f"min γ: {vertex.gamma_min_status}; "
-                           f"at γ = {gamma_used:.4f}: {vertex.status}",
-    })
-    report["notes"] = compose_notes(report)
-    return report
 
 
 def _controller_entries(closed: ClosedLoopStage, designs: dict) -> dict:

@@ -23,6 +23,7 @@ from ..sim.metrics import doublet_metrics, summarize
 from ..sim.plots import plot_doublet_responses
 from ..sim.simulate import SimulationSettings, simulate_controllers
 from .lmi import nominal_plant, study_plant
+from .records import DoubletStage
 
 
 def pick_designs(rows: list[dict], eps_levels) -> tuple[int | None, dict[str, dict]]:
@@ -46,14 +47,14 @@ def pick_designs(rows: list[dict], eps_levels) -> tuple[int | None, dict[str, di
     return p, chosen
 
 
-def doublet_stage(ctx, model, rows: list[dict], designs: dict[int, dict]) -> dict:
+def doublet_stage(ctx, model, rows: list[dict], designs: dict[int, dict]) -> DoubletStage:
     """Fly the chosen designs; write ``figures/doublets.png``; return the summaries."""
     from matplotlib.figure import Figure
 
     cfg = ctx.config
     p, chosen = pick_designs(rows, cfg.eps_levels)
     if p is None:
-        return {"status": rl.status.NOT_RUN, "message": "no randomized design to fly"}
+        return DoubletStage(status=rl.status.NOT_RUN, message="no randomized design to fly")
     names = cfg.coefficients[:p]
     gp = nominal_plant(study_plant(model, names[:1]))
     controllers = {}
@@ -83,10 +84,11 @@ def doublet_stage(ctx, model, rows: list[dict], designs: dict[int, dict]) -> dic
         fig.delaxes(unused)
     plot_doublet_responses(runs, ax=axes[:n], titles=list(controllers))
     save_figure(fig, fig_dir / "doublets.png")
-    return {"status": "done", "p": p, "coefficients": list(names), "n_samples": cfg.n_sim,
-            "controllers": summaries, "figure": "figures/doublets.png",
-            "designs": {k: {"p": r["p"], "method": r["method"], "eps": r.get("eps"),
-                            "gamma": r["gamma"]} for k, r in chosen.items()}}
+    return DoubletStage(
+        status="done", p=p, coefficients=list(names), n_samples=cfg.n_sim,
+        controllers=summaries, figure="figures/doublets.png",
+        designs={k: {"p": r["p"], "method": r["method"], "eps": r.get("eps"),
+                     "gamma": r["gamma"]} for k, r in chosen.items()})
 
 
 def _key(row: dict) -> str:

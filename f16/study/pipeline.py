@@ -45,6 +45,7 @@ from .doublet import doublet_stage
 from .lmi import GammaFamily, nominal_plant, study_plant
 from .methods import DETERMINISTIC, PER_EPS, RANDOMIZED
 from .plots import plot_cost_vs_p, plot_gamma_vs_eps, plot_gamma_vs_p
+from .records import DoubletStage, PStage, StudyNominalStage
 from .report import findings, render_markdown
 
 STAGE_FORMAT = 2
@@ -202,44 +203,45 @@ def run_stages(ctx: Context) -> dict:
     cfg: StudyConfig = ctx.config
     model = ctx.run("model", lambda: lpv_model(cfg.points, uncertain=cfg.coefficients))
     gp_nominal = nominal_plant(study_plant(model, cfg.coefficients[:1]))
-    nominal = ctx.cached("nominal", lambda: _nominal_stage(gp_nominal))
+    nominal = ctx.cached("nominal", lambda: _nominal_stage(gp_nominal), StudyNominalStage)
     state = StudyState()
     designs = {}
     for p in cfg.p_values:
-        data = ctx.cached(f"p{p}", lambda p=p: _p_stage(ctx, model, nominal, p, state))
-        _add_norms(data["rows"], data["designs"])
-        state.rows.extend(data["rows"])
-        designs[p] = data["designs"]
+        data = ctx.cached(f"p{p}", lambda p=p: _p_stage(ctx, model, nominal, p, state), PStage)
+        _add_norms(data.rows, data.designs)
+        state.rows.extend(data.rows)
+        designs[p] = data.designs
         state.largest_sdp = _largest_sdp(state.rows) or state.largest_sdp
     doublet = None
     if cfg.n_sim:
-        doublet = ctx.cached("doublet", lambda: doublet_stage(ctx, model, state.rows, designs))
+        doublet = ctx.cached("doublet", lambda: doublet_stage(ctx, model, state.rows, designs),
+                             DoubletStage)
     figures = ctx.run("figures", lambda: _figures(ctx, state.rows))
-    if doublet and doublet.get("figure"):
-        figures["doublets"] = doublet["figure"]
+    if doublet is not None and doublet.has("figure"):
+        figures["doublets"] = doublet.figure
     report = {
         "config": asdict(cfg), "seed": cfg.seed,
-        "gamma_nominal": nominal["gamma"], "nominal_status": nominal["status"],
-        "n": int(nominal["n"]),
+        "gamma_nominal": nominal.gamma, "nominal_status": nominal.status,
+        "n": int(nominal.n),
         "rows": state.rows,
-        "doublet": doublet,
+        "doublet": None if doublet is None else doublet.to_json(),
         "figures": figures,
         "stages": {name: {"seconds": s, "reused": name in ctx.reused,
                           "warnings": ctx.warnings.get(name, [])}
                    for name, s in ctx.timings.items()},
     }
-
     report["findings"] = findings(report)
     return report
 
 
-def _nominal_stage(gp_nominal) -> dict:
+def _nominal_stage(gp_nominal) -> StudyNominalStage:
+    """γ* and (R, S) of the nominal plant (the study's minimum-γ SDP)."""
     res = sm.min_gamma(gp_nominal)
     if not res.success:
         raise rl.errors.SolverError(f"nominal SDP: {res.status}: {res.message}")
     nx = res.R.shape[0]
-    return {"gamma": float(res.gamma), "R": res.R, "S": res.S, "status": res.status,
-            "n": nx * (nx + 1)}
+    return StudyNominalStage(gamma=float(res.gamma), R=res.R, S=res.S, status=res.status,
+                             n=nx * (nx + 1))
 
 
 def _largest_sdp(rows: list[dict]) -> tuple[int, float] | None:
@@ -280,17 +282,19 @@ def _task(sh: sm.Shared, kind: str, method: str, eps, n_points: int, rng):
     return sm.run_randomized(sh, method, eps, rng)
 
 
-def _p_stage(ctx: Context, model, nominal: dict, p: int, state: StudyState) -> dict:
-
+def _p_stage(ctx: Context, model, nominal: StudyNominalStage, p: int, state: StudyState
+             ) -> PStage:
+    """Stage ``p<p>``: compile (13)-(15) with the first p coefficients, run every (method, ε)
+    as one task on the executor, then the Monte Carlo probability of every design."""
     cfg: StudyConfig = ctx.config
     names = cfg.coefficients[:p]
     gp = study_plant(model, names)
     t0 = time.perf_counter()
-    family = GammaFamily.build(gp, nominal["gamma"])
+    family = GammaFamily.build(gp, nominal.gamma)
     compile_seconds = time.perf_counter() - t0
     ref = family.reference
-    x0 = ref.pack({v: nominal[v.name()] for v in ref.variables})
-    sh = sm.Shared(p, tuple(names), gp, family, float(nominal["gamma"]), x0, asdict(cfg))
+    x0 = ref.pack({v: getattr(nominal, v.name()) for v in ref.variables})
+    sh = sm.Shared(p, tuple(names), gp, family, float(nominal.gamma), x0, asdict(cfg))
     tasks, skipped = _tasks(sh, cfg, state.largest_sdp)
     streams = rl.parallel.spawn_generators(cfg.rng(f"p{p}"), max(1, len(tasks)))
     ctx.say(f"stage p{p}: compiled in {compile_seconds:.1f} s ({len(ref.sizes)} blocks, "
@@ -310,7 +314,7 @@ def _p_stage(ctx: Context, model, nominal: dict, p: int, state: StudyState) -> d
     for row in rows:
         row["compile_seconds"] = compile_seconds
         row["n_uncertain_scalars"] = int(ref.uncertainty.n_phi - 1)
-    return {"rows": rows, "designs": designs}
+    return PStage(rows=rows, designs=designs)
 
 
 def _add_norms(rows: list[dict], designs: dict) -> None:

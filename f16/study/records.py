@@ -1,0 +1,49 @@
+"""The typed records of the study's stored stages (`f16.driver.StageRecord`), with the keys
+its stage files have always had."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..driver import ABSENT, StageRecord
+
+
+@dataclass
+class StudyNominalStage(StageRecord):
+    """``nominal``: γ* and (R, S) at Δ = 0; ``n`` the decision variables of (R, S)."""
+
+    gamma: float
+    R: np.ndarray
+    S: np.ndarray
+    status: str
+    n: int
+
+
+@dataclass
+class PStage(StageRecord):
+    """``p<p>``: one row per (method, ε) at this p, and each design's x and (R, S)."""
+
+    rows: list
+    designs: dict
+
+
+@dataclass
+class DoubletStage(StageRecord):
+    """``doublet``: the nonlinear campaign of the chosen designs (``status`` "done"), or
+    why it did not fly (``status`` not_run and a ``message``)."""
+
+    OPTIONAL = ("message", "p", "coefficients", "n_samples", "controllers", "figure",
+                "designs")
+    status: str
+    message: str = ABSENT
+    p: int = ABSENT
+    coefficients: list = ABSENT
+    n_samples: int = ABSENT
+    controllers: dict = ABSENT
+    figure: str = ABSENT
+    designs: dict = ABSENT
+
+
+__all__ = ["DoubletStage", "PStage", "StudyNominalStage"]
