@@ -667,99 +667,137 @@ def _spread(rows: list[dict]) -> str:
 
 def findings(result: dict) -> list[str]:
     """The measured facts of one investigation, as sentences with its numbers."""
+    out = [_agreement(result)]
+    if "vertex" in result["answers"]:
+        out += _inside_words(result)
+    for words in (_segment_words, _margin_words, _gamma_gap_words, _factorisation_words,
+                  _start_words):
+        text = words(result)
+        if text:
+            out.append(text)
+    return out
+
+
+def _agreement(result: dict) -> str:
+    """How close the Monte Carlo and the closed-form P(20) are over every design."""
     ans = result["answers"]
-    ell = ans["ellipsoid"]
-    out = []
     rows = [*ans.values(), *result["segment"], *result["controller_gamma"],
             *result["factorisation"].values(), *[r for r in result["margins"] if "p20" in r]]
     dev = max(abs(r["p20"] - r["p20_exact"]) for r in rows)
-    out.append(f"Monte Carlo and the closed form of P(20) agree to {100 * dev:.2f} points at "
-               f"most over {len(rows)} designs (sample of {result['settings']['n_samples']}).")
-    if "vertex" in ans:
-        v = ans["vertex"]
-        names = result["settings"]["block_names"]
-        small = [b for b, n in enumerate(names) if not n.startswith("(14)")]
-        tiny = np.abs(np.concatenate([np.asarray(a["block_worst_vertex"])[small]
-                                      for a in (ell, v)]))
+    return (f"Monte Carlo and the closed form of P(20) agree to {100 * dev:.2f} points at "
+            f"most over {len(rows)} designs (sample of {result['settings']['n_samples']}).")
+
+
+def _inside_words(result: dict) -> list[str]:
+    """How far inside (13)–(15) the ellipsoid's and the vertex answers lie, and why their
+    P(20) differ (the rank-one gains)."""
+    ans = result["answers"]
+    ell, v = ans["ellipsoid"], ans["vertex"]
+    names = result["settings"]["block_names"]
+    small = [b for b, n in enumerate(names) if not n.startswith("(14)")]
+    tiny = np.abs(np.concatenate([np.asarray(a["block_worst_vertex"])[small]
+                                  for a in (ell, v)]))
+    out = [
+        f"How far inside (13)–(15): the ellipsoid's answer has P(13–15) = "
+        f"{_pct(ell['p13_15'])} and a uniform margin −max λ̄ = "
+        f"{ell['margin_vertices']:.3g} at Δ = ±1, the vertex SDP's "
+        f"{v['margin_vertices']:.3g}: by eigenvalues the two are as far inside (the λ̄ of "
+        f"the (13) and (15) blocks lie in {tiny.min():.1e} … {tiny.max():.1e} in magnitude "
+        f"at both, plant coordinates), yet P(20) is {_pct(ell['p20'])} against "
+        f"{_pct(v['p20'])}."]
+    if ell.get("gains") and v.get("gains"):
         out.append(
-            f"How far inside (13)–(15): the ellipsoid's answer has P(13–15) = "
-            f"{_pct(ell['p13_15'])} and a uniform margin −max λ̄ = "
-            f"{ell['margin_vertices']:.3g} at Δ = ±1, the vertex SDP's "
-            f"{v['margin_vertices']:.3g}: by eigenvalues the two are as far inside (the λ̄ of "
-            f"the (13) and (15) blocks lie in {tiny.min():.1e} … {tiny.max():.1e} in magnitude "
-            f"at both, plant coordinates), yet P(20) is {_pct(ell['p20'])} against "
-            f"{_pct(v['p20'])}.")
-        if ell.get("gains") and v.get("gains"):
-            out.append(
-                "Why: Cmq enters A through one entry, ΔA = σ·u vᵀ, so (20)'s Δ-part is "
-                "σ(v̄ (Pū)ᵀ + (Pū) v̄ᵀ) and (20) tolerates |Δ| ≲ 1/(σ√(v̄ᵀHv̄·(Pū)ᵀH(Pū))), "
-                "H = (−F0)⁻¹ the inverse of (20) at Δ = 0. v̄ᵀHv̄ is alike at both answers "
-                f"({_gain_range(ell, 'state')} vs {_gain_range(v, 'state')}), but "
-                f"(Pū)ᵀH(Pū) is {_gain_range(ell, 'lyapunov')} at the ellipsoid's answer "
-                f"against {_gain_range(v, 'lyapunov')} at the vertex SDP's: (20) at Δ = 0 is "
-                "nearly singular along P·u, the direction through which Cmq perturbs it. "
-                f"Its narrowest Δ interval is {_narrowest(ell)}.")
-    if result["segment"]:
-        seg = result["segment"]
-        first = next((r["t"] for r in seg if r["p20"] >= PAPER_P20), None)
-        low = min(r["p13_15"] for r in seg)
-        out.append(
-            "Along the segment to the vertex answer P(13–15) stays "
+            "Why: Cmq enters A through one entry, ΔA = σ·u vᵀ, so (20)'s Δ-part is "
+            "σ(v̄ (Pū)ᵀ + (Pū) v̄ᵀ) and (20) tolerates |Δ| ≲ 1/(σ√(v̄ᵀHv̄·(Pū)ᵀH(Pū))), "
+            "H = (−F0)⁻¹ the inverse of (20) at Δ = 0. v̄ᵀHv̄ is alike at both answers "
+            f"({_gain_range(ell, 'state')} vs {_gain_range(v, 'state')}), but "
+            f"(Pū)ᵀH(Pū) is {_gain_range(ell, 'lyapunov')} at the ellipsoid's answer "
+            f"against {_gain_range(v, 'lyapunov')} at the vertex SDP's: (20) at Δ = 0 is "
+            "nearly singular along P·u, the direction through which Cmq perturbs it. "
+            f"Its narrowest Δ interval is {_narrowest(ell)}.")
+    return out
+
+
+def _segment_words(result: dict) -> str | None:
+    """P(13–15) and P(20) along the segment to the vertex answer."""
+    seg = result["segment"]
+    if not seg:
+        return None
+    first = next((r["t"] for r in seg if r["p20"] >= PAPER_P20), None)
+    low = min(r["p13_15"] for r in seg)
+    return ("Along the segment to the vertex answer P(13–15) stays "
             + ("at 100 %" if low == 1.0 else f"at {_pct(low)} or more") + " while P(20) climbs "
             + ", ".join(f"{_pct(r['p20'])} (t = {r['t']:g})" for r in seg[:4])
             + (f"; it passes the paper's {_pct(PAPER_P20)} by t = {first:g}."
                if first is not None else "."))
+
+
+def _margin_words(result: dict) -> str | None:
+    """What a uniform margin F ≺ −τI buys, over seeds, and where the vertex SDP stops."""
     marg = [r for r in result["margins"] if "p20" in r]
-    if marg:
-        lam = np.abs(np.asarray(ell["block_worst_vertex"]))
-        text = ("A uniform margin F ≺ −τI (same seed): "
-                + ", ".join(f"τ = {r['tau']:g} → {_pct(r['p20'])}" for r in marg))
-        if result["seeds"]:
-            text += "; over the other seeds: " + ", ".join(
-                f"τ = {t:g} → {_spread([r for r in result['seeds'] if r['tau'] == t])}"
-                for t in sorted({r["tau"] for r in result["seeds"]}))
-        text += (f". At the ellipsoid's answer the blocks' λ̄ at Δ = ±1 range over "
-                 f"{lam.min():.2g} … {lam.max():.2g} in magnitude (plant coordinates), so one τ "
-                 "of the size the smallest allow is negligible for the others.")
-        bad = [r["tau"] for r in result["vertex_margins"] if not r["success"]]
-        if bad:
-            text += (f" With τ ≥ {min(bad):g} the vertex SDP finds no robust point within "
-                     "radius 10⁴: larger uniform margins are not available.")
-        out.append(text)
-    gam = [*result["lmi_gamma"], *result["controller_gamma"]]
-    if gam:
-        parts = [f"LMIs at {r['factor']:g}·γ → {_pct(r['p20'])}" for r in result["lmi_gamma"]
-                 if "p20" in r]
-        parts += [f"controller at {r['factor']:g}·γ → {_pct(r['p20'])}"
-                  for r in result["controller_gamma"]]
-        out.append("A γ gap between LMIs and controller: " + ", ".join(parts)
-                   + f" (the paper: {_pct(PAPER_P20)}).")
+    if not marg:
+        return None
+    lam = np.abs(np.asarray(result["answers"]["ellipsoid"]["block_worst_vertex"]))
+    text = ("A uniform margin F ≺ −τI (same seed): "
+            + ", ".join(f"τ = {r['tau']:g} → {_pct(r['p20'])}" for r in marg))
+    if result["seeds"]:
+        text += "; over the other seeds: " + ", ".join(
+            f"τ = {t:g} → {_spread([r for r in result['seeds'] if r['tau'] == t])}"
+            for t in sorted({r["tau"] for r in result["seeds"]}))
+    text += (f". At the ellipsoid's answer the blocks' λ̄ at Δ = ±1 range over "
+             f"{lam.min():.2g} … {lam.max():.2g} in magnitude (plant coordinates), so one τ "
+             "of the size the smallest allow is negligible for the others.")
+    bad = [r["tau"] for r in result["vertex_margins"] if not r["success"]]
+    if bad:
+        text += (f" With τ ≥ {min(bad):g} the vertex SDP finds no robust point within "
+                 "radius 10⁴: larger uniform margins are not available.")
+    return text
+
+
+def _gamma_gap_words(result: dict) -> str | None:
+    """P(20) with a γ gap between the LMIs and the controller."""
+    if not [*result["lmi_gamma"], *result["controller_gamma"]]:
+        return None
+    parts = [f"LMIs at {r['factor']:g}·γ → {_pct(r['p20'])}" for r in result["lmi_gamma"]
+             if "p20" in r]
+    parts += [f"controller at {r['factor']:g}·γ → {_pct(r['p20'])}"
+              for r in result["controller_gamma"]]
+    return ("A γ gap between LMIs and controller: " + ", ".join(parts)
+            + f" (the paper: {_pct(PAPER_P20)}).")
+
+
+def _factorisation_words(result: dict) -> str | None:
+    """That the factorisation M Nᵀ = I − RS leaves P(20) unchanged."""
     fac = list(result["factorisation"].values())
-    if fac:
-        spread = max(r["p20_exact"] for r in fac) - min(r["p20_exact"] for r in fac)
-        out.append(f"The factorisation M Nᵀ = I − RS does not matter: P(20) = "
-                   f"{_pct(fac[0]['p20'])} for all {len(fac)} (exact values within "
-                   f"{100 * spread:.2f} points: a controller-state change x_k → T x_k is a "
-                   "congruence of (20)).")
-    if result["start"]:
-        parts = []
-        for r in result["start"]:
-            c, e = r["centre"], r["ellipsoid"]
-            parts.append(
-                f"at γ_c = {r['gamma_centre']:.4g} the point itself has P(13–15) = "
-                f"{_pct(c['p13_15'])}, P(20) = {_pct(c['p20'])}, and Algorithm 1 from it stops "
-                f"{e['status']} after {e['iterations']:,} samples and {e['updates']:,} updates "
-                f"with P(13–15) = {_pct(e['p13_15'])}, P(20) = "
-                + (_pct(e["p20"]) if "p20" in e else "–"))
-        out.append(
-            "Starting Algorithm 1 from the interior of the nominal LMIs (Clarabel's solution "
+    if not fac:
+        return None
+    spread = max(r["p20_exact"] for r in fac) - min(r["p20_exact"] for r in fac)
+    return (f"The factorisation M Nᵀ = I − RS does not matter: P(20) = "
+            f"{_pct(fac[0]['p20'])} for all {len(fac)} (exact values within "
+            f"{100 * spread:.2f} points: a controller-state change x_k → T x_k is a "
+            "congruence of (20)).")
+
+
+def _start_words(result: dict) -> str | None:
+    """Algorithm 1 started from the interior of the nominal LMIs."""
+    if not result["start"]:
+        return None
+    parts = []
+    for r in result["start"]:
+        c, e = r["centre"], r["ellipsoid"]
+        parts.append(
+            f"at γ_c = {r['gamma_centre']:.4g} the point itself has P(13–15) = "
+            f"{_pct(c['p13_15'])}, P(20) = {_pct(c['p20'])}, and Algorithm 1 from it stops "
+            f"{e['status']} after {e['iterations']:,} samples and {e['updates']:,} updates "
+            f"with P(13–15) = {_pct(e['p13_15'])}, P(20) = "
+            + (_pct(e["p20"]) if "p20" in e else "–"))
+    return ("Starting Algorithm 1 from the interior of the nominal LMIs (Clarabel's solution "
             "of (13)–(15) at Δ = 0 and a fixed γ_c, no objective) instead of the nominal "
             "optimum: " + "; ".join(parts) + f" (the paper: {_pct(PAPER_P13_15)} and "
             f"{_pct(PAPER_P20)}). The nominal optimum, the paper's x(0), has eig(RS) − 1 = "
-            + ", ".join(f"{v:.1e}" for v in ans["nominal"]["coupling"][:3])
+            + ", ".join(f"{v:.1e}" for v in result["answers"]["nominal"]["coupling"][:3])
             + " (on the coupling boundary of (15)), and Algorithm 1 stops at the first "
             "probabilistic solution it meets on its way in from there.")
-    return out
 
 
 # The names by the paper's equation number, kept as aliases.

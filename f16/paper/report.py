@@ -603,6 +603,29 @@ def _between_cell(worst) -> str:
 
 def _rate_bounded_text(report: dict, rb: dict) -> list[str]:
     """The section's sentences, from its numbers."""
+    out = _rb_design_words(report, rb)
+    if rb.get("failed"):
+        out.append(f"The stage stopped after its {rb['failed']} step (status above); the "
+                   "controller was not built.")
+        return [" ".join(out)]
+    out.append(_rb_p20_words(report, rb))
+    if rb.get("between"):
+        out.append(_rb_between_words(rb["between"]))
+    sim_rb = rb.get("simulation") or {}
+    doublets = _rb_doublet_words(report, rb, sim_rb)
+    if doublets:
+        out.append(doublets)
+    d = rb.get("dropped_rate_term")
+    if d is None:
+        out.append("Every sample departed with the measured ρ̇: no completed flight to measure "
+                   "its rates on.")
+        return [" ".join(out)]
+    out.append(_rb_rate_words(rb, sim_rb, d))
+    return [" ".join(out)]
+
+
+def _rb_design_words(report: dict, rb: dict) -> list[str]:
+    """γ* and Algorithm 1 with the rate-bounded pair, beside the constant one."""
     out = []
     nom, g0 = rb["nominal"], report["gamma_nominal"]
     change = 100 * (nom["gamma"] / g0 - 1)
@@ -616,15 +639,16 @@ def _rate_bounded_text(report: dict, rb: dict) -> list[str]:
                    f"iterations ({_num(e_rb.get('elapsed'), '.1f')} s) against "
                    f"{ell['iterations']:,} ({_num(ell.get('elapsed'), '.1f')} s) for the "
                    "constant pair.")
-    if rb.get("failed"):
-        out.append(f"The stage stopped after its {rb['failed']} step (status above); the "
-                   "controller was not built.")
-        return [" ".join(out)]
+    return out
+
+
+def _rb_p20_words(report: dict, rb: dict) -> str:
+    """P(20) with the design's own P(ρ), and the frozen loops at the grid points."""
     fr = rb["frozen"]
     cl = (report.get("controllers") or {}).get("robust") or {}
     p_const = (cl.get("probability") or {}).get("p")
     lam0 = rb.get("p20_at_zero_max_eigenvalue")
-    out.append(
+    return (
         f"P(20) is tested with the design's own P(ρ) (built from R(ρ), S(ρ) with M constant) "
         f"at {rb['p20_blocks']} blocks (every grid point and rate vertex, Ṗ included, the "
         "controller's A_k(ρ, ρ̇) at the vertex): "
@@ -639,37 +663,42 @@ def _rate_bounded_text(report: dict, rb: dict) -> list[str]:
         f"rate-bounded controller have ‖T‖∞ ≤ {_num(fr['worst'])} over Δ ∈ {{−1, 0, 1}} at "
         f"the grid points, {'within' if fr['all_below_gamma'] else 'NOT within'} its design "
         f"γ = {rb['gamma_design']:.4g}.")
-    btw = rb.get("between")
-    if btw:
-        c_p, r_p = btw["constant"]["pole_real_max"], btw["rate_bounded"]["pole_real_max"]
-        out.append(
-            f"Between the grid points (the {len(btw['points'])} centres of the interpolation "
-            "cells, the F-16 trimmed and linearised there, ρ̇ = 0, Δ ∈ {−1, 0, 1}) the constant "
-            f"robust controller's frozen loops are {'stable' if c_p < 0 else 'NOT all stable'} "
-            f"(largest pole real part {c_p:.3g} 1/s) and the rate-bounded controller's "
-            f"{'stable' if r_p < 0 else 'NOT all stable'} ({r_p:.3g} 1/s): the LMIs hold at the "
-            "grid points only.")
+
+
+def _rb_between_words(btw: dict) -> str:
+    """The frozen loops between the grid points (the interpolation cells' centres)."""
+    c_p, r_p = btw["constant"]["pole_real_max"], btw["rate_bounded"]["pole_real_max"]
+    return (
+        f"Between the grid points (the {len(btw['points'])} centres of the interpolation "
+        "cells, the F-16 trimmed and linearised there, ρ̇ = 0, Δ ∈ {−1, 0, 1}) the constant "
+        f"robust controller's frozen loops are {'stable' if c_p < 0 else 'NOT all stable'} "
+        f"(largest pole real part {c_p:.3g} 1/s) and the rate-bounded controller's "
+        f"{'stable' if r_p < 0 else 'NOT all stable'} ({r_p:.3g} 1/s): the LMIs hold at the "
+        "grid points only.")
+
+
+def _rb_doublet_words(report: dict, rb: dict, sim_rb: dict) -> str | None:
+    """The doublet campaign: measured ρ̇, the constant controller, and ρ̇ = 0."""
     sim = (report.get("simulation") or {}).get("controllers", {}).get("robust") or {}
-    sim_rb = rb.get("simulation") or {}
     rms, rms_rb = (x.get("median", {}).get("rms_error") for x in (sim, sim_rb))
     sim_fr = rb.get("simulation_frozen") or {}
     rms_fr = sim_fr.get("median", {}).get("rms_error")
-    if rms is not None and rms_rb is not None:
-        out.append(f"In the doublet campaign (the same {rb.get('n_sim')} Cmq samples) the "
-                   "rate-bounded controller is given the measured ρ̇ = (V̇, α̇) at every stage "
-                   "(`f16.simulate(scheduling_rate=\"measured\")`): median RMS error against "
-                   f"the ideal response {rms_rb:.3f}° against {rms:.3f}° for the constant "
-                   f"robust controller, with {sim_rb.get('n_departed')} and "
-                   f"{sim.get('n_departed')} samples departed"
-                   + (f"; flown with ρ̇ = 0 (its rate terms dropped, the frozen controller) "
-                      f"{rms_fr:.3f}° and {sim_fr.get('n_departed')} departed"
-                      if rms_fr is not None else "") + ".")
-    d = rb.get("dropped_rate_term")
-    if d is None:
-        out.append("Every sample departed with the measured ρ̇: no completed flight to measure "
-                   "its rates on.")
-        return [" ".join(out)]
-    out.append(
+    if rms is None or rms_rb is None:
+        return None
+    return (f"In the doublet campaign (the same {rb.get('n_sim')} Cmq samples) the "
+            "rate-bounded controller is given the measured ρ̇ = (V̇, α̇) at every stage "
+            "(`f16.simulate(scheduling_rate=\"measured\")`): median RMS error against "
+            f"the ideal response {rms_rb:.3f}° against {rms:.3f}° for the constant "
+            f"robust controller, with {sim_rb.get('n_departed')} and "
+            f"{sim.get('n_departed')} samples departed"
+            + (f"; flown with ρ̇ = 0 (its rate terms dropped, the frozen controller) "
+               f"{rms_fr:.3f}° and {sim_fr.get('n_departed')} departed"
+               if rms_fr is not None else "") + ".")
+
+
+def _rb_rate_words(rb: dict, sim_rb: dict, d: dict) -> str:
+    """How large the rate term is along the flights, against the rate box."""
+    return (
         "Along the completed flights with the measured ρ̇ "
         f"({_num((sim_rb.get('rates') or {}).get('n_completed'), 'd')} samples; ρ̇ from the "
         "recorded V, α) the rate term ‖Σ ρ̇_i rate_A_i(ρ)‖₂ is at most "
@@ -683,4 +712,3 @@ def _rate_bounded_text(report: dict, rb: dict) -> list[str]:
            if d["V_dot_max"] > rb["rate_bounds"][0][1]
            or d["alpha_dot_max"] > rb["rate_bounds"][1][1] else " (inside the rate box)")
         + ".")
-    return [" ".join(out)]
