@@ -50,7 +50,7 @@ def compose_notes(r: dict) -> list[str]:
     Parameters
     ----------
     r : dict
-        The report dictionary of `f16.reproduce.run_stages`.
+        The report dictionary of `f16.paper.pipeline.run_stages`.
 
     Returns
     -------

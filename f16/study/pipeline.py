@@ -6,8 +6,8 @@ which enter non-affinely) are uncertain together, each δ_k uniform on [−1, 1]
 Each method's minimum γ of (13)-(15) is found (`f16.study.methods`), and every design is
 tested on ONE common Monte Carlo sample of Δ per p (Clopper–Pearson 95 % interval).
 
-Stages (stored and resumable exactly like ``reproduce``: `f16.reproduce.Context`,
-`f16.driver.store.StageStore`):
+Stages (stored and resumable exactly like ``reproduce``, through the run driver:
+`f16.driver.Context`, `f16.driver.store.StageStore`; typed records of `f16.study.records`):
 
 1. ``model`` (not stored) — trim and linearise the 10 grid points with every coefficient.
 2. ``nominal`` — γ* and (R, S) at Δ = 0.
