@@ -1,13 +1,15 @@
-"""Nonlinear longitudinal F-16 model and the paper reproduction (section IV).
+"""Nonlinear longitudinal F-16, its uncertain LPV model, the paper's reproduction (section IV)
+and the many-coefficient study, in rooms (docs/layout.md): `f16.aircraft`, `f16.control`,
+`f16.sim`, `f16.paper`, `f16.study` and the run driver `f16.driver`.
 
-Public names: the batched dynamics (`state_derivative`), trim (`trim`),
-linearisation (`linearize`), the uncertain quantities (`UNCERTAIN_COEFFICIENTS`,
-`COEFFICIENT_TABLE`), the uncertain LPV model (`lpv_model`, `LPVModel`,
-`NonAffineTerm`, `trim_table`), the weighted model-following generalized plant
-(`generalized_plant`, `weighted_lpv_plant`, `weighted_affine_plant`,
-`parametric_model` (the weighted plant at any (V, α), a ParametricPlant),
-`weighted_nonaffine_terms`, `uncertain_matrix`,
-`Weights`, `ideal_model`) and Figure 1 (`plot_frequency_responses`).
+Public names: the batched dynamics (`state_derivative`), trim (`trim`), linearisation
+(`linearize`), the uncertain quantities (`UNCERTAIN_COEFFICIENTS`, `COEFFICIENT_TABLE`), the
+uncertain LPV model (`lpv_model`, `LPVModel`, `ModelNonAffineTerm`, old name `NonAffineTerm`,
+`trim_table`), the weighted model-following generalized plant (`generalized_plant`,
+`weighted_lpv_plant`, `weighted_affine_plant`, `weighted_nonaffine_terms`, `uncertain_matrix`,
+`Weights`, `ideal_model`), the weighted plant at any (V, α) (`parametric_model`, a
+ParametricPlant), the simulation (`simulate`, `SimulationSettings`, `Doublet`,
+`doublet_metrics`), the reproduction (`reproduce`) and Figure 1 (`plot_frequency_responses`).
 """
 
 from .aircraft import (
@@ -23,6 +25,7 @@ from .aircraft import (
     InverseFactor,
     Linearization,
     LPVModel,
+    ModelNonAffineTerm,
     NonAffineTerm,
     TrimError,
     TrimResult,
@@ -51,6 +54,7 @@ from .sim import (
     DoubletMetrics,
     MetricSummary,
     SimulationResult,
+    SimulationSettings,
     doublet_metrics,
     plot_doublet_responses,
     simulate,
@@ -73,9 +77,11 @@ __all__ = [
     "LPVModel",
     "Linearization",
     "MetricSummary",
+    "ModelNonAffineTerm",
     "NonAffineTerm",
     "ReproduceConfig",
     "SimulationResult",
+    "SimulationSettings",
     "TrimError",
     "TrimResult",
     "TrimRow",

@@ -1,12 +1,12 @@
 """The aircraft: the nonlinear longitudinal F-16 and its uncertain LPV model.
 
-Atmosphere (`atmosphere`), engine (`engine`), aero
-data (`aero`, the packaged tables in ``f16/aircraft/data``), equations of
-motion (`dynamics`), the compiled plant for the campaigns
-(`plant_kernel`), trim (`trim`), linearisation
-(`linearize`), the uncertain quantities (`uncertainty`),
-the gridded LPV model (`lpv_model`) and the sensitivity tables
-(`sensitivity`). Imports nothing of ``f16`` outside this room.
+Atmosphere (`f16.aircraft.atmosphere`), engine (`f16.aircraft.engine`), aero
+data (`f16.aircraft.aero`, the packaged tables in ``f16/aircraft/data``), equations of
+motion (`f16.aircraft.dynamics`), the compiled plant for the campaigns
+(`f16.aircraft.plant_kernel`), trim (`f16.aircraft.trim`), linearisation
+(`f16.aircraft.linearize`), the uncertain quantities (`f16.aircraft.uncertainty`),
+the gridded LPV model (`f16.aircraft.lpv_model`) and the sensitivity tables
+(`f16.aircraft.sensitivity`). Imports nothing of ``f16`` outside this room.
 """
 
 from .aero import COEFFICIENTS, MODELS, coefficients
@@ -18,6 +18,7 @@ from .lpv_model import (
     XCG_STUDY,
     InverseFactor,
     LPVModel,
+    ModelNonAffineTerm,
     NonAffineTerm,
     TrimRow,
     lpv_model,
@@ -29,7 +30,7 @@ from .uncertainty import COEFFICIENT_TABLE, UNCERTAIN_COEFFICIENTS, UncertainCoe
 __all__ = [
     "COEFFICIENTS", "COEFFICIENT_TABLE", "DESIGN_POINT", "DESIGN_POINTS", "INPUT_NAMES",
     "MODELS", "STATE_NAMES", "UNCERTAIN_COEFFICIENTS", "XCG_STUDY", "InverseFactor",
-    "LPVModel", "Linearization", "NonAffineTerm", "TrimError", "TrimResult", "TrimRow",
-    "UncertainCoefficient", "coefficients", "linearize", "lpv_model", "state_derivative",
-    "trim", "trim_table",
+    "LPVModel", "Linearization", "ModelNonAffineTerm", "NonAffineTerm", "TrimError",
+    "TrimResult", "TrimRow", "UncertainCoefficient", "coefficients", "linearize", "lpv_model",
+    "state_derivative", "trim", "trim_table",
 ]

@@ -7,8 +7,8 @@ fixed controller and P, (20) at grid point j is ``F0_j + Δ·E_j`` with one unce
 ``μ_min ≤ … ≤ μ_max`` the eigenvalues of ``(−F0_j)^{-1/2} E_j (−F0_j)^{-1/2}``, (20) holds
 exactly for ``1/μ_min < Δ < 1/μ_max`` (computed as the roots of the convex λ_max(F0 + ΔE),
 which keeps the digits the pencil loses when the controller state is badly scaled).
-`p20_investigation` reports this exact P(20) beside the Monte Carlo one of
-`robustlmi.lpv.probability_lmi20`, and measures
+`closed_loop_lmi_investigation` reports this exact P(20) beside the Monte Carlo one of
+`robustlmi.lpv.closed_loop_lmi_probability`, and measures
 
 * how far inside the robust set of (13)-(15) each answer lies (λ̄ on a sample and at the
   vertices Δ = ±1, block by block, and the coupling spectrum eig(RS) − 1);
@@ -42,8 +42,8 @@ from robustlmi.lpv import (
     GriddedPlant,
     LPVController,
     RobustHinfProblem,
+    closed_loop_lmi_problem,
     controller_matrices,
-    lmi20_problem,
     lyapunov_matrix,
     robust_hinf_problem,
     synthesize_controller,
@@ -62,8 +62,10 @@ reproduction's nominal stage)."""
 
 
 @dataclass(frozen=True)
-class P20Settings:
-    """Sample sizes and grids of `p20_investigation` (the defaults fit in ~15 s).
+class ClosedLoopLMISettings:
+    """Sample sizes and grids of `closed_loop_lmi_investigation` (the defaults fit in ~15 s).
+
+    Old name: ``P20Settings`` (after the paper's equation (20), the closed-loop LMI).
 
     Attributes
     ----------
@@ -102,9 +104,10 @@ class P20Settings:
 
 
 # --------------------------------------------------------------------- P(20), two ways
-def lmi20_interval(gp: GriddedPlant, controller: LPVController, R, S, gamma: float
+def closed_loop_lmi_interval(gp: GriddedPlant, controller: LPVController, R, S, gamma: float
                    ) -> dict[str, Any]:
-    """The exact set of Δ ∈ [−1, 1] where (20) holds, per grid point (one uncertain scalar).
+    """The exact set of Δ ∈ [−1, 1] where the closed-loop LMI (20) holds, per grid point (one
+    uncertain scalar). Old name: ``lmi20_interval``.
 
     Returns a dict with ``low``, ``high`` (shape (m,): the interval at each grid point,
     clipped to [−1, 1]; low = high = 0 where (20) fails at Δ = 0 already), ``mu_min``,
@@ -112,12 +115,13 @@ def lmi20_interval(gp: GriddedPlant, controller: LPVController, R, S, gamma: flo
     (20) holds at every point: the length of the intersection over 2).
     """
     if gp.n_delta != 1:
-        raise rl.InputError(f"lmi20_interval needs one uncertain scalar; got {gp.n_delta}")
-    return _intervals(lmi20_problem(gp, controller, R, S, UNIFORM, gamma).compile())
+        raise rl.InputError("closed_loop_lmi_interval needs one uncertain scalar; got "
+                            f"{gp.n_delta}")
+    return _intervals(closed_loop_lmi_problem(gp, controller, R, S, UNIFORM, gamma).compile())
 
 
 def _intervals(aff: rl.AffineLMI) -> dict[str, Any]:
-    """`lmi20_interval` from the compiled (20): block j is F0_j + Δ·E_j."""
+    """`closed_loop_lmi_interval` from the compiled (20): block j is F0_j + Δ·E_j."""
     low, high, mu_min, mu_max = [], [], [], []
     for c in aff.coeffs:
         F0, E = c[0, 0], c[1, 0]
@@ -226,8 +230,8 @@ def _closed_loop_row(gp, layout: _Layout, x, gamma_c: float, samples, factors=No
     if callable(factors):
         factors = factors(R, S)
     ctrl = _controller(gp, R, S, gamma_c, factors)
-    aff20 = lmi20_problem(gp, ctrl, R, S, UNIFORM, gamma_c).compile()
-    # the same Monte Carlo as robustlmi.lpv.probability_lmi20, on the already compiled (20)
+    aff20 = closed_loop_lmi_problem(gp, ctrl, R, S, UNIFORM, gamma_c).compile()
+    # the Monte Carlo of robustlmi.lpv.closed_loop_lmi_probability, on the compiled (20)
     mc = rl.probability_of_feasibility(aff20, np.empty(0), 0, samples=samples)
     exact = _intervals(aff20)
     coupling = np.sort(np.linalg.eigvals(R @ S).real) - 1.0
@@ -286,12 +290,15 @@ def _ellipsoid_row(gp, layout: _Layout, problem: rl.AffineLMI, x0, gamma_c: floa
 
 
 # ------------------------------------------------------------------------- the stage
-def p20_investigation(gp: GriddedPlant, *, gamma: float, x_nominal, x_ellipsoid,
+def closed_loop_lmi_investigation(gp: GriddedPlant, *, gamma: float, x_nominal, x_ellipsoid,
                       x_vertex=None, config, ellipsoid_summary: Mapping | None = None,
-                      settings: P20Settings | None = None,
+                      settings: ClosedLoopLMISettings | None = None,
                       problem: RobustHinfProblem | None = None, progress: bool = False
                       ) -> dict:
     """Measure why P(20) of the ellipsoid's answer is low, and what raises it.
+
+    P(20) is the probability that the closed-loop LMI (20) holds. Old name:
+    ``p20_investigation``.
 
     Parameters
     ----------
@@ -310,8 +317,8 @@ def p20_investigation(gp: GriddedPlant, *, gamma: float, x_nominal, x_ellipsoid,
     ellipsoid_summary : mapping, optional
         ``status``, ``iterations``, ``updates``, ``elapsed`` of the run that gave
         ``x_ellipsoid`` (the τ = 0 row of the margin table; omitted without it).
-    settings : P20Settings, optional
-        Sample sizes and grids (default: `P20Settings`).
+    settings : ClosedLoopLMISettings, optional
+        Sample sizes and grids (default: `ClosedLoopLMISettings`).
     problem : RobustHinfProblem, optional
         The robust problem at ``gamma`` (built when not given; never modified).
     progress : bool
@@ -330,127 +337,194 @@ def p20_investigation(gp: GriddedPlant, *, gamma: float, x_nominal, x_ellipsoid,
     # small matrices only: BLAS threads would just contend for the cores (see docs/benchmarks)
     with threadpool_limits(limits=1):
         return _investigate(gp, float(gamma), x_nominal, x_ellipsoid, x_vertex, config,
-                            ellipsoid_summary, settings or P20Settings(), problem, progress)
+                            ellipsoid_summary, settings or ClosedLoopLMISettings(), problem,
+                            progress)
 
 
-# C901: every measurement of the investigation in sequence, to be split
-def _investigate(  # noqa: C901
-    gp, gamma, x_nominal, x_ellipsoid, x_vertex, config, ellipsoid_summary, settings, problem,
-    progress,
-) -> dict:
+def _investigate(gp, gamma, x_nominal, x_ellipsoid, x_vertex, config, ellipsoid_summary,
+                 settings, problem, progress) -> dict:
+    """Every measurement of `closed_loop_lmi_investigation`, in order (its arguments checked
+    by it; ``gamma`` a float, ``settings`` given).
+
+    The answers (nominal, ellipsoid, vertex) and the segment between the ellipsoid's and the
+    vertex answer, then the levers: Algorithm 1 with margins τ, with the LMIs at a lower γ,
+    the controller built for a higher γ, other factorisations of I − RS, starts from the
+    nominal LMIs' interior, further seeds, and the vertex SDP with a margin. One common Δ
+    sample (stream ``p20``) serves every Monte Carlo; the seconds of each part are recorded.
+    """
     t_start = time.perf_counter()
     rob = problem if problem is not None else robust_hinf_problem(gp, gamma, UNIFORM)
     if not np.isclose(float(rob.gamma.value), gamma, rtol=1e-12, atol=0.0):
         raise rl.InputError(f"problem is stated at γ = {float(rob.gamma.value):.12g}, not at "
                             f"gamma = {gamma:.12g}")
-    aff = rob.problem.compile()
-    layout = _Layout(aff, rob)
-    rng = config.rng("p20")
-    samples = aff.uncertainty.sample(settings.n_samples, rng)
-    lam_samples = aff.uncertainty.sample(settings.n_lambda, rng)
+    inv = _Investigation(gp, gamma, rob, config, settings)
     x_ell = np.asarray(x_ellipsoid, dtype=float)
     named = {"nominal": x_nominal, "ellipsoid": x_ell}
     if x_vertex is not None:
         named["vertex"] = np.asarray(x_vertex, dtype=float)
-    bar = _bar(progress, len(named) + len(settings.segment) * (x_vertex is not None)
-               + len(settings.margins) + len(settings.lmi_gamma_factors)
-               + len(settings.controller_gamma_factors) + 1
-               + 2 * len(settings.centre_gamma_factors) + settings.extra_seeds
-               + len(settings.vertex_margins))
-
-    seconds: dict[str, float] = {}
-    clock = [time.perf_counter()]
-
-    def tick(what: str, part: str) -> None:
-        now = time.perf_counter()
-        seconds[part] = seconds.get(part, 0.0) + now - clock[0]
-        clock[0] = now
-        if bar is not None:
-            bar.set_postfix_str(what, refresh=False)
-            bar.update(1)
-
-    def loop_row(x, gamma_c=gamma, factors=None) -> dict:
-        return _closed_loop_row(gp, layout, x, gamma_c, samples, factors)
-
-    def run(x0, stream: str, margin: float = 0.0, problem_lmi=aff) -> dict:
-        return _ellipsoid_row(gp, layout, problem_lmi, x0, gamma, config, samples, stream,
-                              margin)
-
+    inv.open_bar(progress, len(named) + len(settings.segment) * (x_vertex is not None)
+                 + len(settings.margins) + len(settings.lmi_gamma_factors)
+                 + len(settings.controller_gamma_factors) + 1
+                 + 2 * len(settings.centre_gamma_factors) + settings.extra_seeds
+                 + len(settings.vertex_margins))
     out: dict[str, Any] = {"answers": {}, "segment": [], "margins": [], "lmi_gamma": [],
                            "controller_gamma": [], "factorisation": {}, "start": [],
                            "seeds": []}
-    for name, x in named.items():
-        out["answers"][name] = _inside(aff, x, samples, lam_samples) | loop_row(x)
-        tick(name, "answers")
-    for t in settings.segment if x_vertex is not None else ():
-        x = (1.0 - t) * x_ell + t * named["vertex"]
-        out["segment"].append({"t": float(t), "p13_15": float(np.mean(aff.feasible(x, samples)))}
-                              | loop_row(x))
-        tick(f"segment t = {t:g}", "segment")
-    if ellipsoid_summary is not None:
-        out["margins"].append({"tau": 0.0, "source": "the given answer"}
-                              | {k: ellipsoid_summary[k] for k in ("status", "iterations",
-                                                                   "updates")}
-                              | {"seconds": float(ellipsoid_summary["elapsed"]),
-                                 "p13_15": out["answers"]["ellipsoid"]["p13_15"]}
-                              | loop_row(x_ell))
-    for tau in settings.margins:
-        row = run(x_nominal, f"ellipsoid:{gamma:.12g}", float(tau))
-        row |= {"tau": float(tau), "source": "rerun",
-                "same_as_given": bool(np.array_equal(row.pop("x"), x_ell))}
-        out["margins"].append(row)
-        tick(f"margin τ = {tau:g}", "margins")
-    for f in settings.lmi_gamma_factors:
-        # a problem of its own, so that the caller's stays compiled at γ
-        lower = robust_hinf_problem(gp, f * gamma, UNIFORM).problem.compile()
-        row = run(x_nominal, f"ellipsoid:{f * gamma:.12g}", problem_lmi=lower)
-        row.pop("x")
-        out["lmi_gamma"].append({"factor": float(f), "gamma_lmi": f * gamma} | row)
-        tick(f"LMIs at {f:g}·γ", "lmi_gamma")
-    for f in settings.controller_gamma_factors:
-        out["controller_gamma"].append({"factor": float(f), "gamma_controller": f * gamma}
-                                       | loop_row(x_ell, f * gamma))
-        tick(f"controller at {f:g}·γ", "controller_gamma")
-    n_x = gp.plants[0].nominal.n_x
-    T = np.diag(np.logspace(-3.0, 3.0, n_x))
-    for name, factors in (("svd (default)", None), ("paper: M = R, N = R⁻¹ − S", _paper_factors),
-                          ("svd, controller state scaled by 10⁻³…10³",
-                           lambda R, S: _scaled_factors(rl.lpv.coupling_factors(R, S), T))):
-        out["factorisation"][name] = loop_row(x_ell, factors=factors)
-    tick("factorisations", "factorisation")
-    for f in settings.centre_gamma_factors:
-        t0 = time.perf_counter()
-        x_centre, status = _centre(gp, layout, f * gamma)
-        row = {"factor": float(f), "gamma_centre": f * gamma, "sdp_status": status,
-               "sdp_seconds": time.perf_counter() - t0,
-               "centre": _inside(aff, x_centre, samples, lam_samples) | loop_row(x_centre)}
-        tick(f"nominal centre at {f:g}·γ", "start")
-        row["ellipsoid"] = run(x_centre, f"p20:centre:{f * gamma:.12g}")
-        row["ellipsoid"].pop("x")
-        out["start"].append(row)
-        tick(f"ellipsoid from the centre at {f:g}·γ", "start")
-    for i in range(settings.extra_seeds):
-        for tau in (0.0, *settings.margins):
-            row = run(x_nominal, f"p20:seed:{i}", float(tau))
-            row.pop("x")
-            out["seeds"].append({"stream": f"p20:seed:{i}", "tau": float(tau)} | row)
-        tick(f"seed {i}", "seeds")
-    out["vertex_margins"] = []
-    for tau in settings.vertex_margins:
-        with warnings.catch_warnings():  # the status goes into the table, not to stderr
-            warnings.simplefilter("ignore")
-            res = rob.problem.solve_vertices(margin=float(tau), radius=1e4)
-        out["vertex_margins"].append({"tau": float(tau), "status": res.status,
-                                      "success": bool(res.success)})
-        tick(f"vertex SDP at τ = {tau:g}", "vertex_margins")
-    if bar is not None:
-        bar.close()
+    inv.answers(named, out)
+    if x_vertex is not None:
+        inv.segment(x_ell, named["vertex"], out)
+    inv.margins(x_nominal, x_ell, ellipsoid_summary, out)
+    inv.lmi_gamma(x_nominal, out)
+    inv.controller_gamma(x_ell, out)
+    inv.factorisations(x_ell, out)
+    inv.starts(out)
+    inv.seeds(x_nominal, out)
+    inv.vertex_margins(out)
+    if inv.bar is not None:
+        inv.bar.close()
     out["settings"] = asdict(settings) | {
-        "gamma": gamma, "distribution": "uniform [-1, 1]", "block_names": list(aff.names),
+        "gamma": gamma, "distribution": "uniform [-1, 1]", "block_names": list(inv.aff.names),
         "sample_stream": "p20"}
     out["seconds"] = time.perf_counter() - t_start
-    out["seconds_by_part"] = seconds
+    out["seconds_by_part"] = inv.seconds
     return _plain(out)
+
+
+class _Investigation:
+    """The state the parts of `_investigate` share: the compiled (13)-(15) at γ, its layout,
+    the common Δ samples, the progress bar and the seconds per part."""
+
+    def __init__(self, gp, gamma: float, rob, config, settings) -> None:
+        self.gp, self.gamma, self.rob, self.config, self.settings = gp, gamma, rob, config, settings
+        self.aff = rob.problem.compile()
+        self.layout = _Layout(self.aff, rob)
+        rng = config.rng("p20")
+        self.samples = self.aff.uncertainty.sample(settings.n_samples, rng)
+        self.lam_samples = self.aff.uncertainty.sample(settings.n_lambda, rng)
+        self.bar = None
+        self.seconds: dict[str, float] = {}
+        self._clock = time.perf_counter()
+
+    def open_bar(self, progress: bool, total: int) -> None:
+        """The progress bar over ``total`` steps (None without progress)."""
+        self.bar = _bar(progress, total)
+        self._clock = time.perf_counter()
+
+    def tick(self, what: str, part: str) -> None:
+        """One step of ``part`` done: its seconds added, the bar moved on."""
+        now = time.perf_counter()
+        self.seconds[part] = self.seconds.get(part, 0.0) + now - self._clock
+        self._clock = now
+        if self.bar is not None:
+            self.bar.set_postfix_str(what, refresh=False)
+            self.bar.update(1)
+
+    def loop_row(self, x, gamma_c=None, factors=None) -> dict:
+        """P(20) and the controller of ``x`` (the controller built for ``gamma_c``)."""
+        gamma_c = self.gamma if gamma_c is None else gamma_c
+        return _closed_loop_row(self.gp, self.layout, x, gamma_c, self.samples, factors)
+
+    def run(self, x0, stream: str, margin: float = 0.0, problem_lmi=None) -> dict:
+        """Algorithm 1 from ``x0`` (random stream ``stream``) on (13)-(15) or ``problem_lmi``."""
+        lmi = self.aff if problem_lmi is None else problem_lmi
+        return _ellipsoid_row(self.gp, self.layout, lmi, x0, self.gamma, self.config,
+                              self.samples, stream, margin)
+
+    def answers(self, named: dict, out: dict) -> None:
+        """How far inside (13)-(15) each answer lies, and its P(20)."""
+        for name, x in named.items():
+            out["answers"][name] = (_inside(self.aff, x, self.samples, self.lam_samples)
+                                    | self.loop_row(x))
+            self.tick(name, "answers")
+
+    def segment(self, x_ell, x_vertex, out: dict) -> None:
+        """P(13-15) and P(20) along x(t) = (1 − t)·x_ellipsoid + t·x_vertex."""
+        for t in self.settings.segment:
+            x = (1.0 - t) * x_ell + t * x_vertex
+            out["segment"].append({"t": float(t),
+                                   "p13_15": float(np.mean(self.aff.feasible(x, self.samples)))}
+                                  | self.loop_row(x))
+            self.tick(f"segment t = {t:g}", "segment")
+
+    def margins(self, x_nominal, x_ell, ellipsoid_summary, out: dict) -> None:
+        """The given answer (τ = 0) and Algorithm 1 with F ≺ −τI for every τ."""
+        if ellipsoid_summary is not None:
+            out["margins"].append({"tau": 0.0, "source": "the given answer"}
+                                  | {k: ellipsoid_summary[k] for k in ("status", "iterations",
+                                                                       "updates")}
+                                  | {"seconds": float(ellipsoid_summary["elapsed"]),
+                                     "p13_15": out["answers"]["ellipsoid"]["p13_15"]}
+                                  | self.loop_row(x_ell))
+        for tau in self.settings.margins:
+            row = self.run(x_nominal, f"ellipsoid:{self.gamma:.12g}", float(tau))
+            row |= {"tau": float(tau), "source": "rerun",
+                    "same_as_given": bool(np.array_equal(row.pop("x"), x_ell))}
+            out["margins"].append(row)
+            self.tick(f"margin τ = {tau:g}", "margins")
+
+    def lmi_gamma(self, x_nominal, out: dict) -> None:
+        """Algorithm 1 with the LMIs at factor·γ (the controller at γ)."""
+        for f in self.settings.lmi_gamma_factors:
+            # a problem of its own, so that the caller's stays compiled at γ
+            lower = robust_hinf_problem(self.gp, f * self.gamma, UNIFORM).problem.compile()
+            row = self.run(x_nominal, f"ellipsoid:{f * self.gamma:.12g}", problem_lmi=lower)
+            row.pop("x")
+            out["lmi_gamma"].append({"factor": float(f), "gamma_lmi": f * self.gamma} | row)
+            self.tick(f"LMIs at {f:g}·γ", "lmi_gamma")
+
+    def controller_gamma(self, x_ell, out: dict) -> None:
+        """The ellipsoid's answer with the controller built for factor·γ."""
+        for f in self.settings.controller_gamma_factors:
+            out["controller_gamma"].append({"factor": float(f),
+                                            "gamma_controller": f * self.gamma}
+                                           | self.loop_row(x_ell, f * self.gamma))
+            self.tick(f"controller at {f:g}·γ", "controller_gamma")
+
+    def factorisations(self, x_ell, out: dict) -> None:
+        """The ellipsoid's answer with other factorisations M Nᵀ = I − RS."""
+        n_x = self.gp.plants[0].nominal.n_x
+        T = np.diag(np.logspace(-3.0, 3.0, n_x))
+        for name, factors in (("svd (default)", None),
+                              ("paper: M = R, N = R⁻¹ − S", _paper_factors),
+                              ("svd, controller state scaled by 10⁻³…10³",
+                               lambda R, S: _scaled_factors(rl.lpv.coupling_factors(R, S), T))):
+            out["factorisation"][name] = self.loop_row(x_ell, factors=factors)
+        self.tick("factorisations", "factorisation")
+
+    def starts(self, out: dict) -> None:
+        """Algorithm 1 from the interior of the nominal LMIs at factor·γ."""
+        for f in self.settings.centre_gamma_factors:
+            t0 = time.perf_counter()
+            x_centre, status = _centre(self.gp, self.layout, f * self.gamma)
+            row = {"factor": float(f), "gamma_centre": f * self.gamma, "sdp_status": status,
+                   "sdp_seconds": time.perf_counter() - t0,
+                   "centre": (_inside(self.aff, x_centre, self.samples, self.lam_samples)
+                              | self.loop_row(x_centre))}
+            self.tick(f"nominal centre at {f:g}·γ", "start")
+            row["ellipsoid"] = self.run(x_centre, f"p20:centre:{f * self.gamma:.12g}")
+            row["ellipsoid"].pop("x")
+            out["start"].append(row)
+            self.tick(f"ellipsoid from the centre at {f:g}·γ", "start")
+
+    def seeds(self, x_nominal, out: dict) -> None:
+        """Further runs of Algorithm 1 with other seeds, at τ = 0 and every margin."""
+        for i in range(self.settings.extra_seeds):
+            for tau in (0.0, *self.settings.margins):
+                row = self.run(x_nominal, f"p20:seed:{i}", float(tau))
+                row.pop("x")
+                out["seeds"].append({"stream": f"p20:seed:{i}", "tau": float(tau)} | row)
+            self.tick(f"seed {i}", "seeds")
+
+    def vertex_margins(self, out: dict) -> None:
+        """Whether the vertex SDP meets the radius-10⁴ ball with F ≼ −τI at every vertex."""
+        out["vertex_margins"] = []
+        for tau in self.settings.vertex_margins:
+            with warnings.catch_warnings():  # the status goes into the table, not to stderr
+                warnings.simplefilter("ignore")
+                res = self.rob.problem.solve_vertices(margin=float(tau), radius=1e4)
+            out["vertex_margins"].append({"tau": float(tau), "status": res.status,
+                                          "success": bool(res.success)})
+            self.tick(f"vertex SDP at τ = {tau:g}", "vertex_margins")
 
 
 def _plain(obj):
@@ -496,7 +570,8 @@ def _gain_range(row: dict, key: str) -> str:
 
 
 def render_markdown(result: dict) -> str:
-    """A report section (markdown) with the tables and findings of `p20_investigation`."""
+    """A report section (markdown): the tables and findings of
+    `closed_loop_lmi_investigation`."""
     s, ans = result["settings"], result["answers"]
     lines = [
         "## P(20): why the ellipsoid's answer scores low, and the levers",
@@ -592,96 +667,140 @@ def _spread(rows: list[dict]) -> str:
 
 def findings(result: dict) -> list[str]:
     """The measured facts of one investigation, as sentences with its numbers."""
+    out = [_agreement(result)]
+    if "vertex" in result["answers"]:
+        out += _inside_words(result)
+    for words in (_segment_words, _margin_words, _gamma_gap_words, _factorisation_words,
+                  _start_words):
+        text = words(result)
+        if text:
+            out.append(text)
+    return out
+
+
+def _agreement(result: dict) -> str:
+    """How close the Monte Carlo and the closed-form P(20) are over every design."""
     ans = result["answers"]
-    ell = ans["ellipsoid"]
-    out = []
     rows = [*ans.values(), *result["segment"], *result["controller_gamma"],
             *result["factorisation"].values(), *[r for r in result["margins"] if "p20" in r]]
     dev = max(abs(r["p20"] - r["p20_exact"]) for r in rows)
-    out.append(f"Monte Carlo and the closed form of P(20) agree to {100 * dev:.2f} points at "
-               f"most over {len(rows)} designs (sample of {result['settings']['n_samples']}).")
-    if "vertex" in ans:
-        v = ans["vertex"]
-        names = result["settings"]["block_names"]
-        small = [b for b, n in enumerate(names) if not n.startswith("(14)")]
-        tiny = np.abs(np.concatenate([np.asarray(a["block_worst_vertex"])[small]
-                                      for a in (ell, v)]))
+    return (f"Monte Carlo and the closed form of P(20) agree to {100 * dev:.2f} points at "
+            f"most over {len(rows)} designs (sample of {result['settings']['n_samples']}).")
+
+
+def _inside_words(result: dict) -> list[str]:
+    """How far inside (13)–(15) the ellipsoid's and the vertex answers lie, and why their
+    P(20) differ (the rank-one gains)."""
+    ans = result["answers"]
+    ell, v = ans["ellipsoid"], ans["vertex"]
+    names = result["settings"]["block_names"]
+    small = [b for b, n in enumerate(names) if not n.startswith("(14)")]
+    tiny = np.abs(np.concatenate([np.asarray(a["block_worst_vertex"])[small]
+                                  for a in (ell, v)]))
+    out = [
+        f"How far inside (13)–(15): the ellipsoid's answer has P(13–15) = "
+        f"{_pct(ell['p13_15'])} and a uniform margin −max λ̄ = "
+        f"{ell['margin_vertices']:.3g} at Δ = ±1, the vertex SDP's "
+        f"{v['margin_vertices']:.3g}: by eigenvalues the two are as far inside (the λ̄ of "
+        f"the (13) and (15) blocks lie in {tiny.min():.1e} … {tiny.max():.1e} in magnitude "
+        f"at both, plant coordinates), yet P(20) is {_pct(ell['p20'])} against "
+        f"{_pct(v['p20'])}."]
+    if ell.get("gains") and v.get("gains"):
         out.append(
-            f"How far inside (13)–(15): the ellipsoid's answer has P(13–15) = "
-            f"{_pct(ell['p13_15'])} and a uniform margin −max λ̄ = "
-            f"{ell['margin_vertices']:.3g} at Δ = ±1, the vertex SDP's "
-            f"{v['margin_vertices']:.3g}: by eigenvalues the two are as far inside (the λ̄ of "
-            f"the (13) and (15) blocks lie in {tiny.min():.1e} … {tiny.max():.1e} in magnitude "
-            f"at both, plant coordinates), yet P(20) is {_pct(ell['p20'])} against "
-            f"{_pct(v['p20'])}.")
-        if ell.get("gains") and v.get("gains"):
-            out.append(
-                "Why: Cmq enters A through one entry, ΔA = σ·u vᵀ, so (20)'s Δ-part is "
-                "σ(v̄ (Pū)ᵀ + (Pū) v̄ᵀ) and (20) tolerates |Δ| ≲ 1/(σ√(v̄ᵀHv̄·(Pū)ᵀH(Pū))), "
-                "H = (−F0)⁻¹ the inverse of (20) at Δ = 0. v̄ᵀHv̄ is alike at both answers "
-                f"({_gain_range(ell, 'state')} vs {_gain_range(v, 'state')}), but "
-                f"(Pū)ᵀH(Pū) is {_gain_range(ell, 'lyapunov')} at the ellipsoid's answer "
-                f"against {_gain_range(v, 'lyapunov')} at the vertex SDP's: (20) at Δ = 0 is "
-                "nearly singular along P·u, the direction through which Cmq perturbs it. "
-                f"Its narrowest Δ interval is {_narrowest(ell)}.")
-    if result["segment"]:
-        seg = result["segment"]
-        first = next((r["t"] for r in seg if r["p20"] >= PAPER_P20), None)
-        low = min(r["p13_15"] for r in seg)
-        out.append(
-            "Along the segment to the vertex answer P(13–15) stays "
+            "Why: Cmq enters A through one entry, ΔA = σ·u vᵀ, so (20)'s Δ-part is "
+            "σ(v̄ (Pū)ᵀ + (Pū) v̄ᵀ) and (20) tolerates |Δ| ≲ 1/(σ√(v̄ᵀHv̄·(Pū)ᵀH(Pū))), "
+            "H = (−F0)⁻¹ the inverse of (20) at Δ = 0. v̄ᵀHv̄ is alike at both answers "
+            f"({_gain_range(ell, 'state')} vs {_gain_range(v, 'state')}), but "
+            f"(Pū)ᵀH(Pū) is {_gain_range(ell, 'lyapunov')} at the ellipsoid's answer "
+            f"against {_gain_range(v, 'lyapunov')} at the vertex SDP's: (20) at Δ = 0 is "
+            "nearly singular along P·u, the direction through which Cmq perturbs it. "
+            f"Its narrowest Δ interval is {_narrowest(ell)}.")
+    return out
+
+
+def _segment_words(result: dict) -> str | None:
+    """P(13–15) and P(20) along the segment to the vertex answer."""
+    seg = result["segment"]
+    if not seg:
+        return None
+    first = next((r["t"] for r in seg if r["p20"] >= PAPER_P20), None)
+    low = min(r["p13_15"] for r in seg)
+    return ("Along the segment to the vertex answer P(13–15) stays "
             + ("at 100 %" if low == 1.0 else f"at {_pct(low)} or more") + " while P(20) climbs "
             + ", ".join(f"{_pct(r['p20'])} (t = {r['t']:g})" for r in seg[:4])
             + (f"; it passes the paper's {_pct(PAPER_P20)} by t = {first:g}."
                if first is not None else "."))
+
+
+def _margin_words(result: dict) -> str | None:
+    """What a uniform margin F ≺ −τI buys, over seeds, and where the vertex SDP stops."""
     marg = [r for r in result["margins"] if "p20" in r]
-    if marg:
-        lam = np.abs(np.asarray(ell["block_worst_vertex"]))
-        text = ("A uniform margin F ≺ −τI (same seed): "
-                + ", ".join(f"τ = {r['tau']:g} → {_pct(r['p20'])}" for r in marg))
-        if result["seeds"]:
-            text += "; over the other seeds: " + ", ".join(
-                f"τ = {t:g} → {_spread([r for r in result['seeds'] if r['tau'] == t])}"
-                for t in sorted({r["tau"] for r in result["seeds"]}))
-        text += (f". At the ellipsoid's answer the blocks' λ̄ at Δ = ±1 range over "
-                 f"{lam.min():.2g} … {lam.max():.2g} in magnitude (plant coordinates), so one τ "
-                 "of the size the smallest allow is negligible for the others.")
-        bad = [r["tau"] for r in result["vertex_margins"] if not r["success"]]
-        if bad:
-            text += (f" With τ ≥ {min(bad):g} the vertex SDP finds no robust point within "
-                     "radius 10⁴: larger uniform margins are not available.")
-        out.append(text)
-    gam = [*result["lmi_gamma"], *result["controller_gamma"]]
-    if gam:
-        parts = [f"LMIs at {r['factor']:g}·γ → {_pct(r['p20'])}" for r in result["lmi_gamma"]
-                 if "p20" in r]
-        parts += [f"controller at {r['factor']:g}·γ → {_pct(r['p20'])}"
-                  for r in result["controller_gamma"]]
-        out.append("A γ gap between LMIs and controller: " + ", ".join(parts)
-                   + f" (the paper: {_pct(PAPER_P20)}).")
+    if not marg:
+        return None
+    lam = np.abs(np.asarray(result["answers"]["ellipsoid"]["block_worst_vertex"]))
+    text = ("A uniform margin F ≺ −τI (same seed): "
+            + ", ".join(f"τ = {r['tau']:g} → {_pct(r['p20'])}" for r in marg))
+    if result["seeds"]:
+        text += "; over the other seeds: " + ", ".join(
+            f"τ = {t:g} → {_spread([r for r in result['seeds'] if r['tau'] == t])}"
+            for t in sorted({r["tau"] for r in result["seeds"]}))
+    text += (f". At the ellipsoid's answer the blocks' λ̄ at Δ = ±1 range over "
+             f"{lam.min():.2g} … {lam.max():.2g} in magnitude (plant coordinates), so one τ "
+             "of the size the smallest allow is negligible for the others.")
+    bad = [r["tau"] for r in result["vertex_margins"] if not r["success"]]
+    if bad:
+        text += (f" With τ ≥ {min(bad):g} the vertex SDP finds no robust point within "
+                 "radius 10⁴: larger uniform margins are not available.")
+    return text
+
+
+def _gamma_gap_words(result: dict) -> str | None:
+    """P(20) with a γ gap between the LMIs and the controller."""
+    if not [*result["lmi_gamma"], *result["controller_gamma"]]:
+        return None
+    parts = [f"LMIs at {r['factor']:g}·γ → {_pct(r['p20'])}" for r in result["lmi_gamma"]
+             if "p20" in r]
+    parts += [f"controller at {r['factor']:g}·γ → {_pct(r['p20'])}"
+              for r in result["controller_gamma"]]
+    return ("A γ gap between LMIs and controller: " + ", ".join(parts)
+            + f" (the paper: {_pct(PAPER_P20)}).")
+
+
+def _factorisation_words(result: dict) -> str | None:
+    """That the factorisation M Nᵀ = I − RS leaves P(20) unchanged."""
     fac = list(result["factorisation"].values())
-    if fac:
-        spread = max(r["p20_exact"] for r in fac) - min(r["p20_exact"] for r in fac)
-        out.append(f"The factorisation M Nᵀ = I − RS does not matter: P(20) = "
-                   f"{_pct(fac[0]['p20'])} for all {len(fac)} (exact values within "
-                   f"{100 * spread:.2f} points: a controller-state change x_k → T x_k is a "
-                   "congruence of (20)).")
-    if result["start"]:
-        parts = []
-        for r in result["start"]:
-            c, e = r["centre"], r["ellipsoid"]
-            parts.append(
-                f"at γ_c = {r['gamma_centre']:.4g} the point itself has P(13–15) = "
-                f"{_pct(c['p13_15'])}, P(20) = {_pct(c['p20'])}, and Algorithm 1 from it stops "
-                f"{e['status']} after {e['iterations']:,} samples and {e['updates']:,} updates "
-                f"with P(13–15) = {_pct(e['p13_15'])}, P(20) = "
-                + (_pct(e["p20"]) if "p20" in e else "–"))
-        out.append(
-            "Starting Algorithm 1 from the interior of the nominal LMIs (Clarabel's solution "
+    if not fac:
+        return None
+    spread = max(r["p20_exact"] for r in fac) - min(r["p20_exact"] for r in fac)
+    return (f"The factorisation M Nᵀ = I − RS does not matter: P(20) = "
+            f"{_pct(fac[0]['p20'])} for all {len(fac)} (exact values within "
+            f"{100 * spread:.2f} points: a controller-state change x_k → T x_k is a "
+            "congruence of (20)).")
+
+
+def _start_words(result: dict) -> str | None:
+    """Algorithm 1 started from the interior of the nominal LMIs."""
+    if not result["start"]:
+        return None
+    parts = []
+    for r in result["start"]:
+        c, e = r["centre"], r["ellipsoid"]
+        parts.append(
+            f"at γ_c = {r['gamma_centre']:.4g} the point itself has P(13–15) = "
+            f"{_pct(c['p13_15'])}, P(20) = {_pct(c['p20'])}, and Algorithm 1 from it stops "
+            f"{e['status']} after {e['iterations']:,} samples and {e['updates']:,} updates "
+            f"with P(13–15) = {_pct(e['p13_15'])}, P(20) = "
+            + (_pct(e["p20"]) if "p20" in e else "–"))
+    return ("Starting Algorithm 1 from the interior of the nominal LMIs (Clarabel's solution "
             "of (13)–(15) at Δ = 0 and a fixed γ_c, no objective) instead of the nominal "
             "optimum: " + "; ".join(parts) + f" (the paper: {_pct(PAPER_P13_15)} and "
             f"{_pct(PAPER_P20)}). The nominal optimum, the paper's x(0), has eig(RS) − 1 = "
-            + ", ".join(f"{v:.1e}" for v in ans["nominal"]["coupling"][:3])
+            + ", ".join(f"{v:.1e}" for v in result["answers"]["nominal"]["coupling"][:3])
             + " (on the coupling boundary of (15)), and Algorithm 1 stops at the first "
             "probabilistic solution it meets on its way in from there.")
-    return out
+
+
+# The names by the paper's equation number, kept as aliases.
+P20Settings = ClosedLoopLMISettings
+lmi20_interval = closed_loop_lmi_interval
+p20_investigation = closed_loop_lmi_investigation

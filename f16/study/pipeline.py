@@ -3,18 +3,18 @@
 For every p of `StudyConfig.p_values` the first p names of the study's coefficients
 (`f16.UNCERTAIN_COEFFICIENTS`'s order: the eight affine ones, then ``Iyy`` and ``mass``,
 which enter non-affinely) are uncertain together, each δ_k uniform on [−1, 1] (Δ_k = b_k δ_k).
-Each method's minimum γ of (13)-(15) is found (`f16.study_methods`), and every design is
+Each method's minimum γ of (13)-(15) is found (`f16.study.methods`), and every design is
 tested on ONE common Monte Carlo sample of Δ per p (Clopper–Pearson 95 % interval).
 
-Stages (stored and resumable exactly like ``reproduce``: `f16.reproduce.Context`,
-`f16.stages.StageStore`):
+Stages (stored and resumable exactly like ``reproduce``, through the run driver:
+`f16.driver.Context`, `f16.driver.store.StageStore`; typed records of `f16.study.records`):
 
 1. ``model`` (not stored) — trim and linearise the 10 grid points with every coefficient.
 2. ``nominal`` — γ* and (R, S) at Δ = 0.
-3. ``p<p>`` for every p — compile (13)-(15) (`f16.study_lmi.GammaFamily`), run every
+3. ``p<p>`` for every p — compile (13)-(15) (`f16.study.lmi.GammaFamily`), run every
    (method, ε) as one task on the executor, then the Monte Carlo probabilities.
 4. ``doublet`` — the nonlinear doublet campaign of the worst-case and the ε = 0.99 designs
-   (`f16.study_doublet`).
+   (`f16.study.doublet`).
 5. ``figures`` (not stored) — γ vs p, cost vs p, γ vs ε (and the doublet responses).
 
 Rows.  ``method`` names the algorithm, ``eps`` its probability level ε (None for the
@@ -45,6 +45,7 @@ from .doublet import doublet_stage
 from .lmi import FEASIBLE_SET_COORDINATES, StudyProblem, nominal_plant, study_plant
 from .methods import DETERMINISTIC, PER_EPS, RANDOMIZED
 from .plots import plot_cost_vs_p, plot_gamma_vs_eps, plot_gamma_vs_p
+from .records import DoubletStage, PStage, StudyNominalStage
 from .report import findings, render_markdown
 
 STAGE_FORMAT = 3
@@ -59,7 +60,7 @@ class StudyConfig:
     coefficients : tuple of str
         The uncertain coefficients, in the order they are added.
     points : tuple of (V ft/s, α deg)
-        The LPV grid (default `f16.lpv_model.DESIGN_POINTS`, the 10 points).
+        The LPV grid (default `f16.aircraft.lpv_model.DESIGN_POINTS`, the 10 points).
     p_values : tuple of int
         The numbers of coefficients studied (each ≤ len(coefficients)).
     methods : tuple of str
@@ -202,41 +203,42 @@ def run_stages(ctx: Context) -> dict:
     cfg: StudyConfig = ctx.config
     model = ctx.run("model", lambda: lpv_model(cfg.points, uncertain=cfg.coefficients))
     gp_nominal = nominal_plant(study_plant(model, cfg.coefficients[:1]))
-    nominal = ctx.cached("nominal", lambda: _nominal_stage(gp_nominal, cfg.radius))
+    nominal = ctx.cached("nominal", lambda: _nominal_stage(gp_nominal, cfg.radius),
+                         StudyNominalStage)
     state = StudyState()
     designs = {}
     for p in cfg.p_values:
-        data = ctx.cached(f"p{p}", lambda p=p: _p_stage(ctx, model, nominal, p, state))
-        _add_norms(data["rows"], data["designs"])
-        state.rows.extend(data["rows"])
-        designs[p] = data["designs"]
+        data = ctx.cached(f"p{p}", lambda p=p: _p_stage(ctx, model, nominal, p, state), PStage)
+        _add_norms(data.rows, data.designs)
+        state.rows.extend(data.rows)
+        designs[p] = data.designs
         state.largest_sdp = _largest_sdp(state.rows) or state.largest_sdp
     doublet = None
     if cfg.n_sim:
-        doublet = ctx.cached("doublet", lambda: doublet_stage(ctx, model, state.rows, designs))
+        doublet = ctx.cached("doublet", lambda: doublet_stage(ctx, model, state.rows, designs),
+                             DoubletStage)
     figures = ctx.run("figures", lambda: _figures(ctx, state.rows))
-    if doublet and doublet.get("figure"):
-        figures["doublets"] = doublet["figure"]
+    if doublet is not None and doublet.has("figure"):
+        figures["doublets"] = doublet.figure
     report = {
         "config": asdict(cfg), "seed": cfg.seed,
         "feasible_set": {"radius": cfg.radius, "coordinates": FEASIBLE_SET_COORDINATES,
                          "margin": sm.SDP_MARGIN},
-        "gamma_nominal": nominal["gamma"], "nominal_status": nominal["status"],
-        "gamma_nominal_no_radius": nominal["gamma_no_radius"],
-        "n": int(nominal["n"]),
+        "gamma_nominal": nominal.gamma, "nominal_status": nominal.status,
+        "gamma_nominal_no_radius": nominal.gamma_no_radius,
+        "n": int(nominal.n),
         "rows": state.rows,
-        "doublet": doublet,
+        "doublet": None if doublet is None else doublet.to_json(),
         "figures": figures,
         "stages": {name: {"seconds": s, "reused": name in ctx.reused,
                           "warnings": ctx.warnings.get(name, [])}
                    for name, s in ctx.timings.items()},
     }
-
     report["findings"] = findings(report)
     return report
 
 
-def _nominal_stage(gp_nominal, radius: float) -> dict:
+def _nominal_stage(gp_nominal, radius: float) -> StudyNominalStage:
     """γ* on the feasible set (and without the radius, for context), the scaling, x0."""
     scaling = rl.lpv.state_scaling(gp_nominal)
     sp = StudyProblem.build(gp_nominal, scaling, radius, sm.SDP_MARGIN, uncertain=False)
@@ -246,9 +248,9 @@ def _nominal_stage(gp_nominal, radius: float) -> dict:
     free = sm.min_gamma(sp, None)
     x, gamma = sp.split(res.x)
     pair = sp.pair(x)
-    return {"gamma": gamma, "x": x, "R": pair["R"], "S": pair["S"], "status": res.status,
-            "gamma_no_radius": free.value if free.success else None,
-            "status_no_radius": free.status, "scaling": scaling, "n": int(x.size)}
+    return StudyNominalStage(gamma=gamma, x=x, R=pair["R"], S=pair["S"], status=res.status,
+                             gamma_no_radius=free.value if free.success else None,
+                             status_no_radius=free.status, scaling=scaling, n=int(x.size))
 
 
 def _largest_sdp(rows: list[dict]) -> tuple[int, float] | None:
@@ -291,17 +293,20 @@ def _task(sh: sm.Shared, kind: str, method: str, eps, n_points: int, rng):
     return sm.run_randomized(sh, method, eps, rng)
 
 
-def _p_stage(ctx: Context, model, nominal: dict, p: int, state: StudyState) -> dict:
+def _p_stage(ctx: Context, model, nominal: StudyNominalStage, p: int, state: StudyState
+             ) -> PStage:
+    """Stage ``p<p>``: compile (13)-(15) with the first p coefficients, run every (method, ε)
+    as one task on the executor, then the Monte Carlo probability of every design."""
     cfg: StudyConfig = ctx.config
     names = cfg.coefficients[:p]
     gp = study_plant(model, names)
     t0 = time.perf_counter()
-    sp = StudyProblem.build(gp, nominal["scaling"], cfg.radius, sm.SDP_MARGIN)
+    sp = StudyProblem.build(gp, nominal.scaling, cfg.radius, sm.SDP_MARGIN)
     compile_seconds = time.perf_counter() - t0
     ball, ball_note = (sm.inner_ball(sp, cfg.radius) if "gradient" in cfg.methods
                        else (None, ""))
-    x0 = np.asarray(nominal["x"], dtype=float)
-    sh = sm.Shared(p, tuple(names), sp, float(nominal["gamma"]), x0, ball, asdict(cfg))
+    x0 = np.asarray(nominal.x, dtype=float)
+    sh = sm.Shared(p, tuple(names), sp, float(nominal.gamma), x0, ball, asdict(cfg))
     tasks, skipped = _tasks(sh, cfg, state.largest_sdp)
     streams = rl.parallel.spawn_generators(cfg.rng(f"p{p}"), max(1, len(tasks)))
     ref = sp.compiled
@@ -324,7 +329,7 @@ def _p_stage(ctx: Context, model, nominal: dict, p: int, state: StudyState) -> d
     for row in rows:
         row["compile_seconds"] = compile_seconds
         row["n_uncertain_scalars"] = int(ref.uncertainty.n_phi - 1)
-    return {"rows": rows, "designs": designs}
+    return PStage(rows=rows, designs=designs)
 
 
 def _add_norms(rows: list[dict], designs: dict) -> None:
