@@ -198,8 +198,9 @@ def prune(solve, aff, deltas: np.ndarray, margin: float, res, working: np.ndarra
     The samples at which some Δ-dependent block has λ̄ within ``active_tol`` (relative to
     max(1, |λ̄|)) of the working set's worst are re-solved alone (one sample if no block
     depends on Δ); the smaller set is kept only if its solution holds at every
-    sample (so it is a support sub-sample too) and its value equals ``res.value`` to the
-    solver's tolerance. Returns ``(result, working)`` (the inputs when pruning fails).
+    sample: it is then a support sub-sample too, and its value equals ``res.value`` to the
+    solver's tolerance (optimal on a subset, feasible on all N). Returns
+    ``(result, working)`` (the inputs when pruning fails).
     """
     lam = aff.block_max_eigenvalues(res.x, deltas[working])
     threshold = max(-margin, float(np.max(lam)))
@@ -210,9 +211,6 @@ def prune(solve, aff, deltas: np.ndarray, margin: float, res, working: np.ndarra
         return res, working
     small = solve(active)
     if not small.success or np.any(violations(aff, small.x, deltas, active, margin) > 0):
-        return res, working
-    scale = max(1.0, abs(res.value))
-    if abs(small.value - res.value) > 1e-6 * scale:
         return res, working
     small.rounds = (res.rounds or 1) + 1
     small.strategy, small.n_blocks = res.strategy, res.n_blocks

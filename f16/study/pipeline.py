@@ -3,23 +3,29 @@
 For every p of :attr:`StudyConfig.p_values` the first p names of the study's coefficients
 (:data:`f16.UNCERTAIN_COEFFICIENTS`'s order: the eight affine ones, then ``Iyy`` and ``mass``,
 which enter non-affinely) are uncertain together, each δ_k uniform on [−1, 1] (Δ_k = b_k δ_k).
-Each method's minimum γ of (13)-(15) is found (:mod:`f16.study_methods`), and every design is
-tested on ONE common Monte Carlo sample of Δ per p (Clopper–Pearson 95 % interval).
+Each method's minimum γ of (13)-(15) is found (:mod:`f16.study.methods`) on ONE feasible set
+for every method (balanced coordinates, margin τ, ‖(svec R̃, svec S̃, γ)‖ ≤ r; ``report.json``'s
+``feasible_set``), and every design is tested on ONE common Monte Carlo sample of Δ per p
+(Clopper–Pearson 95 % interval) with the same margin and norm bound.
 
 Stages (stored and resumable exactly like ``reproduce``: :class:`f16.reproduce.Context`,
 :class:`f16.stages.StageStore`):
 
 1. ``model`` (not stored) — trim and linearise the 10 grid points with every coefficient.
-2. ``nominal`` — γ* and (R, S) at Δ = 0.
-3. ``p<p>`` for every p — compile (13)-(15) (:class:`f16.study_lmi.GammaFamily`), run every
+2. ``nominal`` — the state scaling, γ* and (R, S) at Δ = 0 on the feasible set, and γ*
+   without the radius (for context).
+3. ``p<p>`` for every p — state and compile (13)-(15) with γ a variable
+   (:class:`f16.study.lmi.StudyProblem`), the subgradient method's inner ball, every
    (method, ε) as one task on the executor, then the Monte Carlo probabilities.
 4. ``doublet`` — the nonlinear doublet campaign of the worst-case and the ε = 0.99 designs
    (:mod:`f16.study_doublet`).
 5. ``figures`` (not stored) — γ vs p, cost vs p, γ vs ε (and the doublet responses).
 
 Rows.  ``method`` names the algorithm, ``eps`` its probability level ε (None for the
-deterministic designs): ``vertex`` (2^p vertices), ``grid`` (k^p points), ``scenario``
-(Campi–Garatti's N for risk 1 − ε), ``scenario_small`` (N samples, no guarantee), ``ellipsoid``
+deterministic designs): ``vertex`` (2^p vertices), ``grid`` (k^p points), ``matrix_cube``
+(Ben-Tal & Nemirovski's polynomial relaxation), ``scenario`` (Campi–Garatti's N for the
+violation level 1 − ε, by constraint generation, with its support and a-posteriori risk
+bound), ``scenario_small`` (N samples, no guarantee), ``ellipsoid``
 (Algorithm 1 with the cuts of ``StudyConfig.cut``, deep by default) and ``gradient``
 (Calafiore–Polyak) by bisection over γ, ``sequential`` (scenario SDPs of growing size), and
 ``nominal`` (the Δ = 0 design, for reference). A design that would exceed the study's SDP

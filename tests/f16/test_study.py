@@ -13,20 +13,22 @@ from f16 import lpv_model
 from f16.aircraft.lpv_model import DESIGN_POINTS
 from f16.cli import main
 from f16.study import StudyConfig, study
-from f16.study.lmi import GammaFamily, study_plant
+from f16.study.lmi import StudyProblem, nominal_plant, study_plant
 from robustlmi import status as st
 
 POINTS = DESIGN_POINTS[4:6]
 """Two grid points (180 ft/s at 30° and 40°): the study's pipeline at a small size."""
 
-TINY = dict(points=POINTS, p_values=(1,), methods=("vertex", "ellipsoid", "scenario"),
+TINY = dict(points=POINTS, p_values=(1,),
+            methods=("vertex", "matrix_cube", "ellipsoid", "scenario", "gradient"),
             eps_levels=(0.9,), n_mc=400, max_steps=2, max_iter=20_000, scenario_small_n=3,
             n_sim=3, sim_duration=6.0)
-"""A study of one p with the exact design, one randomized design and a not-run row."""
+"""A study of one p with the exact designs, the scenario program, one randomized design and
+the subgradient method's not-run row."""
 
 ROW_KEYS = {"p", "coefficients", "method", "status", "gamma", "probability", "seconds",
-            "eps", "coverage", "peak_rss_mb", "n_blocks"}
-VOLATILE = {"seconds", "peak_rss_mb", "compile_seconds", "message", "predicted"}
+            "eps", "coverage", "n_blocks"}
+VOLATILE = {"seconds", "compile_seconds", "message", "predicted"}
 """Row entries that depend on the machine (times, memory, time predictions from times)."""
 
 
@@ -41,17 +43,27 @@ def tiny(tmp_path_factory):
     return cfg, out, study(cfg, out=out, progress=False, verbose=False)
 
 
-def test_gamma_family_equals_a_direct_compile():
-    """The compiled data at any γ from the reference and the γ-slope equals compiling at γ
-    (non-affine Iyy included)."""
+def test_fixed_gamma_problem_equals_a_direct_compile():
+    """The γ-variable problem's compiled data with γ fixed equals compiling (13)-(15) at that
+    γ (non-affine Iyy included); the norm block is ‖(x, γ)‖ ≤ r exactly."""
     model = lpv_model(POINTS, uncertain=("Cmq", "Iyy"))
     gp = study_plant(model, ("Cmq", "Iyy"))
-    fam = GammaFamily.build(gp, 20.0)
-    direct = rl.lpv.robust_hinf_problem(gp, 31.5, rl.Uniform(-1.0, 1.0)).problem.compile()
-    got = fam.at(31.5)
-    assert fam.reference.uncertainty.n_phi == direct.uncertainty.n_phi > 2
-    for a, b in zip(got.coeffs, direct.coeffs, strict=True):
+    t = rl.lpv.state_scaling(nominal_plant(gp))
+    sp = StudyProblem.build(gp, t, 1e4, 1e-6)
+    lmis = rl.lpv.hinf_lmis(gp, 31.5, uncertain=True, scaling=t)
+    direct = rl.RobustLMI(lmis.blocks, {lmis.delta: rl.Uniform(-np.ones(2), np.ones(2)),
+                                        **lmis.derived}).compile()
+    got = sp.at(31.5)
+    assert got.uncertainty.n_phi == direct.uncertainty.n_phi > 3
+    for a, b in zip(got.coeffs[:-1], direct.coeffs, strict=True):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * np.abs(b).max())
+    rho = np.sqrt(1e4**2 - 31.5**2)
+    rng = np.random.default_rng(0)
+    for norm in (0.99 * rho, 1.01 * rho):
+        x = rng.standard_normal(got.n)
+        x *= norm / np.linalg.norm(x)
+        ball = got.block_max_eigenvalues(x, np.zeros((1, 2)))[0, -1]
+        assert ball == pytest.approx(norm - rho, abs=1e-9 * rho)  # λ̄ = ‖x‖ − ρ
 
 
 def test_report_rows_keys_and_strict_json(tiny):
@@ -64,7 +76,10 @@ def test_report_rows_keys_and_strict_json(tiny):
     loaded = json.loads(text, parse_constant=refuse)
     assert loaded["rows"] == report["rows"]
     methods = [(r["method"], r["eps"]) for r in report["rows"]]
-    assert methods == [("nominal", None), ("vertex", None), ("ellipsoid", 0.9), ("scenario", 0.9)]
+    assert methods == [("nominal", None), ("vertex", None), ("matrix_cube", None),
+                       ("ellipsoid", 0.9), ("scenario", 0.9), ("gradient", 0.9)]
+    assert loaded["feasible_set"] == {"radius": 1e4, "coordinates": "balanced", "margin": 1e-6}
+    assert loaded["gamma_nominal_no_radius"] <= loaded["gamma_nominal"] * (1 + 1e-4)
     for row in report["rows"]:
         assert ROW_KEYS <= set(row)
         assert row["p"] == 1 and row["coefficients"] == ["Cmq"]
@@ -100,14 +115,41 @@ def test_exact_vertex_design_holds_on_every_sample(tiny):
     assert rows["nominal"]["probability"]["p"] < 0.5
 
 
-def test_not_run_row_carries_the_predicted_size(tiny):
+def test_every_design_lies_in_the_one_feasible_set(tiny):
+    _, _, report = tiny
+    r = report["feasible_set"]["radius"]
+    for row in report["rows"]:
+        if row.get("radius_norm") is not None:
+            assert row["radius_norm"] <= r * (1 + 1e-6), row["method"]
+
+
+def test_matrix_cube_matches_the_vertex_design(tiny):
+    _, _, report = tiny
+    rows = {r["method"]: r for r in report["rows"]}
+    cube, vertex = rows["matrix_cube"], rows["vertex"]
+    assert cube["success"] and cube["coverage"] == st.EXACT
+    assert cube["probability"]["p"] == 1.0
+    assert abs(cube["gamma"] / vertex["gamma"] - 1) < 5e-3
+
+
+def test_scenario_row_at_campi_garattis_n_with_support_and_risk(tiny):
     cfg, _, report = tiny
     row = next(r for r in report["rows"] if r["method"] == "scenario")
     n = rl.scenario_sample_size(1 - 0.9, cfg.delta, report["n"] + 1)
-    assert row["status"] == st.NOT_RUN and not row["success"]
-    assert row["predicted"]["blocks"] == 2 * len(POINTS) * n + 1 == row["n_blocks"]
-    assert row["predicted"]["memory_bytes"] > 0 and row["predicted"]["seconds"] > 0
-    assert f"{n:,}" in row["message"]
+    assert row["success"] and row["n_samples"] == n and row["strategy"] == "generation"
+    assert 1 <= row["support"] < n
+    assert row["risk_bound"] == rl.scenario_risk_bound(row["support"], n, cfg.delta)
+    vertex = next(r for r in report["rows"] if r["method"] == "vertex")
+    assert row["gamma"] <= vertex["gamma"] * (1 + 1e-4)  # fewer constraints: no higher γ
+
+
+def test_gradient_row_states_its_convergence_bound(tiny):
+    cfg, _, report = tiny
+    row = next(r for r in report["rows"] if r["method"] == "gradient")
+    bound = (row["start_radius"] / row["inner_radius"]) ** 2
+    assert row["iteration_bound"] == pytest.approx(bound)
+    if row["status"] == st.NOT_RUN:
+        assert bound > 2.0**62 and f"{cfg.max_iter:,}" in row["message"]
 
 
 def test_resume_reuses_every_stage_and_gives_identical_rows(tiny):
