@@ -33,11 +33,14 @@ Python (a stopping case, a numerical breakdown), or after one iteration when ``s
 from __future__ import annotations
 
 import math
+import time
 
 import llvmlite.binding as llb
 import numba
 import numpy as np
 from numba import types
+from numba.core import event
+from numba.core.registry import CPUDispatcher
 from numba.extending import get_cython_function_address
 
 # LAPACK's dsyevr (one selected eigenpair) from SciPy's bundled LAPACK, bound by symbol name so
@@ -48,6 +51,56 @@ llb.add_symbol(
 _dsyevr = types.ExternalFunction("robustlmi_dsyevr", types.void(*([types.voidptr] * 21)))
 
 _EPS = 2.220446049250313e-16  # machine epsilon of float64
+
+
+class _CompileClock(event.Listener):
+    """Sums the wall time of numba's compilations in this process (outermost ones only: a
+    kernel compiled while its caller compiles is inside the caller's time)."""
+
+    def __init__(self) -> None:
+        self.depth = 0
+        self.seconds = 0.0
+        self.count = 0
+        self._start = 0.0
+
+    def on_start(self, event) -> None:
+        if self.depth == 0:
+            self._start = time.perf_counter()
+        self.depth += 1
+
+    def on_end(self, event) -> None:
+        self.depth -= 1
+        self.count += 1
+        if self.depth == 0:
+            self.seconds += time.perf_counter() - self._start
+
+
+_CLOCK = _CompileClock()
+event.register("numba:compile", _CLOCK)
+
+
+def jit_seconds() -> float:
+    """Seconds this process has spent compiling numba kernels (of any package) so far.
+
+    A kernel found in numba's on-disk cache costs nothing here; one compiled (the first run
+    after install, an empty ``NUMBA_CACHE_DIR``, new argument types) adds its compile time.
+    The difference of two calls around a piece of work says how much of its time was one-off
+    compilation (e.g. a report's stage times).
+    """
+    return _CLOCK.seconds
+
+
+def compiled_kernels() -> dict[str, int]:
+    """This module's kernels that were compiled in this process rather than loaded from the
+    disk cache: ``{name: number of type specialisations compiled}`` (empty when every kernel
+    came from the cache or none has run)."""
+    out = {}
+    for name, obj in globals().items():
+        if isinstance(obj, CPUDispatcher):
+            misses = sum(obj.stats.cache_misses.values())
+            if misses:
+                out[name] = misses
+    return out
 
 # ---- return codes of run_batch (mapped to statuses by robustlmi.ellipsoid)
 CONTINUE = 0  # the batch is used up (or one iteration done in single mode): nothing to stop for

@@ -228,3 +228,36 @@ def test_h_of_x_equals_the_affine_data(make_random_problem):
         full = c[:, 0] + np.tensordot(x, c[:, 1:], axes=(0, 1))  # (n_phi, m, m)
         mine = H[hoff[b]:hoff[b + 1]].reshape(-1, n_phi).T  # entry-major, φ innermost
         np.testing.assert_allclose(mine, full[:, iu[0], iu[1]], rtol=1e-13, atol=1e-13)
+
+
+_JIT_PROBE = """
+import json, numpy as np, cvxpy as cp, robustlmi as rl
+from robustlmi import kernels
+P = cp.Variable((2, 2), symmetric=True)
+d = cp.Parameter()
+A = np.array([[-1.0, 1.0], [0.0, -2.0]]) + 0.3 * d * np.eye(2)
+aff = rl.RobustLMI([A.T @ P + P @ A + np.eye(2) << 0], {d: rl.Uniform(-1, 1)}).compile()
+rl.ellipsoid(aff, np.zeros(3), 10.0, eps=0.9, delta=0.1, mu=1e-6, rng=0, max_iter=20)
+print(json.dumps([kernels.jit_seconds(), kernels.compiled_kernels()]))
+"""
+
+
+@pytest.mark.slow
+def test_compiled_kernels_and_jit_seconds_tell_a_cold_run_from_a_warm_one(tmp_path):
+    """An empty numba cache: the ellipsoid's kernels are compiled (once each) and the compile
+    time is counted; the same cache again: nothing is compiled and no time is counted."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path),
+               PYTHONPATH=str(Path(K.__file__).resolve().parents[1]))
+    runs = [json.loads(subprocess.run([sys.executable, "-c", _JIT_PROBE], env=env, check=True,
+                                      capture_output=True, text=True).stdout)
+            for _ in range(2)]
+    (cold_s, cold), (warm_s, warm) = runs
+    assert cold_s > 0 and cold["run_batch"] == 1 and cold["max_eigenvalue"] == 1
+    assert all(v == 1 for v in cold.values())  # one type specialisation each
+    assert warm == {} and warm_s == 0.0
