@@ -116,7 +116,7 @@ def _same_simplex(idx, q0, L):  # pragma: no cover - compiled
     return True
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _load_rows(q0, nl, idx, w, A, B, n, y, r, hg, M, b, ta, tb):  # pragma: no cover
     """Stage systems of rows q0 … q0 + nl − 1 into lanes 0 … nl − 1 (any grid points)."""
     ny = y.shape[1]
@@ -132,7 +132,7 @@ def _load_rows(q0, nl, idx, w, A, B, n, y, r, hg, M, b, ta, tb):  # pragma: no c
 
 
 # C901: one compiled pass over the lanes, in the bit-for-bit order of the row path
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _load_block(q0, idx, w, A, B, n, y, r, hg, M, b, wl, yl, acc, by):  # pragma: no cover  # noqa: C901
     """As :func:`_load_rows` for a full block whose rows share their grid points, vectorised
     over the lanes; every lane performs the same operations in the same order, so the
@@ -180,7 +180,7 @@ def _load_block(q0, idx, w, A, B, n, y, r, hg, M, b, wl, yl, acc, by):  # pragma
 
 
 # C901: one compiled pass over the lanes, in the bit-for-bit order of the row path
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _lu_solve(M, b, n, big, piv, f):  # pragma: no cover - compiled  # noqa: C901
     """Solve every lane's system M x = b in place (x in b): LU with partial pivoting (the
     first largest |pivot| of the column, as LAPACK's ``getrf``), all lanes at once."""
@@ -277,7 +277,7 @@ def _output_block(q0, idx, C, D, n, b, wl, yl, u, acc, cz, dy):  # pragma: no co
             u[q0 + s, o] = cz[s] + dy[s]
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _solve_stage(idx, w, A, B, C, D, n, y, r, hg, z, u):  # pragma: no cover - compiled
     """For every row q, with M(w) = Σ_c w[q, c] M[idx[q, c]] (M = A, B, C, D flattened):
 
@@ -322,7 +322,7 @@ def _solve_stage(idx, w, A, B, C, D, n, y, r, hg, z, u):  # pragma: no cover - c
 
 
 # C901: one compiled pass over the lanes, in the bit-for-bit order of the row path
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _rhs_block(q0, idx, w, A, B, n, zk, y, fz, wl, yl, zl, acc, fa, fb):  # pragma: no cover  # noqa: C901
     """fz of a full block whose rows share their grid points, vectorised over the lanes, bit
     for bit equal to the row path of :func:`_rhs_stage` (same products, same order); leaves
@@ -373,7 +373,7 @@ def _rhs_block(q0, idx, w, A, B, n, zk, y, fz, wl, yl, zl, acc, fa, fb):  # prag
             fz[q0 + s, i] = fa[s] + fb[s]
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _rhs_stage(idx, w, A, B, C, D, n, zk, y, fz, u):  # pragma: no cover - compiled
     """fz[q] = A(w) zk[q] + B(w) y[q] and u[q] = C(w) zk[q] + D(w) y[q] for every row;
     full blocks of ``_LANES`` rows on the same grid points vectorised over the lanes
@@ -399,7 +399,7 @@ def _rhs_stage(idx, w, A, B, C, D, n, zk, y, fz, u):  # pragma: no cover - compi
             _output_row(q, idx, w, C, D, n, zk, y, u, tc, td)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _output(idx, w, C, D, n, zk, y, u):  # pragma: no cover - compiled
     """u[q] = C(w) zk[q] + D(w) y[q] for every row."""
     tc, td = np.empty(u.shape[1] * n), np.empty(D.shape[1])
