@@ -35,12 +35,38 @@ def _series(rows, value: str) -> dict[str, tuple[list, list]]:
     return dict(out)
 
 
-def plot_gamma_vs_p(rows: list[dict], *, ax=None):
-    """Minimum γ found by each method against the number p of uncertain coefficients."""
-    ax = _axes(ax)
-    for label, (xs, ys) in _series(rows, "gamma").items():
-        ax.plot(xs, ys, "o-", label=label)
+_MARKERS = "osD^vP*Xh<>"
+_LINES = ("-", "--", "-.", ":")
+
+
+def _style(i: int, n: int) -> dict:
+    """Marker, line style and x offset of series ``i`` of ``n``: series with equal values
+    (several methods find the same γ) stay visible side by side instead of hiding."""
+    return {"marker": _MARKERS[i % len(_MARKERS)], "linestyle": _LINES[i % len(_LINES)],
+            "offset": 0.3 * (i / max(n - 1, 1) - 0.5) if n > 1 else 0.0}
+
+
+def _integer_p_axis(ax, rows) -> None:
+    """Ticks at the p values studied (p is a count: no fractional ticks)."""
+    ps = sorted({r["p"] for r in rows})
+    if ps:
+        ax.set_xticks(ps)
     ax.set_xlabel("p (uncertain coefficients)")
+
+
+def plot_gamma_vs_p(rows: list[dict], *, ax=None):
+    """Minimum γ found by each method against the number p of uncertain coefficients.
+
+    Each method has its own marker and line style and a small horizontal offset around its
+    integer p, so that methods finding the same γ do not hide each other.
+    """
+    ax = _axes(ax)
+    series = _series(rows, "gamma")
+    for i, (label, (xs, ys)) in enumerate(series.items()):
+        style = _style(i, len(series))
+        ax.plot([x + style["offset"] for x in xs], ys, marker=style["marker"],
+                linestyle=style["linestyle"], label=label, alpha=0.85)
+    _integer_p_axis(ax, rows)
     ax.set_ylabel("minimum γ")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
@@ -50,14 +76,21 @@ def plot_gamma_vs_p(rows: list[dict], *, ax=None):
 def plot_cost_vs_p(rows: list[dict], *, ax=None):
     """Wall time of each design against p (log scale); not-run rows at their predicted time."""
     ax = _axes(ax)
-    for label, (xs, ys) in _series([r for r in rows if r["method"] != "nominal"],
-                                   "seconds").items():
-        ax.semilogy(xs, ys, "o-", label=label)
-    pred = [(r["p"], r["predicted"]["seconds"]) for r in rows
-            if r["status"] == st.NOT_RUN and r.get("predicted")]
-    if pred:
-        ax.semilogy(*zip(*pred, strict=True), "x", color="grey", label="not run (predicted)")
-    ax.set_xlabel("p (uncertain coefficients)")
+    series = _series([r for r in rows if r["method"] != "nominal"], "seconds")
+    colors = {}
+    for i, (label, (xs, ys)) in enumerate(series.items()):
+        style = _style(i, len(series))
+        (line,) = ax.semilogy(xs, ys, marker=style["marker"], linestyle=style["linestyle"],
+                              label=label)
+        colors[label.split(" ε=")[0]] = line.get_color()
+    pred: dict[str, list] = defaultdict(list)
+    for r in rows:
+        if r["status"] == st.NOT_RUN and r.get("predicted"):
+            pred[r["method"]].append((r["p"], r["predicted"]["seconds"]))
+    for method, points in pred.items():
+        ax.semilogy(*zip(*points, strict=True), "x", markersize=9, mew=2,
+                    color=colors.get(method, "grey"), label=f"{method}: not run (predicted)")
+    _integer_p_axis(ax, rows)
     ax.set_ylabel("wall time [s]")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, ncol=2)

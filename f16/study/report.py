@@ -174,9 +174,35 @@ def _doublet_words(d: dict | None) -> list[str]:
         lines.append(f"| {label} | {_num(g)} | {s['n_departed']} of {s['n_samples']} | "
                      f"{_num(med.get('rms_error'))} | {_num(med.get('max_error'))} | "
                      f"{_num(med.get('overshoot'))} |")
-    lines += ["", "Errors of the flight-path angle against the ideal model's, over the samples "
-              "that did not depart (units of f16.metrics)."]
+    lines += ["", "Median over the samples that did not depart. RMS and max error: the "
+              "flight-path angle γ against the ideal model's γ, in degrees; overshoot: the "
+              "largest overshoot over the doublet's steps, in percent of the step "
+              "(definitions: f16.sim.metrics)."]
     return [*lines, "", f"![doublets]({d['figure']})", ""]
+
+
+def _method_words(cfg: dict) -> list[str]:
+    """One line per method of the table: what it imposes, and what its γ guarantees."""
+    words = {
+        "vertex": "every vertex of the Δ box (2^p points): the worst case, exact for affine Δ",
+        "matrix_cube": "Ben-Tal & Nemirovski's relaxation: an inner approximation of the "
+                       "worst case, polynomial in p",
+        "grid": f"a grid of {cfg.get('grid_k', 'k')} points per axis ("
+                f"{cfg.get('grid_k', 'k')}^p points)",
+        "scenario_small": f"only {cfg.get('scenario_small_n', 'a few')} random Δ: a cheap "
+                          "baseline that shows how low γ gets with almost no robustness; it "
+                          "carries no probabilistic guarantee (compare its measured probability)",
+        "scenario": f"Campi–Garatti's N random Δ for risk 1 − ε at confidence 1 − δ (δ = "
+                    f"{cfg.get('delta')}): "
+                    "P(feasible) ≥ ε with that confidence",
+        "ellipsoid": "the paper's Algorithm 1 with Oishi's stopping rule, inside a bisection "
+                     "over γ",
+        "gradient": "stochastic subgradient steps with the same stopping rule, inside a "
+                    "bisection over γ",
+        "sequential": "scenario SDPs of growing size validated by fresh samples",
+    }
+    used = [m for m in words if m in cfg.get("methods", ())]
+    return [f"- `{m}`: {words[m]}." for m in used]
 
 
 def _eps_pairs(risk: list[dict]) -> list[str]:
@@ -227,6 +253,8 @@ def render_markdown(report: dict) -> str:
         "minimise γ in one SDP (γ a variable); randomized ones by bisection over γ "
         f"(rtol {cfg['rtol']}, at most {cfg['max_steps']} trials, iteration cap "
         f"{cfg['max_iter']:,}). `not_run` rows give the predicted size instead.",
+        "",
+        *_method_words(cfg),
         "",
         *_table(report),
         "",
