@@ -473,6 +473,16 @@ def _band(ctrl: dict) -> str:
     return f"{100 * bands.pop():g} %" if len(bands) == 1 and None not in bands else "the band"
 
 
+def _band_reason(ctrl: dict) -> str:
+    bands = {c.get("band") for c in ctrl.values()}
+    if len(bands) != 1 or None in bands or bands.pop() <= 0.05:
+        return ""
+    return (" Why not 5 %: the ideal model itself needs about 4.5 s of each 5-s half to enter "
+            "5 %, and no controller does every step within its half at 107 kt and 30° α, so a "
+            "5 % column would read \"not settled\" for every design; the wider band separates "
+            "the controllers that track the doublet from those that lag it.")
+
+
 def _simulation_lines(sim: dict) -> list[str]:
     ctrl = sim["controllers"]
     names = list(ctrl)
@@ -486,7 +496,7 @@ def _simulation_lines(sim: dict) -> list[str]:
         "Median [95th percentile] over the samples that did not depart. Settling: the time "
         f"after each step from which γ stays within {_band(ctrl)} of the step around the new "
         "command until the next step (the last step: until the end of the run), over the "
-        "samples that settled.",
+        "samples that settled." + _band_reason(ctrl),
         "",
         "| metric | " + " | ".join(names) + " |",
         "|---|" + "---|" * len(names),

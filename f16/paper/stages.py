@@ -28,7 +28,7 @@ from ..control.command import Doublet
 from ..control.interconnection import weighted_lpv_plant
 from ..control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS, VERTEX_SOLVER_OPTIONS
 from ..driver import Context, save_figure
-from ..sim.metrics import doublet_metrics, doublet_rates, summarize
+from ..sim.metrics import REPORT_BAND, doublet_metrics, doublet_rates, summarize
 from ..sim.plots import plot_doublet_responses
 from ..sim.simulate import simulate_controllers
 from .config import ReproduceConfig
@@ -350,7 +350,7 @@ def doublet_campaign(cfg: ReproduceConfig) -> tuple[np.ndarray, Any]:
 
 def doublet_summary(res) -> dict:
     """One controller's doublet metrics (:func:`f16.metrics.summarize`), hull exits, pole."""
-    return asdict(summarize(doublet_metrics(res))) | {
+    return asdict(summarize(doublet_metrics(res, band=REPORT_BAND))) | {
         "n_clipped": int(np.any(res.clipped, axis=0).sum()),
         "controller_pole_max": res.controller_pole_max,
     }

@@ -42,9 +42,17 @@ from ..aircraft.dynamics import ELEVATOR_LIMITS_DEG
 from .simulate import SimulationResult
 
 __all__ = [
-    "METRIC_NAMES", "DoubletMetrics", "MetricSummary", "StepSettling", "doublet_metrics",
-    "doublet_rates", "scheduling_history", "summarize",
+    "METRIC_NAMES", "REPORT_BAND", "DoubletMetrics", "MetricSummary", "StepSettling",
+    "doublet_metrics", "doublet_rates", "scheduling_history", "summarize",
 ]
+
+REPORT_BAND: float = 0.20
+"""Settling band of the reports' doublet tables [fraction of the step]. At the classic 5 % no
+controller settles every step inside the 5-s halves of the paper's doublet at 107 kt and 30°
+α (the ideal model itself needs 4.5 s of the 5 to enter 5 %), so a 5 % column says "not
+settled" for every design; at 20 % the controllers that track the doublet settle every step
+and those that lag it do not (reproduce --quick: robust and frozen robust 20/20 samples in
+every step, nominal and vertex 0/20 in the first step)."""
 
 METRIC_NAMES: tuple[str, ...] = (
     "overshoot", "settling_time", "rms_error", "max_error", "elevator_peak", "throttle_peak",
