@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numba.core import event as numba_event
 
 import robustlmi as rl
 
@@ -58,6 +59,10 @@ class Context:
     executor : concurrent.futures.Executor or None
         Where the parallel loops run (Monte Carlo chunks, frozen-Δ norms, the simulation's
         sample chunks); None: serially here. The numbers do not depend on it.
+    compile_seconds : dict
+        Per stage, the seconds this process spent JIT-compiling numba kernels inside it
+        (:func:`compiling`): a one-off cost, included in ``timings``, that a later run with
+        numba's disk cache does not pay (for a reused stage: that of the run that computed it).
     """
 
     config: Any
@@ -70,6 +75,7 @@ class Context:
     stored: list[str] = field(default_factory=list)
     warnings: dict[str, list[dict]] = field(default_factory=dict)
     executor: Any = None
+    compile_seconds: dict[str, float] = field(default_factory=dict)
 
     def cached(self, name: str, compute: Callable[[], dict]) -> dict:
         """Stage ``name``: loaded from the store, or computed (see :meth:`run`) and saved."""
@@ -78,23 +84,28 @@ class Context:
         if data is not None:
             self.timings[name] = float(data.pop("__seconds__", 0.0))
             self.warnings[name] = list(data.pop("__warnings__", []))
+            self.compile_seconds[name] = float(data.pop("__compile_seconds__", 0.0))
             self.reused.append(name)
             self.say(f"stage {name}: reused from {self.store.path(name)} (computed in "
                      f"{self.timings[name]:.1f} s by an earlier run)")
             return data
         data = self.run(name, compute)
         self.store.save(name, data | {"__seconds__": self.timings[name],
-                                      "__warnings__": self.warnings[name]})
+                                      "__warnings__": self.warnings[name],
+                                      "__compile_seconds__": self.compile_seconds[name]})
         return data
 
     def run(self, name: str, compute: Callable[[], Any]) -> Any:
         """Run stage ``name``: its lines, its time and the warnings it raised are recorded."""
         self.say(f"stage {name} ...")
         t0 = time.perf_counter()
-        data, self.warnings[name] = recording_warnings(compute)
+        (data, self.warnings[name]), jit = compiling(lambda: recording_warnings(compute))
         self.timings[name] = time.perf_counter() - t0
+        self.compile_seconds[name] = jit
         n = sum(w["count"] for w in self.warnings[name])
         extra = f" ({n} warning{'s' if n > 1 else ''}, listed in the report)" if n else ""
+        if jit >= 0.05:
+            extra += f" (including a one-off {jit:.1f} s JIT compile)"
         self.say(f"stage {name}: done in {self.timings[name]:.1f} s{extra}")
         return data
 
@@ -104,6 +115,28 @@ class Context:
             from tqdm.auto import tqdm
 
             tqdm.write(text, file=sys.stderr)
+
+
+def compiling(compute: Callable[[], Any]) -> tuple[Any, float]:
+    """``compute()`` and the seconds this process spent JIT-compiling numba functions in it.
+
+    Measured with numba's event API (``numba:compile`` events fire only when a function is
+    compiled, not when numba's disk cache supplies it); nested compiles are counted once.
+    Compiles in other processes (a process pool's workers) are not seen.
+    """
+    with numba_event.install_recorder("numba:compile") as recorder:
+        value = compute()
+    seconds, depth, start = 0.0, 0, 0.0
+    for stamp, ev in recorder.buffer:
+        if ev.is_start:
+            if depth == 0:
+                start = stamp
+            depth += 1
+        elif depth > 0:
+            depth -= 1
+            if depth == 0:
+                seconds += stamp - start
+    return value, seconds
 
 
 def recording_warnings(compute: Callable[[], Any]) -> tuple[Any, list[dict]]:

@@ -198,8 +198,10 @@ def _coupling_sigma_min(R, S) -> float:
 
 
 def _stage_records(ctx: Context, statuses: dict[str, str]) -> dict[str, dict]:
-    """Per stage, in run order: seconds, stored / reused, solver status, warnings."""
-    return {name: {"seconds": seconds, "stored": name in ctx.stored,
+    """Per stage, in run order: seconds (with the one-off JIT compile inside them), stored /
+    reused, solver status, warnings."""
+    return {name: {"seconds": seconds, "compile_seconds": ctx.compile_seconds.get(name, 0.0),
+                   "stored": name in ctx.stored,
                    "reused": name in ctx.reused, "status": statuses.get(name),
                    "warnings": ctx.warnings.get(name, [])}
             for name, seconds in ctx.timings.items()}

@@ -168,7 +168,8 @@ def _vertex_note(r: dict) -> str | None:
             + ("Δ enters only A, affinely, so this certifies every Δ in [−1, 1]. "
                if uncertain == ["A"] else ""))
     text += (f"At γ = {vb['gamma']:.4f} it ended {vb['status']} in {vb['seconds']:.2f} s "
-             f"(the ellipsoid run: {r['ellipsoid']['elapsed']:.2f} s)")
+             f"(the ellipsoid run: {r['ellipsoid']['elapsed']:.2f} s"
+             f"{_compile_note(r, 'ellipsoid')})")
     if "vertex" in prob:
         text += (f"; its solution satisfies the LMIs on {100 * prob['vertex']['p']:.2f} % of "
                  "the samples")
@@ -384,7 +385,8 @@ def _vertex_lines(report: dict) -> list[str]:
         f"| vertex SDP, feasibility at the γ used | {vb['gamma']:.4f} | "
         f"{vb.get('status')} | {_num(vb.get('seconds'), '.3g')} |",
         f"| ellipsoid (Algorithm 1) at the γ used | {report['gamma_used']:.4f} | "
-        f"{ell['status']} | {_num(ell.get('elapsed'), '.3g')} |",
+        f"{ell['status']} | {_num(ell.get('elapsed'), '.3g')}"
+        f"{_compile_note(report, 'ellipsoid')} |",
         "",
         f"P(13–15) of the vertex solution: {_pct(prob.get('vertex'))}.",
     ]
@@ -422,6 +424,15 @@ def _controller_lines(report: dict) -> list[str]:
     ]
 
 
+def _compile_note(report: dict, stage: str) -> str:
+    """``", including a one-off 7.0 s JIT compile"`` where the stage's time includes one."""
+    jit = ((report.get("stages") or {}).get(stage) or {}).get("compile_seconds") or 0.0
+    if jit < 0.05:
+        return ""
+    return (f", including a one-off {jit:.1f} s numba compile of the kernels, which later runs "
+            "load from numba's disk cache")
+
+
 def _stage_lines(report: dict) -> list[str]:
     stages = report.get("stages") or {}
     timings = report.get("timings") or {}
@@ -430,11 +441,16 @@ def _stage_lines(report: dict) -> list[str]:
              "|---|---|---|---|---|---|"]
     for name, s in stages.items():
         n = sum(w["count"] for w in s["warnings"])
-        lines.append(f"| {name} | {s['seconds']:.2f} | {'yes' if s['stored'] else 'no'} | "
+        jit = s.get("compile_seconds") or 0.0
+        sec = f"{s['seconds']:.2f}" + (f" (incl. {jit:.1f} compile)" if jit >= 0.05 else "")
+        lines.append(f"| {name} | {sec} | {'yes' if s['stored'] else 'no'} | "
                      f"{'yes' if s['reused'] else 'no'} | {s['status'] or '–'} | {n} |")
     if "total" in timings:
         lines.append(f"| total (this run's wall time) | {timings['total']:.2f} | | | | |")
     reused = [n for n, s in stages.items() if s["reused"]]
+    if any((s.get("compile_seconds") or 0.0) >= 0.05 for s in stages.values()):
+        lines += ["", "\"incl. … compile\": a one-off numba JIT compile inside the stage's time "
+                  "(this process; the next run loads the kernels from numba's disk cache)."]
     lines += ["", ("Reused from an earlier run (their seconds are that run's): "
                    + ", ".join(reused) + ".") if reused else "No stage was reused."]
     caught = [(name, w) for name, s in stages.items() for w in s["warnings"]]

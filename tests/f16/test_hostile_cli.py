@@ -198,3 +198,51 @@ def test_a_scheduler_failure_keeps_an_existing_folder_as_it_was(capsys, tmp_path
     assert status == cli.EXIT_FAILED
     assert_one_line(err, "ParallelError")
     assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*")) == before
+
+
+# ------------------------------------------- "a time that includes a one-off compile" (issue 24)
+def _fresh_kernel():
+    import numba
+
+    @numba.njit(cache=False)
+    def twice_plus_one(x):
+        return 2 * x + 1
+
+    return twice_plus_one
+
+
+def test_compiling_counts_a_jit_compile_once_and_a_warm_call_not_at_all():
+    from f16.driver.run import compiling
+
+    kernel = _fresh_kernel()
+    value, first = compiling(lambda: kernel(3))
+    assert value == 7 and first > 0.0
+    value, again = compiling(lambda: kernel(4))
+    assert value == 9 and again == 0.0
+
+
+def test_a_stage_line_and_the_report_say_when_a_time_includes_a_compile(tmp_path, capsys):
+    import importlib.util
+
+    from f16.driver import Context
+    from f16.paper.report import render_markdown
+
+    ctx = Context(_Config(), StageStore(tmp_path, {}, resume=False), tmp_path, progress=False)
+    kernel = _fresh_kernel()
+    ctx.run("ellipsoid", lambda: kernel(1))
+    jit = ctx.compile_seconds["ellipsoid"]
+    assert 0 < jit <= ctx.timings["ellipsoid"]
+    if jit >= 0.05:
+        assert "one-off" in capsys.readouterr().err
+    spec = importlib.util.spec_from_file_location(
+        "_report_tests", Path(__file__).with_name("test_report.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    report = module._minimal_report()
+    report["stages"]["ellipsoid"] = {"seconds": 7.66, "compile_seconds": 6.9, "stored": True,
+                                     "reused": False, "status": "feasible", "warnings": []}
+    text = render_markdown(report)
+    assert "| ellipsoid | 7.66 (incl. 6.9 compile) |" in text
+    assert "one-off numba JIT compile" in text
+    report["stages"]["ellipsoid"]["compile_seconds"] = 0.0
+    assert "compile" not in render_markdown(report)
