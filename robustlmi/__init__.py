@@ -11,11 +11,12 @@ Subpackages and modules: :mod:`robustlmi.lpv` (gridded LPV synthesis),
 :mod:`robustlmi.plotting` (figures; matplotlib is imported on first use),
 :mod:`robustlmi.limits` (the memory and time limits checked before large work),
 :mod:`robustlmi.status` (status words), :mod:`robustlmi.methods` (the methods
-table), :mod:`robustlmi.parallel` (``executor=``: serial, processes or Dask) and
+table), :mod:`robustlmi.parallel` (``executor=``: serial, processes or Dask),
+:mod:`robustlmi.progress` (tqdm bars, sparse where stderr is not a terminal) and
 :mod:`robustlmi.testproblems` (synthetic problems, imported explicitly).
 """
 
-from . import definiteness, limits, lpv, methods, parallel, plotting, status
+from . import definiteness, limits, lpv, methods, parallel, plotting, progress, status
 from .affine import AffineLMI, EigenResult
 from .bisection import BisectionResult, BisectionStep, bisect
 from .compare import Comparison, ComparisonRow, compare
@@ -97,6 +98,7 @@ __all__ = [
     "parallel",
     "plotting",
     "probability_of_feasibility",
+    "progress",
     "run_many",
     "run_seeds",
     "scenario_sample_size",

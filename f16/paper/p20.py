@@ -467,9 +467,7 @@ def _plain(obj):
 def _bar(progress: bool, total: int):
     if not progress:
         return None
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc="P(20) investigation", unit="step")
+    return rl.progress.bar(total, "P(20) investigation", "step")
 
 
 # ---------------------------------------------------------------------------- report

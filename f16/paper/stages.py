@@ -247,15 +247,13 @@ def closed_loop_stage(ctx: Context, gp, designs: dict[str, tuple]) -> dict:
     controllers actually achieve.  The bar counts, per controller, its synthesis with the
     probability of (20) and one step per frozen Δ (the closed loops at every grid point).
     """
-    from tqdm.auto import tqdm
-
     cfg = ctx.config
     uniform = rl.Uniform(-1.0, 1.0)
     samples = uniform.sample(cfg.n_mc, cfg.rng("closed_loop")).reshape(cfg.n_mc, -1)
     grid = np.linspace(-1.0, 1.0, 7 if cfg.quick else 21)
     out = {}
-    with tqdm(total=len(designs) * (1 + grid.size), desc="closed_loop", unit="step",
-              disable=not ctx.progress) as bar:
+    with rl.progress.bar(len(designs) * (1 + grid.size), "closed_loop", "step",
+                         disable=not ctx.progress) as bar:
         for name, (R, S, gamma) in designs.items():
             bar.set_postfix_str(name)
             ctrl = rl.lpv.synthesize_controller(gp, R, S, gamma)

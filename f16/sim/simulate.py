@@ -79,8 +79,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from tqdm.auto import tqdm
 
+from robustlmi import progress as progress_bars
 from robustlmi._checks import as_generator, positive_int
 from robustlmi.errors import InputError
 from robustlmi.lpv import LPVController
@@ -462,7 +462,8 @@ def _run_batch(spec: _Campaign, delta: np.ndarray, progress: bool = False) -> di
         out["elevator_command"][k] = ecmd
         out["controller_output"][k] = u_last
 
-    bar = tqdm(range(spec.n_steps), disable=not progress, desc="simulate", unit="step")
+    bar = progress_bars.bar(spec.n_steps, "simulate", "step", iterable=range(spec.n_steps),
+                            disable=not progress)
     with np.errstate(all="ignore"):  # a departing sample may overflow; it is caught below
         for n in bar:
             t = n * h

@@ -246,3 +246,22 @@ def test_a_stage_line_and_the_report_say_when_a_time_includes_a_compile(tmp_path
     assert "one-off numba JIT compile" in text
     report["stages"]["ellipsoid"]["compile_seconds"] = 0.0
     assert "compile" not in render_markdown(report)
+
+
+# --------------------------------------------- progress bars in a log (issue 24: "\r" x hundreds)
+def test_a_simulation_bar_in_a_log_is_a_few_whole_lines(hand_controller, monkeypatch):
+    import io
+    import sys
+
+    from f16.control.command import Doublet
+    from f16.sim.simulate import simulate
+
+    log = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", log)
+    res = simulate(hand_controller(), cmq=[0.0], dt=0.01,
+                   doublet=Doublet(amplitude_deg=2.0, start=1.0, width=3.0, duration=8.0),
+                   progress=True)
+    assert res.t.size > 700  # 800 integration steps, each a tqdm update
+    text = log.getvalue()
+    assert "\r" not in text and 1 <= len(text.splitlines()) <= 4
+    assert "800/800" in text.splitlines()[-1]
