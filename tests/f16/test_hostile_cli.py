@@ -265,3 +265,51 @@ def test_a_simulation_bar_in_a_log_is_a_few_whole_lines(hand_controller, monkeyp
     text = log.getvalue()
     assert "\r" not in text and 1 <= len(text.splitlines()) <= 4
     assert "800/800" in text.splitlines()[-1]
+
+
+# ------------------------------------------------ further hostile command lines: one line each
+HOSTILE_ARGV = [
+    (["reproduce", "--seed", "1e3"], "--seed"),
+    (["reproduce", "--seed", "0x10"], "--seed"),
+    (["reproduce", "--seed", "nan"], "--seed"),
+    (["reproduce", "--seed"], "--seed"),
+    (["reproduce", "--gamma-factor", "inf"], "--gamma-factor"),
+    (["reproduce", "--gamma-factor", "1,2"], "--gamma-factor"),
+    (["reproduce", "--gamma-factor", "1.2.3"], "--gamma-factor"),
+    (["reproduce", "--gamma-factor"], "--gamma-factor"),
+    (["reproduce", "--workers", "0x2"], "--workers"),
+    (["reproduce", "--workers", "2e0"], "--workers"),
+    (["reproduce", "--workers", ""], "--workers"),
+    (["reproduce", "--scheduler", ""], "--scheduler"),
+    (["reproduce", "--scheduler", "tcp://:8786"], "--scheduler"),
+    (["reproduce", "--scheduler", "tcp://host:0"], "--scheduler"),
+    (["reproduce", "--scheduler", "tcp://host:-1"], "--scheduler"),
+    (["reproduce", "--scheduler", "tls://host:99999"], "--scheduler"),
+    (["reproduce", "--scheduler", "tcp://host:8786/path"], "--scheduler"),
+    (["reproduce", "--scheduler", "tcp://ho st:8786"], "--scheduler"),
+    (["study", "--scheduler", "udp://host:8786"], "--scheduler"),
+    (["study", "--coefficients", "cmq"], "unknown coefficient"),
+    (["study", "--coefficients", "Cmq;Cm"], "--coefficients"),
+    (["study", "--coefficients", "Cmq,Zzz"], "unknown coefficient"),
+    (["study", "--coefficients"], "--coefficients"),
+    (["study", "--workers", "-1"], "--workers"),
+    (["reproduce", "--coefficients", "Cmq"], "unrecognized"),
+    (["reproduce", "--quick=1"], "--quick"),
+    (["reproduce", "--out"], "--out"),
+    (["reproduce", "--out", "a\0b"], "--out"),
+    (["study", "--out", "  "], "--out"),
+]
+
+
+@pytest.mark.parametrize(("argv", "word"), HOSTILE_ARGV,
+                         ids=[" ".join(a).replace("\0", "NUL") for a, _ in HOSTILE_ARGV])
+def test_hostile_command_lines_end_in_one_line_before_any_work(capsys, tmp_path, monkeypatch,
+                                                               argv, word):
+    monkeypatch.chdir(tmp_path)
+    called = []
+    monkeypatch.setattr(cli.paper_pipeline, "reproduce", lambda *a, **k: called.append(1))
+    monkeypatch.setattr(cli.study_pipeline, "study", lambda *a, **k: called.append(1))
+    status, stdout, err = run(capsys, *argv)
+    assert status == cli.EXIT_USAGE and stdout == "" and called == []
+    assert_one_line(err, word, "error")
+    assert list(tmp_path.iterdir()) == []
