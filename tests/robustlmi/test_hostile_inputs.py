@@ -623,7 +623,40 @@ HOSTILE = [
     ("lpvnorm a tuple of three matrices", lambda: rl.lpv.lpvnorm([(_A2, _B2, _C2)]),
      rl.InputError, r"closed_loops\[0\]"),
     ("lpvnorm an empty list", lambda: rl.lpv.lpvnorm([]), rl.InputError, "closed_loops"),
+    # this round's new names: scenario strategies, ParametricPlant, verify_continuum
+    ("solve_scenario strategy unknown", lambda: _lmi().solve_scenario(10, rng=0,
+                                                                     strategy="fast"),
+     rl.InputError, "strategy"),
+    ("solve_scenario strategy None", lambda: _lmi().solve_scenario(10, rng=0, strategy=None),
+     rl.InputError, "strategy"),
+    ("solve_scenario beta 0", lambda: _lmi().solve_scenario(10, rng=0, beta=0.0),
+     rl.InputError, "beta"),
+    ("solve_scenario beta 2", lambda: _lmi().solve_scenario(10, rng=0, beta=2.0),
+     rl.InputError, "beta"),
+    ("solve_scenario beta a string", lambda: _lmi().solve_scenario(10, rng=0, beta="0.1"),
+     rl.InputError, "beta"),
+    ("solve_matrix_cube objective a string", lambda: _lmi().solve_matrix_cube("min"),
+     rl.InputError, "objective"),
+    ("ParametricPlant bounds of 3 columns",
+     lambda: rl.lpv.ParametricPlant(_no_plant, [[0, 1, 2]]), rl.InputError, "bounds"),
+    ("ParametricPlant bounds low above high",
+     lambda: rl.lpv.ParametricPlant(_no_plant, [[1, 0]]), rl.InputError, "bounds"),
+    ("ParametricPlant bounds NaN",
+     lambda: rl.lpv.ParametricPlant(_no_plant, [[np.nan, 1]]), rl.InputError, "bounds"),
+    ("ParametricPlant fn not callable", lambda: rl.lpv.ParametricPlant(3, [[0, 1]]),
+     rl.InputError, "fn must be callable"),
+    ("ParametricPlant names of the wrong count",
+     lambda: rl.lpv.ParametricPlant(_no_plant, [[0, 1]], names=("a", "b")), rl.InputError,
+     "names"),
+    ("ParametricPlant domain not callable",
+     lambda: rl.lpv.ParametricPlant(_no_plant, [[0, 1]], domain=3), rl.InputError, "domain"),
+    ("verify_continuum of strings", lambda: rl.lpv.verify_continuum("d", None, 10),
+     rl.InputError, "plant must be a ParametricPlant"),
 ]
+
+
+def _no_plant(rho):
+    return None
 
 
 def _block_var():
@@ -652,6 +685,8 @@ OWNED_ELSEWHERE = [
      rl.InputError, "inner_radius"),
     ("solve_nominal unknown option: raw TypeError (problem.py)",
      lambda: _lmi().solve_nominal(foo=1), rl.InputError, "foo"),
+    ("solve_matrix_cube unknown option: raw TypeError (problem.py)",
+     lambda: _lmi().solve_matrix_cube(foo=1), rl.InputError, "foo"),
     ("GriddedPlant plants of numbers names 'nominal' (plant.py)",
      lambda: rl.lpv.GriddedPlant([[0.0]], [3.0]), rl.InputError, "plants"),
 ]
