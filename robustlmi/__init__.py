@@ -14,11 +14,22 @@ Subpackages and modules: `robustlmi.lpv` (gridded LPV synthesis),
 `robustlmi.status` (status words), `robustlmi.methods` (the methods
 table), `robustlmi.cube` (the matrix cube and its ϑ), `robustlmi.scenario`
 (constraint generation, the risk bound), `robustlmi.parallel` (``executor=``:
-serial, processes or Dask) and `robustlmi.testproblems` (synthetic problems,
-imported explicitly).
+serial, processes or Dask), `robustlmi.progress` (tqdm bars, sparse where stderr is
+not a terminal) and `robustlmi.testproblems` (synthetic problems, imported explicitly).
 """
 
-from . import cube, definiteness, limits, lpv, methods, parallel, plotting, scenario, status
+from . import (
+    cube,
+    definiteness,
+    limits,
+    lpv,
+    methods,
+    parallel,
+    plotting,
+    progress,
+    scenario,
+    status,
+)
 from .affine import AffineLMI, EigenResult
 from .bisection import BisectionResult, BisectionStep, bisect
 from .compare import Comparison, ComparisonRow, compare
@@ -104,6 +115,7 @@ __all__ = [
     "parallel",
     "plotting",
     "probability_of_feasibility",
+    "progress",
     "run_many",
     "run_seeds",
     "scenario",

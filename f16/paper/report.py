@@ -168,7 +168,8 @@ def _vertex_note(r: dict) -> str | None:
             + ("Δ enters only A, affinely, so this certifies every Δ in [−1, 1]. "
                if uncertain == ["A"] else ""))
     text += (f"At γ = {vb['gamma']:.4f} it ended {vb['status']} in {vb['seconds']:.2f} s "
-             f"(the ellipsoid run: {r['ellipsoid']['elapsed']:.2f} s)")
+             f"(the ellipsoid run: {r['ellipsoid']['elapsed']:.2f} s"
+             f"{_compile_note(r, 'ellipsoid')})")
     if "vertex" in prob:
         text += (f"; its solution satisfies the LMIs on {100 * prob['vertex']['p']:.2f} % of "
                  "the samples")
@@ -384,7 +385,8 @@ def _vertex_lines(report: dict) -> list[str]:
         f"| vertex SDP, feasibility at the γ used | {vb['gamma']:.4f} | "
         f"{vb.get('status')} | {_num(vb.get('seconds'), '.3g')} |",
         f"| ellipsoid (Algorithm 1) at the γ used | {report['gamma_used']:.4f} | "
-        f"{ell['status']} | {_num(ell.get('elapsed'), '.3g')} |",
+        f"{ell['status']} | {_num(ell.get('elapsed'), '.3g')}"
+        f"{_compile_note(report, 'ellipsoid')} |",
         "",
         f"P(13–15) of the vertex solution: {_pct(prob.get('vertex'))}.",
     ]
@@ -422,6 +424,15 @@ def _controller_lines(report: dict) -> list[str]:
     ]
 
 
+def _compile_note(report: dict, stage: str) -> str:
+    """``", including a one-off 7.0 s JIT compile"`` where the stage's time includes one."""
+    jit = ((report.get("stages") or {}).get(stage) or {}).get("compile_seconds") or 0.0
+    if jit < 0.05:
+        return ""
+    return (f", including a one-off {jit:.1f} s numba compile of the kernels, which later runs "
+            "load from numba's disk cache")
+
+
 def _stage_lines(report: dict) -> list[str]:
     stages = report.get("stages") or {}
     timings = report.get("timings") or {}
@@ -430,11 +441,16 @@ def _stage_lines(report: dict) -> list[str]:
              "|---|---|---|---|---|---|"]
     for name, s in stages.items():
         n = sum(w["count"] for w in s["warnings"])
-        lines.append(f"| {name} | {s['seconds']:.2f} | {'yes' if s['stored'] else 'no'} | "
+        jit = s.get("compile_seconds") or 0.0
+        sec = f"{s['seconds']:.2f}" + (f" (incl. {jit:.1f} compile)" if jit >= 0.05 else "")
+        lines.append(f"| {name} | {sec} | {'yes' if s['stored'] else 'no'} | "
                      f"{'yes' if s['reused'] else 'no'} | {s['status'] or '–'} | {n} |")
     if "total" in timings:
         lines.append(f"| total (this run's wall time) | {timings['total']:.2f} | | | | |")
     reused = [n for n, s in stages.items() if s["reused"]]
+    if any((s.get("compile_seconds") or 0.0) >= 0.05 for s in stages.values()):
+        lines += ["", "\"incl. … compile\": a one-off numba JIT compile inside the stage's time "
+                  "(this process; the next run loads the kernels from numba's disk cache)."]
     lines += ["", ("Reused from an earlier run (their seconds are that run's): "
                    + ", ".join(reused) + ".") if reused else "No stage was reused."]
     caught = [(name, w) for name, s in stages.items() for w in s["warnings"]]
@@ -473,6 +489,16 @@ def _band(ctrl: dict) -> str:
     return f"{100 * bands.pop():g} %" if len(bands) == 1 and None not in bands else "the band"
 
 
+def _band_reason(ctrl: dict) -> str:
+    bands = {c.get("band") for c in ctrl.values()}
+    if len(bands) != 1 or None in bands or bands.pop() <= 0.05:
+        return ""
+    return (" Why not 5 %: the ideal model itself needs about 4.5 s of each 5-s half to enter "
+            "5 %, and no controller does every step within its half at 107 kt and 30° α, so a "
+            "5 % column would read \"not settled\" for every design; the wider band separates "
+            "the controllers that track the doublet from those that lag it.")
+
+
 def _simulation_lines(sim: dict) -> list[str]:
     ctrl = sim["controllers"]
     names = list(ctrl)
@@ -486,7 +512,7 @@ def _simulation_lines(sim: dict) -> list[str]:
         "Median [95th percentile] over the samples that did not depart. Settling: the time "
         f"after each step from which γ stays within {_band(ctrl)} of the step around the new "
         "command until the next step (the last step: until the end of the run), over the "
-        "samples that settled.",
+        "samples that settled." + _band_reason(ctrl),
         "",
         "| metric | " + " | ".join(names) + " |",
         "|---|" + "---|" * len(names),

@@ -28,7 +28,7 @@ from ..control.command import Doublet
 from ..control.interconnection import weighted_lpv_plant
 from ..control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS, VERTEX_SOLVER_OPTIONS
 from ..driver import Context, save_figure
-from ..sim.metrics import doublet_metrics, doublet_rates, summarize
+from ..sim.metrics import REPORT_BAND, doublet_metrics, doublet_rates, summarize
 from ..sim.plots import plot_doublet_responses
 from ..sim.simulate import SimulationSettings, simulate_controllers
 from .config import ReproduceConfig
@@ -259,15 +259,13 @@ def closed_loop_stage(ctx: Context, gp, designs: dict[str, tuple]) -> ClosedLoop
     controllers actually achieve.  The bar counts, per controller, its synthesis with the
     probability of (20) and one step per frozen Δ (the closed loops at every grid point).
     """
-    from tqdm.auto import tqdm
-
     cfg = ctx.config
     uniform = rl.Uniform(-1.0, 1.0)
     samples = uniform.sample(cfg.n_mc, cfg.rng("closed_loop")).reshape(cfg.n_mc, -1)
     grid = np.linspace(-1.0, 1.0, 7 if cfg.quick else 21)
     out = {}
-    with tqdm(total=len(designs) * (1 + grid.size), desc="closed_loop", unit="step",
-              disable=not ctx.progress) as bar:
+    with rl.progress.bar(len(designs) * (1 + grid.size), "closed_loop", "step",
+                         disable=not ctx.progress) as bar:
         for name, (R, S, gamma) in designs.items():
             bar.set_postfix_str(name)
             ctrl = rl.lpv.synthesize_controller(gp, R, S, gamma)
@@ -362,7 +360,7 @@ def doublet_campaign(cfg: ReproduceConfig) -> tuple[np.ndarray, Any]:
 
 def doublet_summary(res) -> dict:
     """One controller's doublet metrics (`f16.sim.metrics.summarize`), hull exits, pole."""
-    return asdict(summarize(doublet_metrics(res))) | {
+    return asdict(summarize(doublet_metrics(res, band=REPORT_BAND))) | {
         "n_clipped": int(np.any(res.clipped, axis=0).sum()),
         "controller_pole_max": res.controller_pole_max,
     }

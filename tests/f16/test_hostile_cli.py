@@ -198,3 +198,118 @@ def test_a_scheduler_failure_keeps_an_existing_folder_as_it_was(capsys, tmp_path
     assert status == cli.EXIT_FAILED
     assert_one_line(err, "ParallelError")
     assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*")) == before
+
+
+# ------------------------------------------- "a time that includes a one-off compile" (issue 24)
+def _fresh_kernel():
+    import numba
+
+    @numba.njit(cache=False)
+    def twice_plus_one(x):
+        return 2 * x + 1
+
+    return twice_plus_one
+
+
+def test_compiling_counts_a_jit_compile_once_and_a_warm_call_not_at_all():
+    from f16.driver.run import compiling
+
+    kernel = _fresh_kernel()
+    value, first = compiling(lambda: kernel(3))
+    assert value == 7 and first > 0.0
+    value, again = compiling(lambda: kernel(4))
+    assert value == 9 and again == 0.0
+
+
+def test_a_stage_line_and_the_report_say_when_a_time_includes_a_compile(tmp_path, capsys):
+    import importlib.util
+
+    from f16.driver import Context
+    from f16.paper.report import render_markdown
+
+    ctx = Context(_Config(), StageStore(tmp_path, {}, resume=False), tmp_path, progress=False)
+    kernel = _fresh_kernel()
+    ctx.run("ellipsoid", lambda: kernel(1))
+    jit = ctx.compile_seconds["ellipsoid"]
+    assert 0 < jit <= ctx.timings["ellipsoid"]
+    if jit >= 0.05:
+        assert "one-off" in capsys.readouterr().err
+    spec = importlib.util.spec_from_file_location(
+        "_report_tests", Path(__file__).with_name("test_report.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    report = module._minimal_report()
+    report["stages"]["ellipsoid"] = {"seconds": 7.66, "compile_seconds": 6.9, "stored": True,
+                                     "reused": False, "status": "feasible", "warnings": []}
+    text = render_markdown(report)
+    assert "| ellipsoid | 7.66 (incl. 6.9 compile) |" in text
+    assert "one-off numba JIT compile" in text
+    report["stages"]["ellipsoid"]["compile_seconds"] = 0.0
+    assert "compile" not in render_markdown(report)
+
+
+# --------------------------------------------- progress bars in a log (issue 24: "\r" x hundreds)
+def test_a_simulation_bar_in_a_log_is_a_few_whole_lines(hand_controller, monkeypatch):
+    import io
+    import sys
+
+    from f16.control.command import Doublet
+    from f16.sim.simulate import simulate
+
+    log = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", log)
+    res = simulate(hand_controller(), cmq=[0.0], dt=0.01,
+                   doublet=Doublet(amplitude_deg=2.0, start=1.0, width=3.0, duration=8.0),
+                   progress=True)
+    assert res.t.size > 700  # 800 integration steps, each a tqdm update
+    text = log.getvalue()
+    assert "\r" not in text and 1 <= len(text.splitlines()) <= 4
+    assert "800/800" in text.splitlines()[-1]
+
+
+# ------------------------------------------------ further hostile command lines: one line each
+HOSTILE_ARGV = [
+    (["reproduce", "--seed", "1e3"], "--seed"),
+    (["reproduce", "--seed", "0x10"], "--seed"),
+    (["reproduce", "--seed", "nan"], "--seed"),
+    (["reproduce", "--seed"], "--seed"),
+    (["reproduce", "--gamma-factor", "inf"], "--gamma-factor"),
+    (["reproduce", "--gamma-factor", "1,2"], "--gamma-factor"),
+    (["reproduce", "--gamma-factor", "1.2.3"], "--gamma-factor"),
+    (["reproduce", "--gamma-factor"], "--gamma-factor"),
+    (["reproduce", "--workers", "0x2"], "--workers"),
+    (["reproduce", "--workers", "2e0"], "--workers"),
+    (["reproduce", "--workers", ""], "--workers"),
+    (["reproduce", "--scheduler", ""], "--scheduler"),
+    (["reproduce", "--scheduler", "tcp://:8786"], "--scheduler"),
+    (["reproduce", "--scheduler", "tcp://host:0"], "--scheduler"),
+    (["reproduce", "--scheduler", "tcp://host:-1"], "--scheduler"),
+    (["reproduce", "--scheduler", "tls://host:99999"], "--scheduler"),
+    (["reproduce", "--scheduler", "tcp://host:8786/path"], "--scheduler"),
+    (["reproduce", "--scheduler", "tcp://ho st:8786"], "--scheduler"),
+    (["study", "--scheduler", "udp://host:8786"], "--scheduler"),
+    (["study", "--coefficients", "cmq"], "unknown coefficient"),
+    (["study", "--coefficients", "Cmq;Cm"], "--coefficients"),
+    (["study", "--coefficients", "Cmq,Zzz"], "unknown coefficient"),
+    (["study", "--coefficients"], "--coefficients"),
+    (["study", "--workers", "-1"], "--workers"),
+    (["reproduce", "--coefficients", "Cmq"], "unrecognized"),
+    (["reproduce", "--quick=1"], "--quick"),
+    (["reproduce", "--out"], "--out"),
+    (["reproduce", "--out", "a\0b"], "--out"),
+    (["study", "--out", "  "], "--out"),
+]
+
+
+@pytest.mark.parametrize(("argv", "word"), HOSTILE_ARGV,
+                         ids=[" ".join(a).replace("\0", "NUL") for a, _ in HOSTILE_ARGV])
+def test_hostile_command_lines_end_in_one_line_before_any_work(capsys, tmp_path, monkeypatch,
+                                                               argv, word):
+    monkeypatch.chdir(tmp_path)
+    called = []
+    monkeypatch.setattr(cli.paper_pipeline, "reproduce", lambda *a, **k: called.append(1))
+    monkeypatch.setattr(cli.study_pipeline, "study", lambda *a, **k: called.append(1))
+    status, stdout, err = run(capsys, *argv)
+    assert status == cli.EXIT_USAGE and stdout == "" and called == []
+    assert_one_line(err, word, "error")
+    assert list(tmp_path.iterdir()) == []
