@@ -6,7 +6,8 @@ anywhere: :func:`verify_continuum` samples ρ over the scheduling set, ρ̇ over
 box and Δ over [-1, 1]^p, and at every sample checks
 
 * ``frozen``: the frozen closed loop (controller at (ρ, ρ̇ = 0), plant at (ρ, Δ)) is
-  stable with an independent H∞ norm ≤ γ (1 + rtol);
+  stable with an independent H∞ norm ≤ γ (1 + rtol) — the controller in closed form where
+  it has one, else interpolated between its grid points (projected onto their hull);
 * ``synthesis_lmis``: (13)-(15) at R(ρ), S(ρ) with the rate terms of the sampled ρ̇
   (plant coordinates, :func:`robustlmi.lpv.lmi_max_eigenvalues`);
 * ``closed_loop_lmi`` (where the controller is known in closed form, a
@@ -160,7 +161,9 @@ def _check_one(ctx: _Context, rho: np.ndarray, rate: np.ndarray, delta: np.ndarr
     unc = ctx.plant.at(rho)
     d = None if unc.n_delta == 0 else delta
     plant_d = unc.at_zero() if d is None else unc.at(d)
-    mats = ctx.controller.evaluate_batch(rho.reshape(1, -1), feedthrough=True)
+    # clip: an interpolated controller is projected onto its grid's hull (a formula's ρ is
+    # inside the plant's box already)
+    mats = ctx.controller.evaluate_batch(rho.reshape(1, -1), feedthrough=True, clip=True)
     cl = interconnect(plant_d.matrices(), *(m[0] for m in mats))
     norm = hinf_norm(cl.A, cl.B, cl.C, cl.D)
     frozen = norm / ctx.gamma - (1.0 + ctx.rtol)

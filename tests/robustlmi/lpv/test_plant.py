@@ -81,9 +81,9 @@ def test_replace_and_uncertain_at_keep_names():
 
 
 # The layering of robustlmi.lpv: each module may import only earlier ones, never later.
-ORDER = ["plant", "conditioning", "synthesis", "reconstruction", "controller", "closedloop",
-         "analysis", "design"]
-LEAVES = {"norms": {"plant"}, "example_plants": {"plant"}, "interpolation": set(),
+ORDER = ["plant", "parametric", "conditioning", "synthesis", "oracle", "reconstruction",
+         "controller", "closedloop", "analysis", "continuum", "design"]
+LEAVES = {"norms": {"plant"}, "example_plants": {"plant", "parametric"}, "interpolation": set(),
           "lyapunov": set()}
 
 
