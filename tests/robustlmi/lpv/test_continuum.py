@@ -334,7 +334,9 @@ def test_gridded_design_stores_and_warns_its_rate_bounds():
 
 def test_simulation_clips_and_counts_rates(rated):
     pytest.importorskip("control")
-    ctrl = pickle.loads(pickle.dumps(rated.controller))  # also: a design pickles
+    back = pickle.loads(pickle.dumps(rated))  # a design holding a ParametricPlant pickles
+    assert back.refinement.status == rated.refinement.status
+    ctrl = back.controller
     ios = ctrl.iosystem()
     x = np.array([0.3, -0.2])
     before = ctrl.rate_clips
