@@ -27,9 +27,11 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
-from . import limits
+from . import cube, limits
+from . import scenario as scen
 from . import status as st
 from ._checks import (
+    as_bool,
     as_generator,
     as_mapping,
     as_names,
@@ -37,6 +39,7 @@ from ._checks import (
     check_size,
     describe,
     nonnegative_float,
+    open_unit_interval,
     positive_float,
     positive_int,
     power,
@@ -70,7 +73,7 @@ class SDPResult:
     Attributes
     ----------
     method : str
-        ``"nominal"``, ``"vertices"``, ``"grid"`` or ``"scenario"``.
+        ``"nominal"``, ``"vertices"``, ``"grid"``, ``"scenario"`` or ``"matrix_cube"``.
     status : str
         CVXPY's status word (``optimal``, ``optimal_inaccurate``, ``infeasible``,
         ``unbounded``, ...) or ``"solver_error"``.
@@ -88,7 +91,8 @@ class SDPResult:
     n_scenarios : int
         Number of Δ values imposed.
     n_blocks : int
-        Number of LMI blocks in the SDP (n_scenarios × blocks per Δ).
+        Number of LMI blocks in the SDP: the Δ-dependent blocks once per Δ, the Δ-free
+        blocks once (for the matrix cube: its relaxation's blocks).
     compile_time, solve_time : float
         Seconds to build the CVXPY problem and to solve it (CVXPY + Clarabel).
     iterations : int or None
@@ -96,10 +100,29 @@ class SDPResult:
     seed : int, dict or None
         Seed of the scenario sample.
     coverage : str or None
-        For the vertex and grid methods, what the imposed points cover
+        For the vertex, grid and matrix-cube methods, what the imposed points or box cover
         (:data:`robustlmi.status.COVERAGE`): ``"exact"`` (no derived parameters),
         ``"over-bound"`` (derived parameters treated as independent within their bounds),
         ``"sampled only"`` (derived parameters without bounds: not a certificate).
+    tightness : float or None
+        For ``"matrix_cube"``: Ben-Tal & Nemirovski's ϑ(μ) (:func:`robustlmi.cube.theta`):
+        a point the relaxation rejects fails the robust LMI on the box scaled by ϑ about its
+        centre. 1 means exact.
+    rank : int or None
+        For ``"matrix_cube"``: μ, the generic rank of the uncertain terms F_k(x).
+    strategy : str or None
+        For ``"scenario"``: ``"full"`` or ``"generation"`` (the one that ran).
+    rounds : int or None
+        For a ``"generation"`` scenario: SDPs solved.
+    support : int or None
+        For a scenario program with an objective: the size of the final working set, a
+        support sub-sample (the solution on it satisfies all N samples).
+    risk_bound : float or None
+        For a scenario program with an objective: Garatti & Campi's (2022) a-posteriori bound
+        ε(support) on the violation probability of the solution, at confidence 1 − ``beta``
+        (:func:`robustlmi.scenario.risk_bound`).
+    beta : float or None
+        The confidence parameter of ``risk_bound``.
     """
 
     method: str
@@ -116,6 +139,13 @@ class SDPResult:
     iterations: int | None = None
     seed: int | dict | None = None
     coverage: str | None = None
+    tightness: float | None = None
+    rank: int | None = None
+    strategy: str | None = None
+    rounds: int | None = None
+    support: int | None = None
+    risk_bound: float | None = None
+    beta: float | None = None
 
 
 def _blocks_list(blocks) -> list:
@@ -376,18 +406,157 @@ class RobustLMI(PackedVariables):
         result.coverage = coverage
         return result
 
-    def solve_scenario(self, n_samples: int, objective=None, rng=None, **options) -> SDPResult:
-        """Impose every block at ``n_samples`` random Δ (scenario approach).
+    def solve_matrix_cube(self, objective=None, *, margin: float = DEFAULT_MARGIN,
+                          radius: float | None = None,
+                          solver_options: Mapping | None = None) -> SDPResult:
+        """Ben-Tal & Nemirovski's matrix-cube relaxation over the uncertainty box.
 
-        See :func:`robustlmi.scenario_sample_size` for the N that gives a
-        Campi-Garatti guarantee.
+        Per block, with the box rescaled to centre ± half-width (:mod:`robustlmi.cube`):
+        ``X_k ⪰ ±F̃_k(x)`` for every uncertain scalar k that enters the block, and
+        ``F̃_0(x) + Σ_k X_k ≼ −margin·I``.  Polynomial size (1 + 2q blocks per block with q
+        terms) and an inner approximation: every accepted x satisfies the robust LMI at every
+        Δ of the box (for the distributions' supports).  Derived parameters are treated as
+        independent within their bounds, as :meth:`solve_vertices` does; ``result.coverage``
+        says so.
+
+        Parameters
+        ----------
+        objective, margin, radius, solver_options
+            As in :meth:`solve_at`.
+
+        Returns
+        -------
+        SDPResult
+            ``method="matrix_cube"``; ``tightness`` = ϑ(μ) and ``rank`` = μ, the generic rank
+            of the F̃_k(x) over the blocks with two or more terms (a block with one term is
+            relaxed exactly): a point the relaxation rejects fails the robust LMI on the box
+            scaled by ϑ(μ) about its centre (ϑ(1) = 1: exact for rank-one terms).
+
+        Raises
+        ------
+        InputError
+            For a bad argument, or a derived parameter without bounds.
+        TooLargeError
+            If the relaxation would exceed :mod:`robustlmi.limits`.
+        """
+        t0 = time.perf_counter()
+        margin = nonnegative_float("margin", margin)
+        if radius is not None:
+            radius = positive_float("radius", radius)
+        solver_options = _solver_options(solver_options)
+        objective = self._objective(objective)
+        aff = self.compile()
+        centre, half, coverage = cube.intervals(aff)
+        terms = cube.rescaled_terms(aff, centre, half)
+        n_blocks = cube.check_cube_size(aff, terms)
+        xexpr = self._pack_expression()
+        constraints = []
+        for block_terms, m in zip(terms, aff.sizes, strict=True):
+            total = self._block(block_terms[0], m, xexpr)
+            for _, term in block_terms[1:]:
+                X = cp.Variable((m, m), symmetric=True)
+                Fk = self._block(term, m, xexpr)
+                constraints += [Fk - X << 0, -Fk - X << 0]
+                total = total + X
+            constraints.append(total << -margin * np.eye(m))
+        mu = cube.generic_rank(aff, terms)
+        result = SDPResult(method="matrix_cube", status="", success=False, message="",
+                           value=None, n_scenarios=0, n_blocks=n_blocks, coverage=coverage,
+                           tightness=cube.theta(mu), rank=mu)
+        result = self._run_sdp(objective, constraints, xexpr, radius, solver_options, result, t0)
+        if result.success:
+            result.message += f"; rank μ = {mu}, tightness ϑ(μ) = {result.tightness:.4g}"
+        return result
+
+    def solve_scenario(self, n_samples: int, objective=None, rng=None, *,
+                       strategy: str = "auto", beta: float | None = None, initial: int = 5,
+                       add: int = 10, max_rounds: int | None = None,
+                       prune: bool = True, **options) -> SDPResult:
+        """Impose every block at ``n_samples`` random Δ (the scenario program).
+
+        See :func:`robustlmi.scenario_sample_size` for the N that gives a Campi-Garatti
+        guarantee, and :mod:`robustlmi.scenario` for the strategies and the risk bound.
+
+        Parameters
+        ----------
+        n_samples : int
+            N, the number of samples of Δ.
+        objective : cvxpy objective or None
+            As in :meth:`solve_at`; needed for ``support`` and ``risk_bound``.
+        rng : numpy.random.Generator, int or None
+            Source of the samples (both strategies draw the same N samples).
+        strategy : {"auto", "full", "generation"}
+            ``"full"``: one SDP with every sample.  ``"generation"``: constraint generation
+            (start with the first ``initial`` samples, add the ``add`` most violated of the
+            N per round, re-solve, until all N hold): the same optimal value, proven by the
+            final check over all N.  ``"auto"``: ``"full"`` while N × blocks ≤
+            :data:`robustlmi.scenario.AUTO_FULL_BLOCKS`, else ``"generation"``.
+        beta : float, optional
+            Confidence parameter of ``risk_bound`` (default
+            :data:`robustlmi.scenario.DEFAULT_BETA` = 1e-6).
+        initial, add, max_rounds : int
+            Constraint generation's first working set, samples added per round, and cap on
+            the rounds (None: until all N hold).
+        prune : bool
+            Re-solve on the samples active at the solution (one more, small SDP) and keep
+            that smaller support sub-sample if its solution holds at all N and has the same
+            value (default True: without it, ``"full"``'s working set is all N and its risk
+            bound 1).
+        **options
+            ``margin``, ``radius``, ``solver_options`` of :meth:`solve_at`.
+
+        Returns
+        -------
+        SDPResult
+            ``strategy``, ``rounds``; with an objective and a solution, ``support`` (the size
+            of the final support sub-sample) and ``risk_bound`` = ε(support) at confidence
+            1 − ``beta`` (Garatti & Campi 2022, :func:`robustlmi.scenario.risk_bound`).
+
+        Raises
+        ------
+        TooLargeError
+            Before any work: for ``"full"`` if the SDP with all N samples would not fit; for
+            ``"generation"`` if the N samples or the first round would not (a later round
+            that outgrows the limits raises it then).
         """
         n_samples = positive_int("n_samples", n_samples)
-        self.check_sdp_size(f"solve_scenario({n_samples:,})", n_samples)
+        beta = scen.DEFAULT_BETA if beta is None else open_unit_interval("beta", beta)
+        initial, add = positive_int("initial", initial), positive_int("add", add)
+        if max_rounds is not None:
+            max_rounds = positive_int("max_rounds", max_rounds)
+        aff = self.compile()
+        chosen = scen.choose_strategy(strategy, n_samples, len(aff.sizes))
+        prune = as_bool("prune", prune)
+        margin = nonnegative_float("margin", options.get("margin", DEFAULT_MARGIN))
+        if chosen == "full":
+            self.check_sdp_size(f"solve_scenario({n_samples:,}, strategy='full')", n_samples)
+        else:
+            self.uncertainty.check_sample_size(  # each round tests x on all N samples
+                f"solve_scenario({n_samples:,}, strategy='generation')", n_samples,
+                seconds=n_samples * len(aff.sizes) * limits.SAMPLE_SECONDS_PER_BLOCK)
+            self.check_sdp_size(f"solve_scenario(strategy='generation'): first round of "
+                                f"{min(initial, n_samples)}", min(initial, n_samples))
         gen, seed = as_generator(rng)
         deltas = self.uncertainty.sample(n_samples, gen)
-        result = self.solve_at(deltas, objective, method="scenario", **options)
-        result.seed = seed
+
+        def solve(rows: np.ndarray) -> SDPResult:
+            return self.solve_at(deltas[rows], objective, method="scenario", **options)
+
+        if chosen == "full":
+            result, working = solve(np.arange(n_samples)), np.arange(n_samples)
+            result.strategy, result.rounds = "full", 1
+        else:
+            result, working = scen.generate(solve, aff, deltas, margin, initial=initial,
+                                            add=add, max_rounds=max_rounds)
+        if result.success and prune:
+            result, working = scen.prune(solve, aff, deltas, margin, result, working)
+        result.n_scenarios, result.seed, result.beta = n_samples, seed, beta
+        if result.success and objective is not None:
+            result.support = int(working.size)
+            result.risk_bound = scen.risk_bound(result.support, n_samples, beta)
+            result.message += (f"; support {result.support} of {n_samples}, risk bound "
+                               f"{result.risk_bound:.4g} at confidence 1 - {beta:g} "
+                               "(Garatti & Campi 2022)")
         return result
 
     def check_sdp_size(self, what: str, n_points: float) -> None:
@@ -467,33 +636,44 @@ class RobustLMI(PackedVariables):
         aff = self.compile()
         xexpr = self._pack_expression()
         constraints = []
+        varies = [bool(np.any(c[1:])) for c in aff._flat]
+        for c, m, v in zip(aff._flat, aff.sizes, varies, strict=True):
+            if not v:  # a Δ-free block is the same at every Δ: imposed once
+                constraints.append(self._block(c[0], m, xexpr) << -margin * np.eye(m))
         for phi in phis:
-            for c, m in zip(aff._flat, aff.sizes, strict=True):
-                H = np.tensordot(phi, c, axes=([0], [0]))  # (n + 1, m*m)
-                flat = H[0] + (H[1:].T @ xexpr if self.n else 0)
-                F = cp.reshape(flat, (m, m), order="C")
-                constraints.append(0.5 * (F + F.T) << -margin * np.eye(m))
+            for c, m, v in zip(aff._flat, aff.sizes, varies, strict=True):
+                if v:
+                    H = np.tensordot(phi, c, axes=([0], [0]))  # (n + 1, m*m)
+                    constraints.append(self._block(H, m, xexpr) << -margin * np.eye(m))
+        result = SDPResult(method=method, status="", success=False, message="", value=None,
+                           n_scenarios=len(phis), n_blocks=len(constraints))
+        return self._run_sdp(objective, constraints, xexpr, radius, solver_options, result, t0)
+
+    def _block(self, H: np.ndarray, m: int, xexpr) -> cp.Expression:
+        """The symmetric m × m expression H[0] + Σ_i x_i H[i] (H of shape (n + 1, m·m))."""
+        flat = H[0] + (H[1:].T @ xexpr if self.n else 0)
+        F = cp.reshape(flat, (m, m), order="C")
+        return 0.5 * (F + F.T)
+
+    def _run_sdp(self, objective, constraints: list, xexpr, radius: float | None,
+                 solver_options: dict, result: SDPResult, t0: float) -> SDPResult:
+        """Solve ``objective`` under ``constraints`` (and ‖x‖ ≤ radius) with Clarabel.
+
+        Fills ``result``'s status, success, message, value, variables (the problem's own
+        variables only), x, times and iterations; never ignores a solver status.
+        """
+        method = result.method
         if radius is not None and self.n:
-            constraints.append(cp.norm(xexpr, 2) <= radius)
+            constraints = [*constraints, cp.norm(xexpr, 2) <= radius]
         prob = cp.Problem(objective, constraints)
         t1 = time.perf_counter()
-        options = {"solver": cp.CLARABEL, **solver_options}
-        result = SDPResult(
-            method=method,
-            status="",
-            success=False,
-            message="",
-            value=None,
-            n_scenarios=len(phis),
-            n_blocks=len(constraints) - (radius is not None and self.n > 0),
-            compile_time=t1 - t0,
-        )
+        result.compile_time = t1 - t0
         try:
             with warnings.catch_warnings():
                 # CVXPY's generic "Solution may be inaccurate" is replaced by the status
                 # (and one InaccurateSolutionWarning below, which says what it means).
                 warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
-                prob.solve(**options)
+                prob.solve(solver=cp.CLARABEL, **solver_options)
         except cp.error.SolverError as exc:
             result.status = st.SOLVER_ERROR
             result.solve_time = time.perf_counter() - t1
@@ -510,7 +690,7 @@ class RobustLMI(PackedVariables):
         result.success = st.is_success(result.status)
         if result.success:
             result.value = float(prob.value)
-            result.variables = {v: np.array(v.value) for v in prob.variables()}
+            result.variables = {v: np.array(v.value) for v in self.variables}
             result.x = pack_values(self.slots, result.variables) if self.n else np.zeros(0)
             result.message = f"{method}: {result.status}, {result.n_blocks} LMI blocks"
             if result.status == st.OPTIMAL_INACCURATE:
@@ -518,7 +698,7 @@ class RobustLMI(PackedVariables):
                     f"{method} SDP solved only to reduced accuracy (optimal_inaccurate); "
                     "check the certificate by eigenvalues before trusting it",
                     InaccurateSolutionWarning,
-                    stacklevel=2,
+                    stacklevel=3,
                 )
         else:
             result.message = f"{method}: {result.status}; no solution returned"
