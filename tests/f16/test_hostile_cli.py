@@ -254,13 +254,13 @@ def test_a_simulation_bar_in_a_log_is_a_few_whole_lines(hand_controller, monkeyp
     import sys
 
     from f16.control.command import Doublet
-    from f16.sim.simulate import simulate
+    from f16.sim.simulate import SimulationSettings, simulate
 
     log = io.StringIO()
     monkeypatch.setattr(sys, "stderr", log)
-    res = simulate(hand_controller(), cmq=[0.0], dt=0.01,
-                   doublet=Doublet(amplitude_deg=2.0, start=1.0, width=3.0, duration=8.0),
-                   progress=True)
+    flight = SimulationSettings(
+        dt=0.01, doublet=Doublet(amplitude_deg=2.0, start=1.0, width=3.0, duration=8.0))
+    res = simulate(hand_controller(), cmq=[0.0], settings=flight, progress=True)
     assert res.t.size > 700  # 800 integration steps, each a tqdm update
     text = log.getvalue()
     assert "\r" not in text and 1 <= len(text.splitlines()) <= 4
