@@ -520,6 +520,7 @@ class RobustLMI(PackedVariables):
             that outgrows the limits raises it then).
         """
         n_samples = positive_int("n_samples", n_samples)
+        scen.choose_strategy(strategy, 1, 1)  # a bad name is refused before the compile
         beta = scen.DEFAULT_BETA if beta is None else open_unit_interval("beta", beta)
         initial, add = positive_int("initial", initial), positive_int("add", add)
         if max_rounds is not None:
