@@ -191,32 +191,55 @@ def generate(solve, aff, deltas: np.ndarray, margin: float, *, initial: int, add
         working = np.sort(np.concatenate([working, worst]))
 
 
+def _candidates(lam: np.ndarray, uncertain: np.ndarray, threshold: float,
+                active_tol: float) -> list[np.ndarray]:
+    """Row masks of candidate support sub-samples, smallest first (see :func:`prune`)."""
+    if not uncertain.any():
+        return [np.arange(lam.shape[0]) == 0]
+    lam = lam[:, uncertain]
+    tol = active_tol * max(1.0, abs(threshold))
+    near = lam >= threshold - tol
+    top, high = lam.max(axis=0), lam.min(axis=0)
+    # per active block, its own worst samples (a block that barely varies with Δ is near
+    # the threshold at every sample, so "near" alone may keep them all)
+    worst = (lam >= top - 1e-2 * (top - high)) & (top >= threshold - tol)
+    masks = [worst.any(axis=1), near.any(axis=1)]
+    return sorted((m for m in masks if m.any()), key=np.count_nonzero)
+
+
 def prune(solve, aff, deltas: np.ndarray, margin: float, res, working: np.ndarray,
           active_tol: float = 1e-6):
     """Shrink a support sub-sample to the samples whose constraints are active at ``res.x``.
 
-    The samples at which some Δ-dependent block has λ̄ within ``active_tol`` (relative to
-    max(1, |λ̄|)) of the working set's worst are re-solved alone (one sample if no block
-    depends on Δ); the smaller set is kept only if its solution holds at every
-    sample: it is then a support sub-sample too, and its value equals ``res.value`` to the
-    solver's tolerance (optimal on a subset, feasible on all N). Returns
-    ``(result, working)`` (the inputs when pruning fails).
+    Two candidates, smallest first: for every Δ-dependent block whose λ̄ comes within
+    ``active_tol`` (relative to max(1, |λ̄|)) of the working set's worst, the samples where
+    that block is within 1 % of its own spread of its maximum; and the samples at which some
+    Δ-dependent block comes within ``active_tol`` of the worst (one sample if no block depends
+    on Δ).  A candidate smaller than the working set is re-solved alone and kept only if its
+    solution holds at every sample: it is then a support sub-sample too, and its value equals
+    ``res.value`` to the solver's tolerance (optimal on a subset, feasible on all N).
+    Returns ``(result, working)`` (the inputs when no candidate passes).
     """
     lam = aff.block_max_eigenvalues(res.x, deltas[working])
     threshold = max(-margin, float(np.max(lam)))
     uncertain = np.array([bool(np.any(c[1:])) for c in aff.coeffs])  # blocks that vary with Δ
-    near = lam[:, uncertain] >= threshold - active_tol * max(1.0, abs(threshold))
-    active = working[near.any(axis=1)] if uncertain.any() else working[:1]
-    if active.size == 0 or active.size >= working.size:
-        return res, working
-    small = solve(active)
-    if not small.success or np.any(violations(aff, small.x, deltas, active, margin) > 0):
-        return res, working
-    small.rounds = (res.rounds or 1) + 1
-    small.strategy, small.n_blocks = res.strategy, res.n_blocks
-    small.message = (f"{res.message}; pruned to the {active.size} active samples (re-solved "
-                     f"alone: value {small.value:.8g} against {res.value:.8g}, and the "
-                     "solution holds at every sample)")
-    small.compile_time += res.compile_time
-    small.solve_time += res.solve_time
-    return small, active
+    extra_compile = extra_solve = 0.0
+    for tries, mask in enumerate(_candidates(lam, uncertain, threshold, active_tol), start=1):
+        active = working[mask]
+        if active.size >= working.size:
+            break
+        small = solve(active)
+        extra_compile += small.compile_time
+        extra_solve += small.solve_time
+        if small.success and not np.any(violations(aff, small.x, deltas, active, margin) > 0):
+            small.rounds = (res.rounds or 1) + tries
+            small.strategy, small.n_blocks = res.strategy, res.n_blocks
+            small.message = (f"{res.message}; pruned to {active.size} active samples "
+                             f"(re-solved alone: value {small.value:.8g} against "
+                             f"{res.value:.8g}, and the solution holds at every sample)")
+            small.compile_time = res.compile_time + extra_compile
+            small.solve_time = res.solve_time + extra_solve
+            return small, active
+    res.compile_time += extra_compile
+    res.solve_time += extra_solve
+    return res, working
