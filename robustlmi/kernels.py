@@ -86,24 +86,28 @@ def stop_code(run, kap, l, l_bar, k, max_iter):
 
 @numba.njit(cache=True)
 def fill_h(xt, fill, H):
-    """H = W·xt, xt = (1, x), with W's non-empty rows grouped by their number of entries.
+    """H = W·xt, xt = (1, x), with W's non-empty rows grouped by their column pattern.
 
-    ``fill`` = (rows, start, length, dstart, coef, col, acc): the rows of group g are
-    ``rows[start[g]:start[g+1]]``, each with ``length[g]`` entries stored entry-major at
-    ``dstart[g]`` (entry l of row r at ``dstart[g] + l·R_g + r``), columns in increasing
-    order.  Each row is summed in the order of its columns, as a CSR product would, while the
-    loops have fixed trip counts (no mispredicted row ends); empty rows of H stay 0.
+    ``fill`` = (rows, start, length, dstart, cstart, coef, col, acc): the rows of group g are
+    ``rows[start[g]:start[g+1]]``, all with the ``length[g]`` columns
+    ``col[cstart[g]:cstart[g] + length[g]]`` (increasing), their coefficients stored
+    entry-major at ``dstart[g]`` (entry l of row r at ``dstart[g] + l·R_g + r``).  Each row is
+    summed in the order of its columns, exactly as a CSR product would (the same bits), by
+    multiply-adds over contiguous slices of the group's rows (one entry of xt per column, no
+    gather in the inner loop).  Empty rows of H stay 0.
     """
-    rows, start, length, dstart, coef, col, acc = fill
+    rows, start, length, dstart, cstart, coef, col, acc = fill
     for g in range(length.size):
         o = start[g]
         R = start[g + 1] - o
-        for r in range(R):
-            acc[o + r] = 0.0
+        d0 = dstart[g]
+        a = acc[o:o + R]
+        a[:] = 0.0
         for e in range(length[g]):
-            d = dstart[g] + e * R
+            xe = xt[col[cstart[g] + e]]
+            c = coef[d0 + e * R:d0 + (e + 1) * R]
             for r in range(R):
-                acc[o + r] += coef[d + r] * xt[col[d + r]]
+                a[r] += c[r] * xe
     for i in range(rows.size):
         H[rows[i]] = acc[i]
 
@@ -114,22 +118,28 @@ def _cholesky_pd(ybuf, y0, m, shift, L):
 
     Y is the m × m matrix in ybuf[y0:y0+m*m] of which only the upper triangle (row-major,
     q ≥ p) is read; L receives the factor (row-major lower triangle).  The inner products may
-    be summed in any order and with fused multiply-adds: the backward-error bound that
-    :func:`_cleared` relies on holds for every order (and NaN still fails the test).
+    be summed in any order and with fused multiply-adds, and each column is scaled by the
+    reciprocal of its pivot (one more rounding per entry than a division): the backward-error
+    bound that :func:`_cleared` relies on holds for every order with γ_{m+2} in place of
+    γ_{m+1}, which its allowance covers (and NaN still fails the test).
     """
     for j in range(m):
+        Lj = L[j * m:j * m + j]
         d = shift - ybuf[y0 + j * m + j]
         for c in range(j):
-            d -= L[j * m + c] * L[j * m + c]
+            d -= Lj[c] * Lj[c]
         if not d > 0.0:  # also catches NaN
             return False
         d = math.sqrt(d)
         L[j * m + j] = d
+        inv = 1.0 / d
+        yrow = ybuf[y0 + j * m:y0 + (j + 1) * m]
         for i in range(j + 1, m):
-            s = -ybuf[y0 + j * m + i]
+            Li = L[i * m:i * m + j]
+            s = -yrow[i]
             for c in range(j):
-                s -= L[i * m + c] * L[j * m + c]
-            L[i * m + j] = s / d
+                s -= Li[c] * Lj[c]
+            L[i * m + j] = s * inv
     return True
 
 
@@ -139,7 +149,8 @@ def _cleared(ybuf, y0, m, level, L):
 
     If Cholesky completes on A = sI − Y, the computed factor is exact for A + E with
     ‖E‖₂ ≤ γ_{m+1}·trace(A)/(1 − γ_{m+1}) (Higham, *Accuracy and Stability*, Thm 10.3, with
-    ‖|R|ᵀ|R|‖₂ ≤ ‖R‖_F² = trace(RᵀR)), so λ_max(Y) ≤ s + ‖E‖₂ + ε|s|.  With
+    ‖|R|ᵀ|R|‖₂ ≤ ‖R‖_F² = trace(RᵀR)), so λ_max(Y) ≤ s + ‖E‖₂ + ε|s|; with the pivots
+    reciprocals of :func:`_cholesky_pd`, γ_{m+2} replaces γ_{m+1}.  With
     τ = 2(m + 2)·ε·(m|level| + Σ_p |Y_pp|) ≥ ‖E‖₂ + ε|s|, s = level − τ gives λ_max(Y) < level.
     A failure proves nothing; the caller then computes the eigenvalue.
     """
@@ -201,16 +212,18 @@ def assemble(phi, H, hoff, sizes, yoff, ybuf, vbuf, voff, rq):
     nphi = phi.size
     for b in range(sizes.size):
         m = sizes[b]
-        base = hoff[b]
         y0 = yoff[b]
+        h = H[hoff[b]:hoff[b + 1]]
         e = 0
         for p in range(m):
-            for q in range(p, m):
+            row = ybuf[y0 + p * m + p:y0 + (p + 1) * m]  # row p from the diagonal on
+            for q in range(m - p):
+                hq = h[(e + q) * nphi:(e + q + 1) * nphi]
                 val = 0.0
                 for j in range(nphi):
-                    val += phi[j] * H[base + e * nphi + j]
-                ybuf[y0 + p * m + q] = val
-                e += 1
+                    val += phi[j] * hq[j]
+                row[q] = val
+            e += m - p
         rq[b] = _rayleigh(ybuf, y0, m, vbuf, voff[b])
 
 
@@ -224,6 +237,42 @@ def _rayleigh(ybuf, y0, m, vbuf, v0):
             row += ybuf[y0 + p * m + q] * vbuf[v0 + q]
         r += 2.0 * vbuf[v0 + p] * row
     return r
+
+
+@numba.njit(cache=True)
+def _descending(r):
+    """Indices that sort r in decreasing order, ties in index order (a stable insertion sort:
+    a few dozen blocks, and far less to compile than ``np.argsort``)."""
+    order = np.empty(r.size, dtype=np.int64)
+    for i in range(r.size):
+        j = i
+        while j > 0 and r[order[j - 1]] < r[i]:
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = i
+    return order
+
+
+@numba.njit(cache=True)
+def _all_finite(x):
+    """Whether every entry of x is finite."""
+    for v in x:
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+@numba.njit(cache=True, fastmath={"reassoc", "contract"})
+def _matvec(Q, g, out):
+    """out = Q·g for a C-ordered square Q (in place of BLAS: as fast at these sizes, and far
+    less to compile)."""
+    n = g.size
+    for i in range(n):
+        row = Q[i]
+        s = 0.0
+        for j in range(n):
+            s += row[j] * g[j]
+        out[i] = s
 
 
 @numba.njit(cache=True)
@@ -249,7 +298,7 @@ def max_eigenvalue(ybuf, sizes, yoff, voff, vbuf, rq, early, ws):
                                   wc, isuppz)
             if not np.isfinite(lam_b) or lam_b >= 0.0:
                 return lam_b, b, n_eig, n_chol
-    order = np.argsort(-rq)
+    order = _descending(rq)
     best = order[0]
     n_eig += 1
     lam = top_eigenpair(ybuf, yoff[best], sizes[best], vbuf, voff[best], a, w, work, iwork, wi,
@@ -307,7 +356,7 @@ def cut(x, Q, g, lam, deep, Qg):
     (BREAKDOWN, gᵀQg) if gᵀQg is not a positive finite number, (EMPTY, α) if α ≥ 1.
     """
     n = x.size
-    Qg[:] = np.dot(Q, g)
+    _matvec(Q, g, Qg)
     gQg = 0.0
     for i in range(n):
         gQg += g[i] * Qg[i]
@@ -390,7 +439,7 @@ def run_batch(phis, data, fill, xt, Q, H, vbuf, ints, floats, hist_lam, hist_upd
         if code != CONTINUE:
             break
         if updated:
-            if not np.all(np.isfinite(x)):
+            if not _all_finite(x):
                 code = NONFINITE_X
                 break
             fill_h(xt, fill, H)
@@ -462,7 +511,7 @@ def run_gradient_batch(phis, data, fill, xt, H, vbuf, ints, floats, hist_lam, hi
         if code != CONTINUE:
             break
         if updated:
-            if not np.all(np.isfinite(x)):
+            if not _all_finite(x):
                 code = NONFINITE_X
                 break
             fill_h(xt, fill, H)
