@@ -141,6 +141,9 @@ def max_steps(radius: float, inner_radius: float) -> int:
     """l̄ = ⌊R²/r²⌋ + 1: more updates than R²/r² prove case 2 (module docstring)."""
     radius = positive_float("radius", radius)
     inner_radius = positive_float("inner_radius", inner_radius)
+    if inner_radius > radius:
+        raise InputError(f"inner_radius must be at most radius = {radius:g} (a ball inside the "
+                         f"search region); got {inner_radius:g}")
     ratio = (radius / inner_radius) ** 2
     if not math.isfinite(ratio) or ratio > 2**62:
         raise InputError(f"radius / inner_radius = {radius / inner_radius:.3g} is too large: "

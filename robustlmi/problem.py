@@ -376,6 +376,7 @@ class RobustLMI(PackedVariables):
     # ---------------------------------------------------------- deterministic
     def solve_nominal(self, objective=None, **options) -> SDPResult:
         """Solve at the nominal Δ with Clarabel (options: see :meth:`solve_at`)."""
+        _check_sdp_options("solve_nominal", options)
         deltas = self.uncertainty.nominal().reshape(1, -1)
         return self.solve_at(deltas, objective, method="nominal", **options)
 
@@ -389,6 +390,7 @@ class RobustLMI(PackedVariables):
         p = self.uncertainty.p
         self.check_sdp_size(f"solve_vertices: 2^{p} vertices", power(2, p))
         rows, coverage = deterministic_rows(self.uncertainty, self.uncertainty.vertices())
+        _check_sdp_options("solve_vertices", options)
         result = self.solve_at(None, objective, method="vertices", phis=rows, **options)
         result.coverage = coverage
         return result
@@ -402,6 +404,7 @@ class RobustLMI(PackedVariables):
         k, p = positive_int("k", k), self.uncertainty.p
         self.check_sdp_size(f"solve_grid(k={k}): {k}^{p} points", power(k, p))
         rows, coverage = deterministic_rows(self.uncertainty, self.uncertainty.grid(k), levels=k)
+        _check_sdp_options("solve_grid", options)
         result = self.solve_at(None, objective, method="grid", phis=rows, **options)
         result.coverage = coverage
         return result
@@ -520,6 +523,7 @@ class RobustLMI(PackedVariables):
             that outgrows the limits raises it then).
         """
         n_samples = positive_int("n_samples", n_samples)
+        _check_sdp_options("solve_scenario", options)
         scen.choose_strategy(strategy, 1, 1)  # a bad name is refused before the compile
         beta = scen.DEFAULT_BETA if beta is None else open_unit_interval("beta", beta)
         initial, add = positive_int("initial", initial), positive_int("add", add)
@@ -749,6 +753,18 @@ class RobustLMI(PackedVariables):
             else:
                 parts.append(cp.vec(var, order="C"))
         return cp.hstack(parts) if len(parts) > 1 else parts[0]
+
+
+SDP_OPTIONS: tuple[str, ...] = ("margin", "radius", "solver_options")
+"""The options the solve_* methods pass on to :meth:`RobustLMI.solve_at`."""
+
+
+def _check_sdp_options(method: str, options: Mapping) -> None:
+    """Refuse an option name that :meth:`RobustLMI.solve_at` does not take (before any work)."""
+    unknown = sorted(set(options) - set(SDP_OPTIONS))
+    if unknown:
+        raise InputError(f"{method}: unknown option(s) {unknown}; the options are "
+                         f"{list(SDP_OPTIONS)} (Clarabel settings go in solver_options)")
 
 
 def _solver_options(options) -> dict:

@@ -318,6 +318,9 @@ def _other_npz(tmp_path):
 
 
 HOSTILE = [
+    ("gradient inner_radius above radius", _grad(inner_radius=20.0), rl.InputError,
+     "inner_radius"),
+    ("solve_nominal unknown option", lambda: _lmi().solve_nominal(foo=1), rl.InputError, "foo"),
     # ellipsoid: problem, x0, radius
     ("ellipsoid problem a string", _ell(problem="lmi"), rl.InputError, "problem"),
     ("ellipsoid problem None", _ell(problem=None), rl.InputError, "problem"),
@@ -644,14 +647,9 @@ def _bisect(low, high, **kw):
     return rl.bisect(problem, low, high, **kw)
 
 
-# Leaks found in files other helpers own this round (gradient.py: fair; problem.py: fair;
-# lpv/plant.py: hinf): kept as strict xfails, so that the fix turns them into failures to
-# move into HOSTILE.
+# Leaks found in files other helpers own this round (lpv/plant.py: hinf): kept as strict
+# xfails, so that the fix turns them into failures to move into HOSTILE.
 OWNED_ELSEWHERE = [
-    ("gradient inner_radius above radius (gradient.py)", _grad(inner_radius=20.0),
-     rl.InputError, "inner_radius"),
-    ("solve_nominal unknown option: raw TypeError (problem.py)",
-     lambda: _lmi().solve_nominal(foo=1), rl.InputError, "foo"),
     ("GriddedPlant plants of numbers names 'nominal' (plant.py)",
      lambda: rl.lpv.GriddedPlant([[0.0]], [3.0]), rl.InputError, "plants"),
 ]
