@@ -192,7 +192,8 @@ def _solve(sh: Shared, method: str, eps: float | None, n_points: int,
         return problem.solve_matrix_cube(objective, **opts)
     strategy = "full" if method == "scenario_small" else "generation"
     return problem.solve_scenario(n_points, objective, rng, strategy=strategy,
-                                  beta=sh.settings["delta"], **opts)
+                                  beta=sh.settings["delta"], add=sh.settings["scenario_add"],
+                                  prune=False, **opts)
 
 
 def _guarantee(sh: Shared, method: str, eps: float | None, res: rl.SDPResult) -> tuple:

@@ -91,6 +91,10 @@ class StudyConfig:
         Points per axis of the grid SDP.
     scenario_small_n : int
         Samples of the small scenario SDP (no guarantee).
+    scenario_add : int
+        Constraint generation of the ``scenario`` rows: samples added per round (the most
+        violated of the N). The support is the final working set: pruning it is not tried,
+        since on this problem the optimum is not unique and the pruned set never verified.
     max_sdp_blocks : int
         Vertex, grid and small scenario SDPs with more LMI blocks are not run (reported with
         their size); 1,400 lets the vertex SDP run at p = 6 (1,281 blocks).
@@ -122,6 +126,7 @@ class StudyConfig:
     expand: int = 1
     grid_k: int = 3
     scenario_small_n: int = 5
+    scenario_add: int = 10
     max_sdp_blocks: int = 1_400
     sequential_iterations: int = 10
     n_mc: int = 10_000
@@ -136,7 +141,7 @@ class StudyConfig:
         """The default settings, or the ``--quick`` ones; ``coefficients`` picks the names."""
         kwargs: dict[str, Any] = {"seed": seed, "quick": quick}
         if quick:
-            kwargs.update(p_values=(1, 2), rtol=0.05, max_steps=3, n_mc=2000, n_sim=6,
+            kwargs.update(p_values=(1, 2), eps_levels=(0.9,), rtol=0.05, max_steps=3, n_mc=2000, n_sim=6,
                           max_sdp_blocks=181, scenario_small_n=4, max_iter=50_000,
                           methods=tuple(m for m in cls.methods if m != "grid"))
         kwargs.update(overrides)
