@@ -141,8 +141,9 @@ class StudyConfig:
         """The default settings, or the ``--quick`` ones; ``coefficients`` picks the names."""
         kwargs: dict[str, Any] = {"seed": seed, "quick": quick}
         if quick:
-            kwargs.update(p_values=(1, 2), eps_levels=(0.9,), rtol=0.05, max_steps=3, n_mc=2000, n_sim=6,
-                          max_sdp_blocks=181, scenario_small_n=4, max_iter=50_000,
+            kwargs.update(p_values=(1, 2), eps_levels=(0.9,), rtol=0.05, max_steps=3,
+                          n_mc=2000, n_sim=6, max_sdp_blocks=181, scenario_small_n=4,
+                          max_iter=50_000,
                           methods=tuple(m for m in cls.methods if m != "grid"))
         kwargs.update(overrides)
         names = UNCERTAIN_COEFFICIENTS if coefficients is None else check_names(
