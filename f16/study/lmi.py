@@ -1,8 +1,8 @@
 """The robust LMIs (13)-(15) of the study at p uncertain coefficients: one problem for every method.
 
-:func:`study_plant` builds the weighted gridded plant with the first p names (affine parts and
+`study_plant` builds the weighted gridded plant with the first p names (affine parts and
 the non-affine terms of ``Iyy`` and ``mass``, each φ with its exact range).
-:class:`StudyProblem` states (13)-(15) with γ a variable in balanced coordinates (the SDP
+`StudyProblem` states (13)-(15) with γ a variable in balanced coordinates (the SDP
 methods minimise γ over it, with the margin and the radius of the study's feasible set) and
 gives the same compiled LMIs at any fixed γ, with the norm bound as a Δ-free block, for the
 randomized methods and the Monte Carlo test (γ enters the compiled data affinely, so fixing it
@@ -31,7 +31,7 @@ def study_plant(model: LPVModel, names) -> GriddedPlant:
     Parameters
     ----------
     model : LPVModel
-        An uncertain model holding every name (:func:`f16.lpv_model`).
+        An uncertain model holding every name (`f16.lpv_model`).
     names : sequence of str
         The coefficients of this plant, a subset of ``model.uncertain``.
 
@@ -59,7 +59,7 @@ def nominal_plant(gp: GriddedPlant) -> GriddedPlant:
 
 FEASIBLE_SET_COORDINATES = "balanced"
 """The coordinates of every method's feasible set: the states scaled by
-:func:`robustlmi.lpv.state_scaling` of the nominal plant (Osborne balancing, one diagonal
+`robustlmi.lpv.state_scaling` of the nominal plant (Osborne balancing, one diagonal
 scaling for every p), x = (svec R̃, svec S̃, γ) of the scaled pair."""
 
 
@@ -68,9 +68,9 @@ class StudyProblem:
     """(13)-(15) of one uncertain plant with γ a variable: the one problem of every method.
 
     The SDP methods (vertex, grid, matrix cube, scenario) minimise γ over
-    :attr:`problem` with ``margin`` and ``radius`` (‖(svec R̃, svec S̃, γ)‖₂ ≤ r, an SOC);
-    the randomized methods solve :meth:`at` (the same compiled LMIs with γ fixed, plus the
-    norm bound as a Δ-free LMI block), and the Monte Carlo test checks :meth:`at` with the
+    `problem` with ``margin`` and ``radius`` (‖(svec R̃, svec S̃, γ)‖₂ ≤ r, an SOC);
+    the randomized methods solve `at` (the same compiled LMIs with γ fixed, plus the
+    norm bound as a Δ-free LMI block), and the Monte Carlo test checks `at` with the
     margin: one feasible set for every method.
 
     Attributes
