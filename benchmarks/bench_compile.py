@@ -7,9 +7,11 @@ run and on the same ``RobustHinfProblem``,
 * ``structured``: ``rob.problem.compile()`` (:class:`robustlmi.lpv.synthesis.HinfRobustLMI`,
   the data assembled from the plant matrices, :mod:`robustlmi.lpv.assembly`);
 * ``generic``: ``rob.problem.compile_generic()``, the generic :meth:`robustlmi.RobustLMI.compile`
-  (every block evaluated by CVXPY at unit points),
+  (since this round: one CVXPY canonicalisation per block, ``affine.canonical_coefficients``);
+* ``evaluation``: ``rob.problem.compile_by_evaluation()``, the generic compile before this round
+  (every block evaluated by CVXPY at (scalars + 1)·(n + 1) unit points),
 
-and checks that the two agree per block to 1e-12 relative in norm.  Building the problem
+and checks that all three agree per block to 1e-12 relative in norm.  Building the problem
 (CVXPY statement of the blocks) is timed separately.  Run
 ``python benchmarks/bench_compile.py [--p 4 8 10] [--json out.json]``.
 """
@@ -36,23 +38,34 @@ def _plant(p: int):
     return study_plant(model, names)
 
 
-def case(p: int, gamma: float = 40.0) -> dict:
-    """Time both compiles of the p-coefficient problem and compare their data."""
+def _timed(fn) -> tuple[float, object]:
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def _worst(coeffs, reference) -> float:
+    return max(float(np.linalg.norm(c - g) / np.linalg.norm(g))
+               for c, g in zip(coeffs, reference, strict=True))
+
+
+def case(p: int, gamma: float = 40.0, repeats: int = 3) -> dict:
+    """Time the three compiles of the p-coefficient problem and compare their data."""
     gp = _plant(p)
-    t0 = time.perf_counter()
-    rob = rl.lpv.robust_hinf_problem(gp, gamma, rl.Uniform(-1.0, 1.0))
-    build = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    fast = rob.problem.compile()
-    structured = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    slow = rob.problem.compile_generic()
-    generic = time.perf_counter() - t0
-    worst = max(float(np.linalg.norm(c - g) / np.linalg.norm(g))
-                for c, g in zip(fast.coeffs, slow.coeffs, strict=True))
+    build, rob = _timed(lambda: rl.lpv.robust_hinf_problem(gp, gamma, rl.Uniform(-1.0, 1.0)))
+    structured = np.inf
+    for _ in range(repeats):  # a fresh problem each time (compile() caches its result)
+        fresh = rl.lpv.robust_hinf_problem(gp, gamma, rl.Uniform(-1.0, 1.0))
+        seconds, fast = _timed(fresh.problem.compile)
+        structured = min(structured, seconds)
+    generic, slow = _timed(rob.problem.compile_generic)
+    evaluation, reference = _timed(rob.problem.compile_by_evaluation)
     return {"p": p, "uncertain_scalars": fast.uncertainty.n_phi - 1, "blocks": len(fast.sizes),
             "n": fast.n, "build_s": build, "structured_s": structured, "generic_s": generic,
-            "ratio": generic / structured, "max_relative_difference": worst}
+            "evaluation_s": evaluation, "ratio_evaluation": evaluation / structured,
+            "ratio_generic": generic / structured, "generic_vs_evaluation": evaluation / generic,
+            "max_relative_difference": max(_worst(fast.coeffs, reference),
+                                           _worst(slow.coeffs, reference))}
 
 
 def main() -> None:
@@ -68,7 +81,10 @@ def main() -> None:
         info["cases"].append(row)
         print(f"p = {p:2d} ({row['uncertain_scalars']:2d} scalars, {row['blocks']} blocks): "
               f"build {row['build_s']:.2f} s, structured {row['structured_s']:.3f} s, generic "
-              f"{row['generic_s']:.1f} s, ratio {row['ratio']:.0f}x, max rel. diff "
+              f"(canonicalisation) {row['generic_s']:.2f} s, evaluation {row['evaluation_s']:.1f}"
+              f" s; evaluation/structured {row['ratio_evaluation']:.0f}x, generic/structured "
+              f"{row['ratio_generic']:.1f}x, evaluation/generic "
+              f"{row['generic_vs_evaluation']:.1f}x; max rel. diff "
               f"{row['max_relative_difference']:.1e}", flush=True)
     info["load_end"] = os.getloadavg()
     print(f"load average at end: {info['load_end']}")

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
+from cvxpy.cvxcore.python import canonInterface
+from cvxpy.lin_ops.lin_op import CONSTANT_ID
 
 from ._checks import as_real_array
 from .definiteness import negative_definite
@@ -124,6 +126,83 @@ class PackedVariables:
         if arr.ndim != 1 or arr.size != self.n:
             raise InputError(f"{name} must be a vector of length {self.n}; got shape {arr.shape}")
         return arr
+
+
+def canonical_coefficients(expr: cp.Expression, slots: list[VariableSlot], uncertain: list,
+                           fixed: list) -> np.ndarray:
+    """Coefficients of an affine, parameter-affine m × m expression from CVXPY's own
+    canonicalisation, in the layout of :class:`AffineLMI`.
+
+    CVXPY states ``vec(expr) = A(θ) vec(x_full) + b(θ)`` (column-major) as one sparse tensor
+    that is affine in the flattened parameters θ (``canonInterface.get_problem_matrix``, what
+    ``Problem.get_problem_data`` uses).  Applying it to the unit vectors of the uncertain
+    parameters' entries and, for the Δ-free term, to the fixed parameters' values gives every
+    ``F_k0``, ``F_ki``; the full variables' columns are then packed as ``slots`` pack x (svec:
+    entry (a, b) of a symmetric variable is ``X_ab + X_ba``).  One canonicalisation per block
+    instead of the (uncertain scalars + 1)·(n + 1) evaluations of
+    :meth:`robustlmi.RobustLMI.compile_by_evaluation`.
+
+    Parameters
+    ----------
+    expr : cvxpy.Expression, shape (m, m)
+    slots : list of VariableSlot
+        The layout of x (every variable of ``expr`` has a slot).
+    uncertain : list of cvxpy.Parameter
+        The uncertain parameters in φ order (entries in C order).
+    fixed : list of (cvxpy.Parameter, ndarray)
+        The fixed parameters and their values.
+
+    Returns
+    -------
+    ndarray, shape (1 + Σ uncertain sizes, n + 1, m, m)
+    """
+    m = expr.shape[0]
+    offsets, x_len = {}, 0
+    for var in expr.variables():
+        offsets[var.id] = x_len
+        x_len += var.size
+    sizes, columns, n_param = {CONSTANT_ID: 1}, {}, 0
+    for par in expr.parameters():
+        sizes[par.id], columns[par.id] = par.size, n_param
+        n_param += par.size
+    columns[CONSTANT_ID] = n_param
+    tensor = canonInterface.get_problem_matrix([expr.canonical_form[0]], x_len, offsets, sizes,
+                                               columns, m * m)
+    q = sum(par.size for par in uncertain)
+    select = np.zeros((n_param + 1, q + 1))
+    select[n_param, 0] = 1.0
+    for par, value in fixed:
+        if par.id in columns:
+            select[columns[par.id]:columns[par.id] + par.size, 0] = np.ravel(value, order="F")
+    start = 1
+    for par in uncertain:
+        if par.id in columns:  # C-order entry k of θ is F-order entry order[k] of CVXPY's
+            order = np.arange(par.size).reshape(par.shape, order="F").ravel() if par.shape \
+                else np.zeros(1, dtype=int)
+            select[columns[par.id] + order, start + np.arange(par.size)] = 1.0
+        start += par.size
+    flat = np.asarray(tensor @ select)  # (m² (x_len + 1), q + 1), row = entry + m²·column
+    full = flat.T.reshape(q + 1, x_len + 1, m, m).swapaxes(-1, -2)  # entries column-major
+    out = np.zeros((q + 1, slots[-1].stop + 1 if slots else 1, m, m))
+    out[:, 0] = full[:, x_len]
+    for slot in slots:
+        if slot.variable.id in offsets:
+            out[:, 1 + slot.start:1 + slot.stop] = _packed(full, offsets[slot.variable.id], slot)
+    return out
+
+
+def _packed(full: np.ndarray, offset: int, slot: VariableSlot) -> np.ndarray:
+    """The columns of one variable (column-major entries of the full variable) in x's packing."""
+    shape = slot.variable.shape if slot.variable.shape else (1,)
+    rows = shape[0]
+    cols = shape[1] if len(shape) > 1 else 1
+    index = offset + np.arange(rows * cols).reshape((rows, cols), order="F")  # [a, b] -> column
+    if not slot.symmetric:
+        return full[:, index.ravel()]  # C order over (a, b)
+    a, b = np.triu_indices(rows)
+    upper = full[:, index[a, b]]
+    lower = full[:, index[b, a]]
+    return np.where((a == b)[None, :, None, None], upper, upper + lower)
 
 
 @dataclass

@@ -45,6 +45,7 @@ from .affine import (
     AffineLMI,
     PackedVariables,
     VariableSlot,
+    canonical_coefficients,
     pack_values,
     unpack_values,
     variable_slots,
@@ -292,6 +293,22 @@ class RobustLMI(PackedVariables):
             var.value = val
 
     def _extract(self, b: int, expr: cp.Expression, params) -> np.ndarray:
+        fixed = list(zip(self.fixed_parameters, self._fixed_values(), strict=True))
+        return _symmetric_part(b, self.names[b],
+                               canonical_coefficients(expr, self.slots, params, fixed))
+
+    def compile_by_evaluation(self) -> list[np.ndarray]:
+        """Every block's coefficients read off CVXPY's evaluation of the block at unit values
+        of x and of the parameters (the reference of :meth:`compile`'s canonicalisation)."""
+        params = self.uncertainty.parameters
+        saved = {p: p.value for p in params} | {v: v.value for v in self.variables}
+        try:
+            return [self._extract_by_evaluation(b, e, params) for b, e in enumerate(self._exprs)]
+        finally:
+            for obj, val in saved.items():
+                obj.value = val
+
+    def _extract_by_evaluation(self, b: int, expr: cp.Expression, params) -> np.ndarray:
         n, q = self.n, sum(p.size for p in params)
         m = expr.shape[0]
         table = np.empty((q + 1, n + 1, m, m))
@@ -305,13 +322,7 @@ class RobustLMI(PackedVariables):
         coeffs = table.copy()
         coeffs[:, 1:] -= table[:, :1]
         coeffs[1:] -= coeffs[:1]
-        scale = max(1.0, float(np.max(np.abs(coeffs))))
-        if not np.allclose(coeffs, np.swapaxes(coeffs, -1, -2), rtol=0, atol=1e-9 * scale):
-            raise InputError(
-                f"blocks[{b}] ({self.names[b]}) is not symmetric; write the full symmetric "
-                "expression, e.g. A.T @ P + P @ A rather than A.T @ P"
-            )
-        return 0.5 * (coeffs + np.swapaxes(coeffs, -1, -2))
+        return _symmetric_part(b, self.names[b], coeffs)
 
     def _verify(self, aff: AffineLMI) -> None:
         """Check the data against CVXPY at random (x, θ) of both signs (catches non-affine Δ)."""
@@ -579,6 +590,17 @@ def _solver_options(options) -> dict:
             hint = f"; did you mean {', '.join(close)}?" if close else ""
             raise InputError(f"solver_options: {key!r} is not a Clarabel setting{hint}")
     return options
+
+
+def _symmetric_part(b: int, name: str, coeffs: np.ndarray) -> np.ndarray:
+    """The coefficients' symmetric part, or InputError if block b is not symmetric."""
+    scale = max(1.0, float(np.max(np.abs(coeffs))))
+    if not np.allclose(coeffs, np.swapaxes(coeffs, -1, -2), rtol=0, atol=1e-9 * scale):
+        raise InputError(
+            f"blocks[{b}] ({name}) is not symmetric; write the full symmetric "
+            "expression, e.g. A.T @ P + P @ A rather than A.T @ P"
+        )
+    return 0.5 * (coeffs + np.swapaxes(coeffs, -1, -2))
 
 
 def as_affine(problem) -> AffineLMI:
