@@ -23,12 +23,12 @@ from machine_info import machine
 REPO = Path(__file__).resolve().parent.parent
 
 
-def _run(cache: str, out: Path) -> tuple[float, dict]:
-    """Wall seconds of one ``reproduce --quick`` and its stage seconds."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=str(REPO))
+def _run(cache: str, out: Path, repo: Path = REPO) -> tuple[float, dict]:
+    """Wall seconds of one ``reproduce --quick`` of the tree ``repo`` and its stage seconds."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=str(repo))
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "f16", "reproduce", "--quick", "--quiet", "--out",
-                    str(out)], env=env, check=True, cwd=REPO)
+                    str(out)], env=env, check=True, cwd=repo)
     wall = time.perf_counter() - t0
     report = json.loads((out / "report.json").read_text())
     return wall, _stage_seconds(report)
@@ -43,15 +43,18 @@ def _stage_seconds(report: dict) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=1)
+    parser.add_argument("--repo", type=Path, default=REPO,
+                        help="the tree to run (default: this one), e.g. a checkout of main")
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
-    info = {"machine": machine(), "load_start": os.getloadavg(), "rounds": []}
+    info = {"machine": machine(), "repo": str(args.repo), "load_start": os.getloadavg(),
+            "rounds": []}
     print(json.dumps(info["machine"]), f"load {info['load_start']}", flush=True)
     for _ in range(args.rounds):
         with tempfile.TemporaryDirectory() as tmp:
             cache = str(Path(tmp) / "numba")
-            cold, cold_stages = _run(cache, Path(tmp) / "cold")
-            warm, warm_stages = _run(cache, Path(tmp) / "warm")
+            cold, cold_stages = _run(cache, Path(tmp) / "cold", args.repo)
+            warm, warm_stages = _run(cache, Path(tmp) / "warm", args.repo)
         row = {"cold_s": cold, "warm_s": warm, "ratio": cold / warm,
                "cold_stages": cold_stages, "warm_stages": warm_stages}
         info["rounds"].append(row)

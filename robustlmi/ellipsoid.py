@@ -471,22 +471,8 @@ def ellipsoid(
     if n < 2:
         raise InputError(f"the ellipsoid algorithm needs n >= 2 decision variables; got {n}")
     x = _initial_point(aff, x0).copy()
-    radius = _check_radius(radius)
-    eps = open_unit_interval("eps", eps)
-    delta = open_unit_interval("delta", delta)
-    mu = positive_float("mu", mu)
-    if max_iter is not None:
-        max_iter = positive_int("max_iter", max_iter)
-    if cut not in CUTS:
-        raise InputError(f"cut must be one of {CUTS}; got {cut!r}")
-    if callback is not None and not callable(callback):
-        raise InputError(f"callback must be callable; got {type(callback).__name__}")
-    path = None
-    if checkpoint is not None:
-        path = Path(checkpoint)
-        if not path.parent.is_dir():
-            raise InputError(f"checkpoint: the folder of {str(path)!r} does not exist")
-        checkpoint_every = positive_float("checkpoint_every", checkpoint_every)
+    radius, eps, delta, mu, max_iter, path, checkpoint_every = _checked_options(
+        radius, eps, delta, mu, max_iter, cut, callback, checkpoint, checkpoint_every)
     gen, seed = as_generator(rng)
 
     log_vol0 = log_unit_ball_volume(n) + n * math.log(radius)
@@ -499,13 +485,8 @@ def ellipsoid(
     checkpointer = None
     if path is not None:
         settings = _settings_key(aff, x, radius, eps, delta, mu, cut, early_update)
-        loaded = loop.load_checkpoint(path, _CHECKPOINT, settings, seed, rng is None, n)
-        if loaded is not None:
-            meta, arrays = loaded
-            state.restore(meta, arrays)
-            seed = loop.unjson(meta["seed"])
-            gen.bit_generator.state = loop.unjson(meta["rng_state"])
-        checkpointer = loop.Checkpointer(path, _CHECKPOINT, settings, seed, checkpoint_every)
+        seed, checkpointer = _resume(path, settings, state, gen, seed, rng is None,
+                                     checkpoint_every)
 
     def step(phis: np.ndarray, single: bool) -> int:
         hist = state.hist
@@ -527,6 +508,42 @@ def ellipsoid(
     res.margin = loop.margin_record(tau)
     res.message += loop.margin_note(tau)
     return res
+
+
+def _checked_options(radius, eps, delta, mu, max_iter, cut, callback, checkpoint,
+                     checkpoint_every) -> tuple:
+    """:func:`ellipsoid`'s numeric and optional arguments, checked (in the order documented);
+    returns ``(radius, eps, delta, mu, max_iter, path, checkpoint_every)``."""
+    radius = _check_radius(radius)
+    eps = open_unit_interval("eps", eps)
+    delta = open_unit_interval("delta", delta)
+    mu = positive_float("mu", mu)
+    if max_iter is not None:
+        max_iter = positive_int("max_iter", max_iter)
+    if cut not in CUTS:
+        raise InputError(f"cut must be one of {CUTS}; got {cut!r}")
+    if callback is not None and not callable(callback):
+        raise InputError(f"callback must be callable; got {type(callback).__name__}")
+    path = None
+    if checkpoint is not None:
+        path = Path(checkpoint)
+        if not path.parent.is_dir():
+            raise InputError(f"checkpoint: the folder of {str(path)!r} does not exist")
+        checkpoint_every = positive_float("checkpoint_every", checkpoint_every)
+    return radius, eps, delta, mu, max_iter, path, checkpoint_every
+
+
+def _resume(path: Path, settings: str, state: loop.RunState, gen: np.random.Generator, seed,
+            adopt_seed: bool, every: float) -> tuple:
+    """Restore ``state`` and the generator from a matching checkpoint at ``path`` (if any);
+    returns ``(seed, checkpointer)``."""
+    loaded = loop.load_checkpoint(path, _CHECKPOINT, settings, seed, adopt_seed, state.x.size)
+    if loaded is not None:
+        meta, arrays = loaded
+        state.restore(meta, arrays)
+        seed = loop.unjson(meta["seed"])
+        gen.bit_generator.state = loop.unjson(meta["rng_state"])
+    return seed, loop.Checkpointer(path, _CHECKPOINT, settings, seed, every)
 
 
 def _stop_message(aff, code: int, state: loop.RunState, eps, delta, mu, l_bar, max_iter) -> str:
