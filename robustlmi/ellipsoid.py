@@ -69,10 +69,11 @@ import numpy as np
 from scipy.special import gammaln
 
 from . import kernels as _kernel
-from . import npzfile
+from . import limits, npzfile
 from . import randomized_loop as loop
 from . import status as st
 from ._checks import (
+    as_bool,
     as_generator,
     as_matrix,
     open_unit_interval,
@@ -408,6 +409,7 @@ def ellipsoid(
     callback: Callable[[dict], bool | None] | None = None,
     checkpoint=None,
     checkpoint_every: float = 5.0,
+    max_seconds: float | None = None,
 ) -> EllipsoidResult:
     """Find a probabilistic solution of a robust LMI with Algorithm 1.
 
@@ -459,10 +461,21 @@ def ellipsoid(
         stream is continued.  ``max_iter`` may differ between the calls.
     checkpoint_every : float
         Seconds between checkpoints.
+    max_seconds : float, optional
+        Budget [s] for the least work the stopping rule demands: κ(0) samples (or
+        ``max_iter``, if smaller) at the cost per iteration of
+        :func:`robustlmi.limits.ellipsoid_work`; default ``robustlmi.limits.MAX_SECONDS``
+        (one hour); ``math.inf`` lifts it.
 
     Returns
     -------
     EllipsoidResult
+
+    Raises
+    ------
+    TooLargeError
+        Before any iteration, when the predicted work exceeds ``max_seconds`` (an ε close
+        to 1 asks for κ(0) ≈ ln(π²/(6δ)) / (1 − ε) samples per feasibility check).
     """
     aff = as_affine(problem)
     tau = aff.margins(margin)
@@ -471,8 +484,9 @@ def ellipsoid(
     if n < 2:
         raise InputError(f"the ellipsoid algorithm needs n >= 2 decision variables; got {n}")
     x = _initial_point(aff, x0).copy()
-    radius, eps, delta, mu, max_iter, path, checkpoint_every = _checked_options(
-        radius, eps, delta, mu, max_iter, cut, callback, checkpoint, checkpoint_every)
+    radius, eps, delta, mu, max_iter, early_update, path, checkpoint_every = _checked_options(
+        radius, eps, delta, mu, max_iter, cut, early_update, callback, checkpoint,
+        checkpoint_every)
     gen, seed = as_generator(rng)
 
     log_vol0 = log_unit_ball_volume(n) + n * math.log(radius)
@@ -481,6 +495,8 @@ def ellipsoid(
             f"mu must be smaller than vol E0 = 10^{log_vol0 / math.log(10):.4f}; got mu = {mu:g}"
         )
     l_bar = max_updates(n, log_vol0, mu)
+    limits.check_ellipsoid_work([c.shape[-1] for c in aff.coeffs], kappa(0, eps, delta),
+                                kappa(l_bar, eps, delta), l_bar, max_iter, max_seconds)
     state = loop.RunState(aff, x, radius**2 * np.eye(n), kappa(0, eps, delta), log_vol0)
     checkpointer = None
     if path is not None:
@@ -510,27 +526,26 @@ def ellipsoid(
     return res
 
 
-def _checked_options(radius, eps, delta, mu, max_iter, cut, callback, checkpoint,
+def _checked_options(radius, eps, delta, mu, max_iter, cut, early_update, callback, checkpoint,
                      checkpoint_every) -> tuple:
     """:func:`ellipsoid`'s numeric and optional arguments, checked (in the order documented);
-    returns ``(radius, eps, delta, mu, max_iter, path, checkpoint_every)``."""
+    returns ``(radius, eps, delta, mu, max_iter, early_update, path, checkpoint_every)``."""
     radius = _check_radius(radius)
     eps = open_unit_interval("eps", eps)
     delta = open_unit_interval("delta", delta)
     mu = positive_float("mu", mu)
     if max_iter is not None:
         max_iter = positive_int("max_iter", max_iter)
-    if cut not in CUTS:
+    if not isinstance(cut, str) or cut not in CUTS:
         raise InputError(f"cut must be one of {CUTS}; got {cut!r}")
+    early_update = as_bool("early_update", early_update)
     if callback is not None and not callable(callback):
         raise InputError(f"callback must be callable; got {type(callback).__name__}")
     path = None
     if checkpoint is not None:
-        path = Path(checkpoint)
-        if not path.parent.is_dir():
-            raise InputError(f"checkpoint: the folder of {str(path)!r} does not exist")
+        path = npzfile.writable_path(checkpoint, "checkpoint")
         checkpoint_every = positive_float("checkpoint_every", checkpoint_every)
-    return radius, eps, delta, mu, max_iter, path, checkpoint_every
+    return radius, eps, delta, mu, max_iter, early_update, path, checkpoint_every
 
 
 def _resume(path: Path, settings: str, state: loop.RunState, gen: np.random.Generator, seed,
