@@ -280,10 +280,12 @@ class RobustLMI(PackedVariables):
     def compile(self) -> AffineLMI:
         """Compile to NumPy affine data (see :mod:`robustlmi.affine`).
 
-        The coefficients are read off CVXPY's own evaluation of each block at
-        unit values of x and of the parameters (every block is affine in each,
-        so this is exact), then checked at a random point.  The result is
+        The coefficients are read off CVXPY's parametrised canonicalisation of
+        each block (:func:`robustlmi.affine.canonical_coefficients`: one tensor per
+        block, exact because every block is affine in x and in the parameters),
+        then checked against CVXPY's evaluation at random points.  The result is
         cached until a fixed parameter's value changes.
+        :meth:`compile_by_evaluation` gives the same data the slow way.
         """
         fixed = self._fixed_values()
         if self._compiled is not None and all(
