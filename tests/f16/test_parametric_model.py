@@ -56,3 +56,22 @@ def test_bad_arguments_are_named():
         f16.parametric_model(weights="heavy")
     with pytest.raises(rl.InputError, match="outside the scheduling set"):
         f16.parametric_model().grid([[160.0, 25.0]])
+
+
+@pytest.mark.slow
+def test_f16_design_is_checked_between_its_points():
+    """The nominal design from the parametric model: a controller in closed form at any
+    (V, α) of the band, checked there against an independently trimmed closed loop."""
+    plant = f16.parametric_model(uncertain=())
+    res = rl.lpv.hinfsyn(plant, grid=np.array(f16.DESIGN_POINTS))
+    assert res.success and res.method == "formulas", res.message
+    assert res.controller.formula is not None
+    chk = rl.lpv.verify_continuum(res, plant, 6, rng=0)
+    for q in (0, 3):
+        rho = chk.samples["rho"][q]
+        K = res.controller.statespace(rho)
+        ref = f16.weighted_lpv_plant(f16.lpv_model([rho])).plants[0].nominal
+        cl = rl.lpv.closed_loop_matrices(ref, K.A, K.B, K.C, K.D)
+        norm = rl.lpv.hinf_norm(cl.A, cl.B, cl.C, cl.D)
+        assert chk.values["frozen"][q] == pytest.approx(norm / res.gamma - 1.001, abs=1e-9)
+    assert chk.points["rho"].shape[0] > 0 and plant.contains(chk.points["rho"]).all()
