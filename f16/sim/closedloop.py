@@ -552,6 +552,9 @@ class ClosedLoop:
 
     Attributes
     ----------
+    rate_exits : ndarray (n_selected,) of bool
+        ρ̇ lay outside a rate-dependent controller's rate box at some stage since the flags
+        were cleared (it was clipped onto the box).
     hull_exits : ndarray (n_selected,) of bool
         Rows whose ρ was projected onto the hull at a stage since it was last cleared.
     n_z : int
@@ -615,6 +618,7 @@ class ClosedLoop:
             for c in range(len(self.controllers)) if cut[c + 1] > cut[c]
         ]
         self.hull_exits = np.zeros(rows.size, dtype=bool)
+        self.rate_exits = np.zeros(rows.size, dtype=bool)
 
     # ---- pieces ---------------------------------------------------------------------------
 
@@ -670,8 +674,13 @@ class ClosedLoop:
 
     def _with_rate(self, c: int, x: np.ndarray, rows: slice, idx: np.ndarray, w: np.ndarray):
         """Weights ``[w, w ρ̇_1, …]`` on the points ``[idx, idx + m, …]`` of the stacked
-        kernel data of :func:`_kernel_data`."""
+        kernel data of :func:`_kernel_data`. A ρ̇ outside the controller's rate box
+        (``controller.rate_bounds``) is clipped onto it and flagged in :attr:`rate_exits`."""
         rd = self.rho_dot(x, rows)
+        box = self.controllers[c].rate_bounds
+        if box is not None:
+            self.rate_exits[rows] |= np.any((rd < box[:, 0]) | (rd > box[:, 1]), axis=1)
+            rd = np.clip(rd, box[:, 0], box[:, 1])
         m = self.controllers[c].A.shape[0]
         s = rd.shape[1]
         idx_x = np.concatenate([idx + i * m for i in range(s + 1)], axis=1)

@@ -179,6 +179,10 @@ class SimulationResult:
         Every sample's relative factors Δ_k, columns in the order of
         :data:`f16.UNCERTAIN_COEFFICIENTS` (zero: nominal); built from ``cmq`` when not given.
         ``dict(zip(UNCERTAIN_COEFFICIENTS, result.delta.T))`` is a valid ``delta=`` argument.
+    rate_clipped : ndarray (N,) of bool
+        A rate-dependent controller was given ρ̇ outside its rate box
+        (``controller.rate_bounds``) at some stage: ρ̇ was clipped onto the box there (flights
+        leave the box; the design's guarantee holds only inside it). All False otherwise.
     """
 
     t: np.ndarray
@@ -205,8 +209,11 @@ class SimulationResult:
     message: str = ""
     extras: dict = field(default_factory=dict)
     delta: np.ndarray | None = None
+    rate_clipped: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        if self.rate_clipped is None:
+            self.rate_clipped = np.zeros(np.asarray(self.cmq).reshape(-1).size, dtype=bool)
         if self.delta is None:
             self.delta = delta_cmq(np.asarray(self.cmq, dtype=float).reshape(-1))
 
@@ -424,7 +431,7 @@ class _Campaign:
 
 
 _RECORDED = ("states", "inputs", "elevator_command", "controller_output", "clipped")
-_PER_SAMPLE = ("departed", "departure_time", "departure_reason")
+_PER_SAMPLE = ("departed", "departure_time", "departure_reason", "rate_clipped")
 
 
 def _run_batch(spec: _Campaign, delta: np.ndarray, progress: bool = False) -> dict:
@@ -446,6 +453,7 @@ def _run_batch(spec: _Campaign, delta: np.ndarray, progress: bool = False) -> di
         "departed": np.zeros(R, dtype=bool),
         "departure_time": np.full(R, np.nan),
         "departure_reason": np.full(R, "", dtype=object),
+        "rate_clipped": np.zeros(R, dtype=bool),
     }
     u_last = np.zeros((R, 2))
     lo_a, hi_a = np.radians(aero.ALPHA_RANGE_DEG)
@@ -477,6 +485,7 @@ def _run_batch(spec: _Campaign, delta: np.ndarray, progress: bool = False) -> di
             x1, z1 = solver.step(t, x if every else x[active], z if every else z[active], h,
                                  cmd)
             out["clipped"][n // re, active] |= loop.hull_exits
+            out["rate_clipped"][active] |= loop.rate_exits
             ok = (
                 np.all(np.isfinite(x1), axis=1)
                 & np.all(np.isfinite(z1), axis=1)
@@ -495,6 +504,7 @@ def _run_batch(spec: _Campaign, delta: np.ndarray, progress: bool = False) -> di
     bar.close()
     loop.hull_exits[:] = False
     record(n_rec - 1, float(spec.doublet(spec.n_steps * h)))
+    out["rate_clipped"][active] |= loop.rate_exits
     return out
 
 
@@ -650,6 +660,8 @@ weights, elevator_rate_limit, scheduling_rate, v_min, record_every
             f"{nd} departed; {int(p['clipped'].any(axis=0).sum())} left the grid hull "
             f"(clipped); controller poles up to {pole_max:.3g} rad/s"
             + (f"; rate terms given ρ̇ {scheduling_rate}" if k.has_rate_terms else "")
+            + (f"; {int(p['rate_clipped'].sum())} left the rate box (ρ̇ clipped onto it)"
+               if k.has_rate_terms and k.rate_bounds is not None else "")
         )
         results.append(SimulationResult(
             t=t_rec, command=command, ideal=ideal, cmq=cmq_s.copy(), trim=op, dt=h, doublet=d,
