@@ -4,9 +4,9 @@ For p = 4, 8, 10 of the study's coefficients (``f16.study.lmi.study_plant``: the
 and the φ terms of Iyy and mass), at the nominal γ* · 1.2 of a Δ = 0 design, it times, in one
 run and on the same ``RobustHinfProblem``,
 
-* ``structured``: ``rob.problem.compile()`` (:class:`robustlmi.lpv.synthesis.HinfRobustLMI`,
-  the data assembled from the plant matrices, :mod:`robustlmi.lpv.assembly`);
-* ``generic``: ``rob.problem.compile_generic()``, the generic :meth:`robustlmi.RobustLMI.compile`
+* ``structured``: ``rob.problem.compile()`` (`robustlmi.lpv.synthesis.HinfRobustLMI`,
+  the data assembled from the plant matrices, `robustlmi.lpv.assembly`);
+* ``generic``: ``rob.problem.compile_generic()``, the generic `robustlmi.RobustLMI.compile`
   (every block evaluated by CVXPY at unit points),
 
 and checks that the two agree per block to 1e-12 relative in norm.  Building the problem

@@ -1,6 +1,6 @@
 """The ellipsoid's time per iteration in its two regimes, against older libraries, in one run.
 
-* ``held-out``: the worst case, :func:`robustlmi.testproblems.f16_sized` (seed 0, γ = 1.02 ×
+* ``held-out``: the worst case, `robustlmi.testproblems.f16_sized` (seed 0, γ = 1.02 ×
   the nominal minimum; n = 110, 21 blocks of 17-20 rows), started at x = 0 with radius 30 so
   that every iteration is an update.  Timed: this tree's ``rl.ellipsoid``, the library at
   ``--base`` (default 1c30c9c, before this round), the library at fd855a7 (turn 2), and the

@@ -2,7 +2,7 @@
 
 Every flag and the output folder are checked before any work: a bad one ends the
 command with one line on stderr and exit status 2, no traceback.  A toolkit error
-during a run (a :class:`robustlmi.RobustLMIError`, a failed trim, a file-system
+during a run (a `robustlmi.RobustLMIError`, a failed trim, a file-system
 error) ends it with one line and status 1; Ctrl-C with status 130, keeping the
 stages already finished (``--resume`` reuses them).
 
@@ -134,7 +134,7 @@ def coefficient_names(text: str) -> tuple[str, ...]:
 
 
 def out_dir(text: str) -> Path:
-    """``--out``: a non-empty path (checked further by :func:`check_output_folder`)."""
+    """``--out``: a non-empty path (checked further by `check_output_folder`)."""
     if not text.strip() or "\0" in text:
         raise argparse.ArgumentTypeError(f"expected a folder path, got {text!r}")
     return Path(text).expanduser()
@@ -171,7 +171,7 @@ def _common(sub: argparse.ArgumentParser, default_out: str) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The command-line parser (its errors raise :class:`CommandError`)."""
+    """The command-line parser (its errors raise `CommandError`)."""
     parser = _Parser(
         prog="f16-robust",
         description="Probabilistic robust LPV control of the F-16: the paper's section IV "
@@ -200,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
 # --------------------------------------------------------------- the output folder
 def check_output_folder(out: Path, command: str | None = None) -> Path:
     """Create ``out`` if needed and check that the run can write everything it writes, and
-    (given ``command``) that no other command wrote it (:func:`f16.driver.folder_owner`).
+    (given ``command``) that no other command wrote it (`f16.driver.folder_owner`).
 
     Raises
     ------

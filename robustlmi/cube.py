@@ -1,6 +1,6 @@
 """Ben-Tal & Nemirovski's matrix-cube relaxation of a robust LMI over a box.
 
-A block of a compiled robust LMI (:mod:`robustlmi.affine`) is
+A block of a compiled robust LMI (`robustlmi.affine`) is
 
     F(x, φ) = F_0(x) + Σ_k φ_k F_k(x),      φ_k ∈ [lo_k, hi_k]  (k = 1 … q),
 
@@ -18,7 +18,7 @@ polynomial: 1 + 2q blocks per block (fewer where F̃_k ≡ 0) against 2^q vertic
 
 Tightness: if the relaxation is infeasible at x on the box, the robust LMI is infeasible at
 x on the box scaled about its centre by ϑ(μ), μ = max_k rank F̃_k(x) over the blocks with two
-or more terms (a block with one term is relaxed exactly).  ϑ (:func:`theta`) is
+or more terms (a block with one term is relaxed exactly).  ϑ (`theta`) is
 
     1/ϑ(μ) = min { E|Σ_i α_i ξ_i²| : α ∈ R^μ, ‖α‖₁ = 1 },   ξ ~ N(0, I_μ),
 
@@ -101,10 +101,10 @@ def intervals(aff: AffineLMI) -> tuple[np.ndarray, np.ndarray, str]:
     -------
     centre, half : ndarray, shape (n_phi − 1,)
         The box of (Δ, derived) scalars: base entries on their distributions' support,
-        derived entries within their :class:`robustlmi.Derived` bounds.
+        derived entries within their `robustlmi.Derived` bounds.
     coverage : str
         ``"exact"`` without derived parameters, ``"over-bound"`` with them (treated as
-        independent within their bounds, as :meth:`robustlmi.RobustLMI.solve_vertices` does).
+        independent within their bounds, as `robustlmi.RobustLMI.solve_vertices` does).
 
     Raises
     ------
@@ -170,7 +170,7 @@ def generic_rank(aff: AffineLMI, terms: list[list], rng=0) -> int:
 
 
 def check_cube_size(aff: AffineLMI, terms: list[list]) -> int:
-    """Refuse a relaxation that would not fit (:mod:`robustlmi.limits`); return its blocks."""
+    """Refuse a relaxation that would not fit (`robustlmi.limits`); return its blocks."""
     blocks, nnz = 0, 0
     for block_terms, m in zip(terms, aff.sizes, strict=True):
         k = len(block_terms) - 1

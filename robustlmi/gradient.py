@@ -25,19 +25,19 @@ and x(k+1) = x(k) otherwise.  The run stops
   λ̄[F(·, Δ(k))] with a value ≥ 0, so no x satisfies F(x, Δ(k)) ≺ 0), at ``max_iter``, or on a
   numerical breakdown ("numerical_error").
 
-With ``margin=τ`` the method runs on F(x, Δ) + τI ≺ 0 (:meth:`robustlmi.AffineLMI.with_margin`),
+With ``margin=τ`` the method runs on F(x, Δ) + τI ≺ 0 (`robustlmi.AffineLMI.with_margin`),
 so that its answer satisfies Prob{Δ : F(x, Δ) ≺ −τI} > ε; τ = 0 is the default.
 
 Each iteration costs the ellipsoid's λ̄ evaluation and one O(n) step (no n × n matrix), through
-the same compiled kernel (:func:`robustlmi.kernels.run_gradient_batch`).
+the same compiled kernel (`robustlmi.kernels.run_gradient_batch`).
 
 The inner radius r is what makes the method converge: with a valid r (a ball of radius r
 inside {x : F(x, Δ) ≺ −τI for every Δ}) it stops after at most R²/r² updates.
-:func:`inner_radius` estimates a valid r from the problem: at a point x_c with slack
+`inner_radius` estimates a valid r from the problem: at a point x_c with slack
 s = −max_Δ λ̄[F(x_c, Δ)] (e.g. an SDP solution that imposed a larger margin, or a max-margin
 solve), every x with ‖x − x_c‖ ≤ (s − τ)/L is robustly feasible, where L bounds the
 Lipschitz constant of λ̄[F(·, Δ)] in x over the box (Weyl: |λ̄(A + E) − λ̄(A)| ≤ ‖E‖₂ ≤
-‖E‖_F).  The method's public name is :func:`stochastic_subgradient`; :func:`gradient` is the
+‖E‖_F).  The method's public name is `stochastic_subgradient`; `gradient` is the
 same function under its former name.
 """
 
@@ -69,7 +69,7 @@ from .uncertainty import deterministic_rows
 
 @dataclass
 class GradientResult:
-    """Outcome of :func:`stochastic_subgradient`.
+    """Outcome of `stochastic_subgradient`.
 
     Attributes
     ----------
@@ -79,7 +79,7 @@ class GradientResult:
         ``"feasible"``, ``"no_solution"``, ``"max_iter"``, ``"numerical_error"`` or
         ``"stopped"``.
     success : bool
-        :func:`robustlmi.status.is_success` of ``status``.
+        `robustlmi.status.is_success` of ``status``.
     message : str
         Account of the stop.
     iterations, updates : int
@@ -265,12 +265,12 @@ def _stop_message(aff, code, state, eps, delta, l_bar, max_iter, radius, inner_r
 
 
 gradient = stochastic_subgradient
-"""The former name of :func:`stochastic_subgradient` (the same function)."""
+"""The former name of `stochastic_subgradient` (the same function)."""
 
 
 @dataclass(frozen=True)
 class InnerRadius:
-    """A ball B(centre, radius) inside the robust solution set (see :func:`inner_radius`).
+    """A ball B(centre, radius) inside the robust solution set (see `inner_radius`).
 
     Attributes
     ----------
@@ -290,7 +290,7 @@ class InnerRadius:
     margin: float
 
     def iteration_bound(self, R: float) -> float:
-        """(R/r)²: the most updates :func:`stochastic_subgradient` makes from within R."""
+        """(R/r)²: the most updates `stochastic_subgradient` makes from within R."""
         return math.inf if self.radius <= 0 else (positive_float("R", R) / self.radius) ** 2
 
 
@@ -336,7 +336,7 @@ def worst_over_box(problem, x) -> float:
 
 def inner_radius(problem, centre, *, margin: float = 0.0, slack: float | None = None
                  ) -> InnerRadius:
-    """Estimate a valid inner radius r for :func:`stochastic_subgradient` from a point.
+    """Estimate a valid inner radius r for `stochastic_subgradient` from a point.
 
     Parameters
     ----------
@@ -349,12 +349,12 @@ def inner_radius(problem, centre, *, margin: float = 0.0, slack: float | None = 
     slack : float, optional
         s = −max λ̄[F(centre, Δ)] over the box, if known (e.g. the margin the SDP imposed,
         which the matrix cube certifies on the whole box); computed over the box's vertices
-        by :func:`worst_over_box` otherwise (2^p of them).
+        by `worst_over_box` otherwise (2^p of them).
 
     Returns
     -------
     InnerRadius
-        r = (s − τ)/L with L from :func:`lipschitz_bound`; r = 0 when s ≤ τ.
+        r = (s − τ)/L with L from `lipschitz_bound`; r = 0 when s ≤ τ.
     """
     aff = as_affine(problem)
     x = aff.pack(centre) if isinstance(centre, Mapping) else aff.check_x(centre, "centre")

@@ -1,6 +1,6 @@
 """Robust LMIs stated symbolically in CVXPY, and their deterministic SDP baselines.
 
-A :class:`RobustLMI` is a list of CVXPY PSD constraints (``expr << 0``,
+A `RobustLMI` is a list of CVXPY PSD constraints (``expr << 0``,
 ``expr >> 0``, ``A << B``) that are affine in the decision variables and affine
 in uncertain ``cvxpy.Parameter``s carrying distributions.  Each block is
 normalised to "F ≺ 0".  A parameter that appears in the blocks without a
@@ -78,7 +78,7 @@ class SDPResult:
         CVXPY's status word (``optimal``, ``optimal_inaccurate``, ``infeasible``,
         ``unbounded``, ...) or ``"solver_error"``.
     success : bool
-        :func:`robustlmi.status.is_success` of ``status``: True for ``optimal`` and
+        `robustlmi.status.is_success` of ``status``: True for ``optimal`` and
         ``optimal_inaccurate``.
     message : str
         What happened, and what to try where the solver failed.
@@ -87,7 +87,7 @@ class SDPResult:
     variables : dict
         ``{Variable: ndarray}`` at the solution (empty when not solved).
     x : ndarray or None
-        The packed decision vector (see :meth:`AffineLMI.pack`).
+        The packed decision vector (see `AffineLMI.pack`).
     n_scenarios : int
         Number of Δ values imposed.
     n_blocks : int
@@ -101,11 +101,11 @@ class SDPResult:
         Seed of the scenario sample.
     coverage : str or None
         For the vertex, grid and matrix-cube methods, what the imposed points or box cover
-        (:data:`robustlmi.status.COVERAGE`): ``"exact"`` (no derived parameters),
+        (`robustlmi.status.COVERAGE`): ``"exact"`` (no derived parameters),
         ``"over-bound"`` (derived parameters treated as independent within their bounds),
         ``"sampled only"`` (derived parameters without bounds: not a certificate).
     tightness : float or None
-        For ``"matrix_cube"``: Ben-Tal & Nemirovski's ϑ(μ) (:func:`robustlmi.cube.theta`):
+        For ``"matrix_cube"``: Ben-Tal & Nemirovski's ϑ(μ) (`robustlmi.cube.theta`):
         a point the relaxation rejects fails the robust LMI on the box scaled by ϑ about its
         centre. 1 means exact.
     rank : int or None
@@ -120,7 +120,7 @@ class SDPResult:
     risk_bound : float or None
         For a scenario program with an objective: Garatti & Campi's (2022) a-posteriori bound
         ε(support) on the violation probability of the solution, at confidence 1 − ``beta``
-        (:func:`robustlmi.scenario.risk_bound`).
+        (`robustlmi.scenario.risk_bound`).
     beta : float or None
         The confidence parameter of ``risk_bound``.
     """
@@ -277,7 +277,7 @@ class RobustLMI(PackedVariables):
 
     # ---------------------------------------------------------------- compile
     def compile(self) -> AffineLMI:
-        """Compile to NumPy affine data (see :mod:`robustlmi.affine`).
+        """Compile to NumPy affine data (see `robustlmi.affine`).
 
         The coefficients are read off CVXPY's own evaluation of each block at
         unit values of x and of the parameters (every block is affine in each,
@@ -375,7 +375,7 @@ class RobustLMI(PackedVariables):
 
     # ---------------------------------------------------------- deterministic
     def solve_nominal(self, objective=None, **options) -> SDPResult:
-        """Solve at the nominal Δ with Clarabel (options: see :meth:`solve_at`)."""
+        """Solve at the nominal Δ with Clarabel (options: see `solve_at`)."""
         deltas = self.uncertainty.nominal().reshape(1, -1)
         return self.solve_at(deltas, objective, method="nominal", **options)
 
@@ -397,7 +397,7 @@ class RobustLMI(PackedVariables):
         """Impose every block on a grid of ``k`` points per uncertain entry (k^p points).
 
         Bounded derived parameters get k points between their bounds too; see
-        :meth:`solve_vertices` and ``result.coverage``.
+        `solve_vertices` and ``result.coverage``.
         """
         k, p = positive_int("k", k), self.uncertainty.p
         self.check_sdp_size(f"solve_grid(k={k}): {k}^{p} points", power(k, p))
@@ -411,18 +411,18 @@ class RobustLMI(PackedVariables):
                           solver_options: Mapping | None = None) -> SDPResult:
         """Ben-Tal & Nemirovski's matrix-cube relaxation over the uncertainty box.
 
-        Per block, with the box rescaled to centre ± half-width (:mod:`robustlmi.cube`):
+        Per block, with the box rescaled to centre ± half-width (`robustlmi.cube`):
         ``X_k ⪰ ±F̃_k(x)`` for every uncertain scalar k that enters the block, and
         ``F̃_0(x) + Σ_k X_k ≼ −margin·I``.  Polynomial size (1 + 2q blocks per block with q
         terms) and an inner approximation: every accepted x satisfies the robust LMI at every
         Δ of the box (for the distributions' supports).  Derived parameters are treated as
-        independent within their bounds, as :meth:`solve_vertices` does; ``result.coverage``
+        independent within their bounds, as `solve_vertices` does; ``result.coverage``
         says so.
 
         Parameters
         ----------
         objective, margin, radius, solver_options
-            As in :meth:`solve_at`.
+            As in `solve_at`.
 
         Returns
         -------
@@ -437,7 +437,7 @@ class RobustLMI(PackedVariables):
         InputError
             For a bad argument, or a derived parameter without bounds.
         TooLargeError
-            If the relaxation would exceed :mod:`robustlmi.limits`.
+            If the relaxation would exceed `robustlmi.limits`.
         """
         t0 = time.perf_counter()
         margin = nonnegative_float("margin", margin)
@@ -474,15 +474,15 @@ class RobustLMI(PackedVariables):
                        prune: bool = True, **options) -> SDPResult:
         """Impose every block at ``n_samples`` random Δ (the scenario program).
 
-        See :func:`robustlmi.scenario_sample_size` for the N that gives a Campi-Garatti
-        guarantee, and :mod:`robustlmi.scenario` for the strategies and the risk bound.
+        See `robustlmi.scenario_sample_size` for the N that gives a Campi-Garatti
+        guarantee, and `robustlmi.scenario` for the strategies and the risk bound.
 
         Parameters
         ----------
         n_samples : int
             N, the number of samples of Δ.
         objective : cvxpy objective or None
-            As in :meth:`solve_at`; needed for ``support`` and ``risk_bound``.
+            As in `solve_at`; needed for ``support`` and ``risk_bound``.
         rng : numpy.random.Generator, int or None
             Source of the samples (both strategies draw the same N samples).
         strategy : {"auto", "full", "generation"}
@@ -490,10 +490,10 @@ class RobustLMI(PackedVariables):
             (start with the first ``initial`` samples, add the ``add`` most violated of the
             N per round, re-solve, until all N hold): the same optimal value, proven by the
             final check over all N.  ``"auto"``: ``"full"`` while N × blocks ≤
-            :data:`robustlmi.scenario.AUTO_FULL_BLOCKS`, else ``"generation"``.
+            `robustlmi.scenario.AUTO_FULL_BLOCKS`, else ``"generation"``.
         beta : float, optional
             Confidence parameter of ``risk_bound`` (default
-            :data:`robustlmi.scenario.DEFAULT_BETA` = 1e-6).
+            `robustlmi.scenario.DEFAULT_BETA` = 1e-6).
         initial, add, max_rounds : int
             Constraint generation's first working set, samples added per round, and cap on
             the rounds (None: until all N hold).
@@ -503,14 +503,14 @@ class RobustLMI(PackedVariables):
             value (default True: without it, ``"full"``'s working set is all N and its risk
             bound 1).
         **options
-            ``margin``, ``radius``, ``solver_options`` of :meth:`solve_at`.
+            ``margin``, ``radius``, ``solver_options`` of `solve_at`.
 
         Returns
         -------
         SDPResult
             ``strategy``, ``rounds``; with an objective and a solution, ``support`` (the size
             of the final support sub-sample) and ``risk_bound`` = ε(support) at confidence
-            1 − ``beta`` (Garatti & Campi 2022, :func:`robustlmi.scenario.risk_bound`).
+            1 − ``beta`` (Garatti & Campi 2022, `robustlmi.scenario.risk_bound`).
 
         Raises
         ------
@@ -563,7 +563,7 @@ class RobustLMI(PackedVariables):
         """Refuse an SDP imposing every block at ``n_points`` Δ that would not fit.
 
         The memory and time are predicted from the compiled blocks' nonzero
-        coefficients with the cost models of :mod:`robustlmi.limits`.
+        coefficients with the cost models of `robustlmi.limits`.
 
         Raises
         ------
@@ -605,7 +605,7 @@ class RobustLMI(PackedVariables):
             Feasibility radius: ``‖x‖₂ ≤ radius``.
         solver_options : mapping, optional
             Clarabel settings (e.g. ``tol_gap_rel``, ``tol_feas``, ``max_iter``;
-            the names in :data:`CLARABEL_SETTINGS`).
+            the names in `CLARABEL_SETTINGS`).
         phis : ndarray, shape (S, n_phi), optional
             The rows φ = (1, Δ, derived values) to impose directly (the vertex and grid
             methods pass them with derived parameters treated as independent).
@@ -615,7 +615,7 @@ class RobustLMI(PackedVariables):
         InputError
             For a bad argument.
         TooLargeError
-            If the SDP would exceed :mod:`robustlmi.limits`.
+            If the SDP would exceed `robustlmi.limits`.
         """
         t0 = time.perf_counter()
         if phis is None:
@@ -762,7 +762,7 @@ def _solver_options(options) -> dict:
 
 
 def as_affine(problem) -> AffineLMI:
-    """Return the :class:`AffineLMI` of a RobustLMI (compiling it) or the AffineLMI itself."""
+    """Return the `AffineLMI` of a RobustLMI (compiling it) or the AffineLMI itself."""
     if isinstance(problem, AffineLMI):
         return problem
     if isinstance(problem, RobustLMI):

@@ -2,8 +2,8 @@
 
 On a terminal a bar redraws itself in place (tqdm's ``\\r`` updates, at most ten a second).
 Where stderr is not a terminal (a log file, a pipe, a CI job) those redraws pile up as
-hundreds of ``\\r``-separated copies of the bar; there :func:`bar` writes one plain line at
-most every :data:`LOG_INTERVAL` seconds (and the final state), each ending in a newline. In a
+hundreds of ``\\r``-separated copies of the bar; there `bar` writes one plain line at
+most every `LOG_INTERVAL` seconds (and the final state), each ending in a newline. In a
 Jupyter notebook (stderr is ipykernel's stream) tqdm's widget is kept.
 """
 
@@ -37,7 +37,7 @@ class _Lines:
 
 @functools.cache
 def _sparse(base: type) -> type:
-    """``base`` (a tqdm class) redrawing at most once every :data:`LOG_INTERVAL` seconds,
+    """``base`` (a tqdm class) redrawing at most once every `LOG_INTERVAL` seconds,
     whoever asks (tqdm's own updates or an explicit ``refresh()``); ``close()`` still writes
     the final state."""
 
@@ -65,7 +65,7 @@ def is_terminal(stream: Any = None) -> bool:
 
 
 def bar(total: float | None, desc: str, unit: str, **options: Any):
-    """A tqdm bar on stderr: live on a terminal, a line every :data:`LOG_INTERVAL` s elsewhere.
+    """A tqdm bar on stderr: live on a terminal, a line every `LOG_INTERVAL` s elsewhere.
 
     Parameters
     ----------

@@ -1,8 +1,8 @@
 """The scenario program at full size: constraint generation and the a-posteriori risk.
 
-:meth:`robustlmi.RobustLMI.solve_scenario` imposes every block at N sampled Δ.  With many
+`robustlmi.RobustLMI.solve_scenario` imposes every block at N sampled Δ.  With many
 samples the SDP is large, and most samples never bind.  Constraint generation
-(:func:`generate`) solves on a working set W of samples, checks the solution on all N,
+(`generate`) solves on a working set W of samples, checks the solution on all N,
 adds the most violated samples and repeats until every sample holds.  The final x is
 optimal on W ⊆ N and feasible on N (to the solver's tolerance), so it is optimal for the
 full program: the same optimal value, proven by that final check.  Where the optimum is
@@ -10,7 +10,7 @@ not unique, its x may differ from the full program's.
 
 The final working set is a *support sub-sample*: the solution computed from it alone
 satisfies every one of the N constraints.  Its size k (the "complexity") gives an
-a-posteriori bound on the violation probability of that solution (:func:`risk_bound`):
+a-posteriori bound on the violation probability of that solution (`risk_bound`):
 Garatti & Campi, "Risk and complexity in scenario optimization", Math. Programming 191,
 243–279 (2022), Theorem 1, which needs no non-degeneracy assumption (the wait-and-judge
 bound of Campi & Garatti 2018 does):
@@ -30,7 +30,7 @@ assumption.  A feasibility problem (no objective) has no well-defined decision, 
 support or risk bound is reported.
 
 Names: ``risk_bound`` returns a *violation* probability (as
-:func:`robustlmi.scenario_sample_size` takes one); a probability of *feasibility* ε_f, as
+`robustlmi.scenario_sample_size` takes one); a probability of *feasibility* ε_f, as
 the F-16 study states its levels, corresponds to the violation level 1 − ε_f.
 """
 
@@ -46,7 +46,7 @@ from ._checks import integer, open_unit_interval, positive_int
 from .errors import InputError
 
 DEFAULT_BETA: float = 1e-6
-"""Confidence parameter β of :func:`risk_bound` when none is given (confidence 1 − 10⁻⁶)."""
+"""Confidence parameter β of `risk_bound` when none is given (confidence 1 − 10⁻⁶)."""
 
 AUTO_FULL_BLOCKS: int = 2_000
 """``strategy="auto"`` imposes every sample at once while N × (blocks per Δ) is at most this,
@@ -105,7 +105,7 @@ def _log_binom(n, k):
 
 
 def choose_strategy(strategy: str, n_samples: int, blocks_per_delta: int) -> str:
-    """``"full"`` or ``"generation"`` for ``strategy`` (``"auto"``: :data:`AUTO_FULL_BLOCKS`)."""
+    """``"full"`` or ``"generation"`` for ``strategy`` (``"auto"``: `AUTO_FULL_BLOCKS`)."""
     if strategy not in ("auto", "full", "generation"):
         raise InputError(f"strategy must be 'auto', 'full' or 'generation'; got {strategy!r}")
     if strategy != "auto":

@@ -6,7 +6,7 @@ study's ``p_star`` (the first p where a randomized search took less wall time th
 SDP: a comparison of measured times) and any key containing ``version``. A string that holds
 a measured time (a ``not_run`` row's prediction "... and 9 min") is compared with its durations
 masked, and the source paths the report's notes name are read in the layout of issue 22
-(:data:`MOVED`: ``f16/simulate.py`` is ``f16/sim/simulate.py``). Numbers are compared with
+(`MOVED`: ``f16/simulate.py`` is ``f16/sim/simulate.py``). Numbers are compared with
 ``==`` (bit for bit), never with a tolerance.
 
 Usage::

@@ -1,12 +1,12 @@
 """The aircraft: the nonlinear longitudinal F-16 and its uncertain LPV model.
 
-Atmosphere (:mod:`~f16.aircraft.atmosphere`), engine (:mod:`~f16.aircraft.engine`), aero
-data (:mod:`~f16.aircraft.aero`, the packaged tables in ``f16/aircraft/data``), equations of
-motion (:mod:`~f16.aircraft.dynamics`), the compiled plant for the campaigns
-(:mod:`~f16.aircraft.plant_kernel`), trim (:mod:`~f16.aircraft.trim`), linearisation
-(:mod:`~f16.aircraft.linearize`), the uncertain quantities (:mod:`~f16.aircraft.uncertainty`),
-the gridded LPV model (:mod:`~f16.aircraft.lpv_model`) and the sensitivity tables
-(:mod:`~f16.aircraft.sensitivity`). Imports nothing of ``f16`` outside this room.
+Atmosphere (`atmosphere`), engine (`engine`), aero
+data (`aero`, the packaged tables in ``f16/aircraft/data``), equations of
+motion (`dynamics`), the compiled plant for the campaigns
+(`plant_kernel`), trim (`trim`), linearisation
+(`linearize`), the uncertain quantities (`uncertainty`),
+the gridded LPV model (`lpv_model`) and the sensitivity tables
+(`sensitivity`). Imports nothing of ``f16`` outside this room.
 """
 
 from .aero import COEFFICIENTS, MODELS, coefficients

@@ -1,9 +1,9 @@
 """Control: the weights, the weighted model-following interconnection, the pilot command.
 
-:mod:`~f16.control.interconnection` builds the weighted generalized plant of the paper's
-Figure 3 from the aircraft's LPV model; :mod:`~f16.control.command` is the flight-path
-doublet and its ideal response; :mod:`~f16.control.parametric` the weighted plant at any
-(V, α) of the envelope (:func:`parametric_model`); :mod:`~f16.control.settings` holds the
+`interconnection` builds the weighted generalized plant of the paper's
+Figure 3 from the aircraft's LPV model; `command` is the flight-path
+doublet and its ideal response; `parametric` the weighted plant at any
+(V, α) of the envelope (`parametric_model`); `settings` holds the
 margins and solver tolerances of the synthesis SDPs that both pipelines share. Imports only
 ``f16.aircraft`` (and ``robustlmi``).
 """

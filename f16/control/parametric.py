@@ -1,14 +1,14 @@
-"""The weighted F-16 plant as a function of (V, α): :func:`parametric_model`.
+"""The weighted F-16 plant as a function of (V, α): `parametric_model`.
 
-Beside the gridded :func:`~f16.control.interconnection.weighted_lpv_plant`, the same
+Beside the gridded `weighted_lpv_plant`, the same
 weighted generalized plant at *any* (V, α) of the envelope: trimmed
-(:func:`f16.aircraft.lpv_model.design_trim`: level flight up to the dry throttle, else the
+(`f16.aircraft.lpv_model.design_trim`: level flight up to the dry throttle, else the
 descent that holds it), linearised, its uncertain coefficients' Jacobians taken at the
 nominal trim, and weighted — exactly what the grid holds at its points. Each point is
 computed once (cached); the object pickles (the cache is not sent), so designs holding it
 travel to the workers of ``executor=``.
 
-The envelope is sheared (the band of :data:`f16.DESIGN_POINTS`: higher α at lower V), so
+The envelope is sheared (the band of `f16.DESIGN_POINTS`: higher α at lower V), so
 the scheduling set is the convex hull of the design points inside their box.
 """
 
@@ -35,8 +35,8 @@ class WeightedPlantAt:
     Parameters
     ----------
     xcg, model, uncertain, bounds :
-        As :func:`f16.lpv_model` (affine coefficients only: ``mass`` and ``Iyy`` enter A
-        non-affinely and are refused by :func:`weighted_lpv_plant`).
+        As `f16.lpv_model` (affine coefficients only: ``mass`` and ``Iyy`` enter A
+        non-affinely and are refused by `weighted_lpv_plant`).
     weights : Weights, optional
         The interconnection weights.
     """
@@ -71,7 +71,7 @@ def parametric_model(
     bounds: Mapping[str, float] | None = None,
     weights: Weights | None = None,
 ) -> ParametricPlant:
-    """The weighted F-16 plant as a :class:`robustlmi.lpv.ParametricPlant` of (V, α).
+    """The weighted F-16 plant as a `robustlmi.lpv.ParametricPlant` of (V, α).
 
     Parameters
     ----------
@@ -79,9 +79,9 @@ def parametric_model(
         Points (V ft/s, α deg) whose convex hull is the scheduling set (default the 10
         design points: the sheared band of the study).
     xcg, model, uncertain, bounds :
-        As :func:`f16.lpv_model`.
+        As `f16.lpv_model`.
     weights : Weights, optional
-        Interconnection weights (default :class:`Weights`).
+        Interconnection weights (default `Weights`).
 
     Returns
     -------

@@ -1,6 +1,6 @@
 """Solver settings of the H∞ synthesis SDPs that both pipelines share.
 
-The paper's pipeline (:mod:`f16.paper`) and the many-coefficient study (:mod:`f16.study`)
+The paper's pipeline (`f16.paper`) and the many-coefficient study (`f16.study`)
 solve the nominal and vertex SDPs with these margins and Clarabel tolerances; they live
 here, below both, so that neither pipeline imports the other.
 """

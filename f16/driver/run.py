@@ -1,12 +1,12 @@
 """The run driver both pipelines share (``reproduce`` and ``study``); it knows neither.
 
-* :class:`Context` — what every stage needs (settings, stage store, output folder, what to
+* `Context` — what every stage needs (settings, stage store, output folder, what to
   print, the executor) and the run's record (seconds, reused stages, warnings per stage);
-* :func:`run_command` — opens the executor, runs the pipeline's stages with a resumable
-  :class:`~f16.driver.store.StageStore`, writes ``report.json`` (strict JSON) and ``report.md``;
-* :func:`to_json` — strict JSON values (NumPy to Python, null for every non-finite float);
-* :func:`save_figure` — a Matplotlib figure written atomically as PNG;
-* :func:`recording_warnings` — a computation and the warnings it raised, counted.
+* `run_command` — opens the executor, runs the pipeline's stages with a resumable
+  `StageStore`, writes ``report.json`` (strict JSON) and ``report.md``;
+* `to_json` — strict JSON values (NumPy to Python, null for every non-finite float);
+* `save_figure` — a Matplotlib figure written atomically as PNG;
+* `recording_warnings` — a computation and the warnings it raised, counted.
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ class Context:
     executor: Any = None
 
     def cached(self, name: str, compute: Callable[[], dict]) -> dict:
-        """Stage ``name``: loaded from the store, or computed (see :meth:`run`) and saved."""
+        """Stage ``name``: loaded from the store, or computed (see `run`) and saved."""
         self.stored.append(name)
         data = self.store.load(name)
         if data is not None:
@@ -123,10 +123,10 @@ def recording_warnings(compute: Callable[[], Any]) -> tuple[Any, list[dict]]:
 def run_command(config, stages, render, stage_format: int, *, command: str, out,
                 resume: bool, progress: bool, verbose: bool, workers, scheduler) -> dict:
     """The driver shared by ``reproduce`` and ``study``: open the executor, run ``stages(ctx)``
-    with a resumable :class:`StageStore` keyed by ``config`` and ``stage_format``, write
+    with a resumable `StageStore` keyed by ``config`` and ``stage_format``, write
     ``report.json`` (strict JSON) and ``render(report)`` as ``report.md``; return the report.
 
-    ``out`` is refused (:class:`~f16.driver.store.OutputFolderError`) if another command wrote
+    ``out`` is refused (`OutputFolderError`) if another command wrote
     it (its ``manifest.json``), and nothing is written there before the executor is open (a
     scheduler that does not answer leaves no empty ``stages/`` behind)."""
     spec = rl.parallel.executor_spec(workers, scheduler)

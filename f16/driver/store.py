@@ -72,7 +72,7 @@ def read_stage(path: Path) -> tuple[dict[str, Any], str]:
     Raises
     ------
     DamagedStageError
-        If the file is not a complete stage file of :data:`STORE_FORMAT`.
+        If the file is not a complete stage file of `STORE_FORMAT`.
     """
     if not path.is_file():  # a FIFO would block the open, a folder cannot be read
         raise DamagedStageError("not a regular file")

@@ -1,10 +1,10 @@
 """The paper's pipeline, ``f16-robust reproduce``: section IV end to end.
 
-:mod:`~f16.paper.pipeline` (:func:`~f16.paper.pipeline.reproduce`: the stages in order, the
-report), :mod:`~f16.paper.config` (:class:`~f16.paper.config.ReproduceConfig`, the paper's
-numbers), :mod:`~f16.paper.stages` (the stages), :mod:`~f16.paper.p20` (why P(20) is low),
-:mod:`~f16.paper.rate_bounded` (the optional rate-bounded stage), :mod:`~f16.paper.report`
-(``report.md``) and :mod:`~f16.paper.plots` (Figure 1). Imports ``f16.sim`` and below and the
+`pipeline` (`reproduce`: the stages in order, the
+report), `config` (`ReproduceConfig`, the paper's
+numbers), `stages` (the stages), `p20` (why P(20) is low),
+`rate_bounded` (the optional rate-bounded stage), `report`
+(``report.md``) and `plots` (Figure 1). Imports ``f16.sim`` and below and the
 run driver ``f16.driver``; never ``f16.study``.
 """
 

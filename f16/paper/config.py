@@ -1,4 +1,4 @@
-"""Settings of the paper's pipeline: :class:`ReproduceConfig`, the paper's numbers, the
+"""Settings of the paper's pipeline: `ReproduceConfig`, the paper's numbers, the
 store's stage format and the quick run's P(20) settings."""
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ class ReproduceConfig:
     rate_bounded : bool
         Also run the optional stage ``rate_bounded`` (constant vs rate-bounded Lyapunov
         functions). It selects a stage, not a setting of the others: it is left out of the
-        stages' store key (:meth:`stage_key`), so the other stages are reused either way.
+        stages' store key (`stage_key`), so the other stages are reused either way.
     """
 
     gamma_factor: float = 60.0 / 48.47

@@ -1,8 +1,8 @@
 """The paper's section IV end to end: ``f16-robust reproduce``.
 
-:func:`reproduce` runs the stages below in this order. A stored stage is written atomically to
+`reproduce` runs the stages below in this order. A stored stage is written atomically to
 ``<out>/stages/<name>.npz``; with ``resume=True`` it is reused when it was made with the same
-:class:`ReproduceConfig` and :data:`STAGE_FORMAT`, and the stage lines and the report say so.
+`ReproduceConfig` and `STAGE_FORMAT`, and the stage lines and the report say so.
 
 1. ``model`` (not stored: recomputed on every run) — trim the 10 grid points, linearise, build
    the weighted model-following plant (order 10, only A uncertain, through Cmq).
@@ -21,17 +21,17 @@
 7. ``closed_loop`` — controllers (16)-(18) of every design, the probability of (20) and the
    frozen-Δ closed-loop H∞ norms.
 8. ``p20`` — why P(20) of the ellipsoid's answer is low, and what raises it
-   (:func:`f16.paper.p20.p20_investigation`).
+   (`f16.paper.p20.p20_investigation`).
 9. ``simulation`` — nonlinear doublet campaign for every controller, in one batch; draws
    Figure 2.
 10. ``figures`` (not stored) — Figure 1 and the ellipsoid history.
 11. ``rate_bounded`` (only with ``rate_bounded=True``, ``--rate-bounded``) — the constant
     design against a parameter-dependent Lyapunov pair {1, V̂, α̂} with rate bounds from the
-    simulation stage's flights (:func:`f16.paper.rate_bounded.rate_bounded_stage`).
+    simulation stage's flights (`f16.paper.rate_bounded.rate_bounded_stage`).
 
 Then ``report.json`` (strict JSON: null where a number does not exist, never NaN) and
-``report.md`` (:func:`f16.paper.report.render_markdown`). Every stage builds what it needs from
-explicit arguments (γ included: :class:`RobustProblems` holds one problem per γ, never
+``report.md`` (`f16.paper.report.render_markdown`). Every stage builds what it needs from
+explicit arguments (γ included: `RobustProblems` holds one problem per γ, never
 changed). Warnings raised inside a stage are recorded, counted per stage and listed in the
 report, not printed. No figure goes through pyplot, so no backend is selected here.
 """

@@ -2,7 +2,7 @@
 
 Bode plots of the aircraft linearised at (180 ft/s, 30°) for 100 random Cmq factors
 Δ ~ U[−1, 1] (Cmq → (1 + Δ) Cmq), elevator to (V, q, γ); γ is drawn in degrees. Figure 2
-(the doublet responses) is :func:`f16.sim.plots.plot_doublet_responses`.
+(the doublet responses) is `f16.sim.plots.plot_doublet_responses`.
 
 With ``ax=None`` a new figure is made with pyplot (so that it shows in a notebook); to draw
 without pyplot (scripts, the reproduction), pass axes of a ``matplotlib.figure.Figure``.
@@ -120,7 +120,7 @@ def plot_frequency_responses(
         Row 0 magnitude [dB], row 1 phase [deg]; columns V [ft/s], q [rad/s], γ [deg] per
         degree of elevator. A new figure is made when omitted.
     n_samples, rng, point, xcg, model, omega
-        See :func:`frequency_response_samples` (ignored when ``data`` is given).
+        See `frequency_response_samples` (ignored when ``data`` is given).
     data : FrequencyResponseSamples, optional
         Precomputed responses.
 

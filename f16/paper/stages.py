@@ -1,9 +1,9 @@
-"""The stages of the paper's pipeline (:mod:`f16.paper.pipeline` runs them in order).
+"""The stages of the paper's pipeline (`f16.paper.pipeline` runs them in order).
 
-Every stage builds what it needs from explicit arguments (γ included: :class:`RobustProblems`
+Every stage builds what it needs from explicit arguments (γ included: `RobustProblems`
 holds one problem per γ, never changed) and returns a plain record; the rate-bounded stage
-(:mod:`f16.paper.rate_bounded`) reuses :func:`run_ellipsoid`, :func:`frozen_norms`,
-:func:`doublet_campaign` and :func:`doublet_summary`.
+(`f16.paper.rate_bounded`) reuses `run_ellipsoid`, `frozen_norms`,
+`doublet_campaign` and `doublet_summary`.
 """
 
 from __future__ import annotations
@@ -97,7 +97,7 @@ def _model_summary(model, gp) -> dict:
 
 def _engine_gains(throttles) -> list[dict]:
     """Linearised engine at the equilibrium power of each throttle (central differences of
-    :func:`f16.engine.power_rate`): throttle → power-rate gain [percent/s per unit throttle]
+    `f16.engine.power_rate`): throttle → power-rate gain [percent/s per unit throttle]
     and power-lag rate [1/s]."""
     h = 1e-6
     out = []
@@ -155,7 +155,7 @@ def run_ellipsoid(ctx: Context, problem: rl.AffineLMI, x0, gamma: float,
 
 def ellipsoid_record(res: rl.EllipsoidResult, gamma: float, bisection: list[dict]) -> dict:
     """A stored ellipsoid stage: the γ it ran at, the upward search, and the result's fields
-    (:class:`robustlmi.EllipsoidResult` is rebuilt from them with ``EllipsoidResult(**...)``)."""
+    (`robustlmi.EllipsoidResult` is rebuilt from them with ``EllipsoidResult(**...)``)."""
     return {"gamma": float(gamma), "bisection": bisection, "result": asdict(res)}
 
 
@@ -166,7 +166,7 @@ def ellipsoid_stage(ctx: Context, problems: RobustProblems, x0, gamma_design: fl
     -------
     dict
         ``gamma`` (the level of the returned run), ``bisection`` (the steps, empty when the
-        design γ succeeded) and ``result`` (the run's :class:`robustlmi.EllipsoidResult`
+        design γ succeeded) and ``result`` (the run's `robustlmi.EllipsoidResult`
         fields); the run at the design γ when the search found no level either.
     """
     found: dict[float, rl.EllipsoidResult] = {}
@@ -243,7 +243,7 @@ def closed_loop_stage(ctx: Context, gp, designs: dict[str, tuple]) -> dict:
 
     (20) is tested with the one Lyapunov matrix P built from (R, S); it is sufficient, not
     necessary, for ‖T_ed‖∞ < γ.  The H∞ norm of each closed loop on a grid of frozen Δ
-    (computed independently by :func:`robustlmi.lpv.hinf_norm`) shows what the
+    (computed independently by `robustlmi.lpv.hinf_norm`) shows what the
     controllers actually achieve.  The bar counts, per controller, its synthesis with the
     probability of (20) and one step per frozen Δ (the closed loops at every grid point).
     """
@@ -349,7 +349,7 @@ def doublet_campaign(cfg: ReproduceConfig) -> tuple[np.ndarray, Any]:
 
 
 def doublet_summary(res) -> dict:
-    """One controller's doublet metrics (:func:`f16.metrics.summarize`), hull exits, pole."""
+    """One controller's doublet metrics (`f16.metrics.summarize`), hull exits, pole."""
     return asdict(summarize(doublet_metrics(res))) | {
         "n_clipped": int(np.any(res.clipped, axis=0).sum()),
         "controller_pole_max": res.controller_pole_max,

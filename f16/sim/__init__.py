@@ -1,10 +1,10 @@
 """Simulation: the gain-scheduled nonlinear closed loop and its doublet metrics.
 
-:mod:`~f16.sim.closedloop` (the compiled closed-loop right-hand side),
-:mod:`~f16.sim.imex` (the IMEX Runge-Kutta integrator), :mod:`~f16.sim.simulate`
-(:func:`~f16.sim.simulate.simulate` and ``simulate_controllers``: batched doublet campaigns),
-:mod:`~f16.sim.metrics` (per-sample metrics and their summaries, the scheduling rates flown)
-and :mod:`~f16.sim.plots` (the doublet responses, the paper's Figure 2). Imports
+`closedloop` (the compiled closed-loop right-hand side),
+`imex` (the IMEX Runge-Kutta integrator), `simulate`
+(`simulate` and ``simulate_controllers``: batched doublet campaigns),
+`metrics` (per-sample metrics and their summaries, the scheduling rates flown)
+and `plots` (the doublet responses, the paper's Figure 2). Imports
 ``f16.control`` and ``f16.aircraft``.
 """
 

@@ -50,7 +50,7 @@ METRIC_NAMES: tuple[str, ...] = (
     "overshoot", "settling_time", "rms_error", "max_error", "elevator_peak", "throttle_peak",
     "elevator_saturation",
 )
-"""Per-sample metrics of :class:`DoubletMetrics`, in the order of the summaries."""
+"""Per-sample metrics of `DoubletMetrics`, in the order of the summaries."""
 
 
 @dataclass(frozen=True)
@@ -138,12 +138,12 @@ class StepSettling:
 
 @dataclass(frozen=True)
 class MetricSummary:
-    """Summary of :class:`DoubletMetrics` over the samples that did not depart.
+    """Summary of `DoubletMetrics` over the samples that did not depart.
 
     Attributes
     ----------
     median, p95 : dict
-        Median and 95th percentile of each metric in :data:`METRIC_NAMES` over the samples
+        Median and 95th percentile of each metric in `METRIC_NAMES` over the samples
         with a finite value (settling time: over the samples where every step settled);
         None where there is none.
     n_samples, n_departed, n_unsettled : int
@@ -225,7 +225,7 @@ def _step_measures(t, g, switch, levels, duration, band):
 
 
 def doublet_metrics(result, *, band: float = 0.05) -> DoubletMetrics:
-    """Per-sample metrics of a :class:`f16.simulate.SimulationResult` (see the module notes).
+    """Per-sample metrics of a `f16.simulate.SimulationResult` (see the module notes).
 
     Parameters
     ----------
@@ -280,7 +280,7 @@ def doublet_metrics(result, *, band: float = 0.05) -> DoubletMetrics:
 
 
 def summarize(metrics: DoubletMetrics) -> MetricSummary:
-    """Median, 95th percentile and counts of :func:`doublet_metrics` output.
+    """Median, 95th percentile and counts of `doublet_metrics` output.
 
     Parameters
     ----------
@@ -325,7 +325,7 @@ def _median_p95(v: np.ndarray) -> tuple[float | None, float | None]:
 def scheduling_history(result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """ρ = (V, α deg) and its forward-difference rate at the recorded times, completed samples.
 
-    ``result`` is a :class:`~f16.sim.simulate.SimulationResult`.
+    ``result`` is a `SimulationResult`.
 
     Returns ``(rho, rate, dt)``: shapes (n_t − 1, N_ok, 2), (n_t − 1, N_ok, 2) and (n_t − 1,).
     """

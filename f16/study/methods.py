@@ -1,22 +1,22 @@
 """One (p, method) run of the study: the minimum γ a method reaches, and its cost.
 
-Every method solves the same problem (:class:`f16.study.lmi.StudyProblem`): LMIs (13)-(15)
+Every method solves the same problem (`f16.study.lmi.StudyProblem`): LMIs (13)-(15)
 in balanced coordinates, margin τ and ‖(svec R̃, svec S̃, γ)‖ ≤ r.  Deterministic designs
-minimise γ in one SDP with γ as a variable over :attr:`StudyProblem.problem`: ``vertex``
+minimise γ in one SDP with γ as a variable over `StudyProblem.problem`: ``vertex``
 (2^p vertices), ``grid`` (k^p points), ``matrix_cube`` (Ben-Tal & Nemirovski's polynomial
 relaxation), ``scenario`` (Campi–Garatti's N by constraint generation, with its support and
 Garatti–Campi a-posteriori risk bound) and ``scenario_small`` (a few samples, no guarantee).
 Derived (non-affine) parameters are over-bounded within their ranges by the vertex, grid and
 cube SDPs (``coverage`` says so).  Randomized designs (``ellipsoid``, ``gradient``) answer
-"feasible at this γ?" on :meth:`StudyProblem.at` (the same LMIs with γ fixed and the norm bound
-as a Δ-free block), starting from a ball that contains {‖x‖ ≤ r}, and :func:`robustlmi.bisect`
+"feasible at this γ?" on `StudyProblem.at` (the same LMIs with γ fixed and the norm bound
+as a Δ-free block), starting from a ball that contains {‖x‖ ≤ r}, and `robustlmi.bisect`
 finds the smallest γ at which they stop with a probabilistic solution (a trial that reaches
 the iteration cap counts as infeasible).  Rows that would not fit the study's budget are
-returned with status :data:`robustlmi.status.NOT_RUN`, their predicted LMI blocks, memory and
+returned with status `robustlmi.status.NOT_RUN`, their predicted LMI blocks, memory and
 time, and the reason.  Memory is not reported per row (a process high-water mark says nothing
 about one row).
 
-Every function here is a task of :func:`robustlmi.parallel.map_shared` (module level, inputs
+Every function here is a task of `robustlmi.parallel.map_shared` (module level, inputs
 picklable): the numbers depend on the task's own arguments only, not on what ran it.
 """
 
@@ -48,7 +48,7 @@ EXPONENTIAL = ("vertex", "grid", "scenario_small")
 """SDPs whose size is known before they run (checked against the study's block budget)."""
 
 SDP_RADIUS = 1e4
-"""The default r (:attr:`f16.study.StudyConfig.radius`): the one feasible set's radius on
+"""The default r (`f16.study.StudyConfig.radius`): the one feasible set's radius on
 ‖(svec R̃, svec S̃, γ)‖ in balanced coordinates (the paper's 10⁴, LMI Lab's; in these
 coordinates it costs about 1 % of the nominal γ*)."""
 SDP_MARGIN = NOMINAL_MARGIN
@@ -58,7 +58,7 @@ SDP_SOLVER_OPTIONS = {**VERTEX_SOLVER_OPTIONS, "static_regularization_constant":
 needs the larger static regularisation at p = 6)."""
 INNER_MARGIN_FACTOR = 100.0
 """The subgradient method's inner ball comes from a matrix-cube solution with margin
-``INNER_MARGIN_FACTOR · τ`` (:func:`robustlmi.inner_radius`)."""
+``INNER_MARGIN_FACTOR · τ`` (`robustlmi.inner_radius`)."""
 
 SDP_TIME_EXPONENT = 1.5
 """Predicted SDP time grows as (blocks)^1.5 from the largest SDP the study ran (the measured
@@ -84,7 +84,7 @@ class Shared:
     ball : InnerRadius or None
         The subgradient method's inner ball (from the matrix cube with a larger margin).
     settings : dict
-        The study's settings (:class:`f16.study.StudyConfig` as a dict).
+        The study's settings (`f16.study.StudyConfig` as a dict).
     """
 
     p: int
@@ -129,9 +129,9 @@ def sdp_blocks(aff, n_points: int) -> int:
 def predict(sp: StudyProblem, n_points: float, reference: tuple[int, float] | None) -> dict:
     """Predicted blocks, memory [bytes] and time [s] of an SDP at ``n_points`` Δ.
 
-    Memory from :mod:`robustlmi.limits`' cost model on the compiled blocks' nonzeros; time
+    Memory from `robustlmi.limits`' cost model on the compiled blocks' nonzeros; time
     from the largest SDP measured so far, ``reference = (blocks, seconds)``, scaled by
-    blocks^:data:`SDP_TIME_EXPONENT` (the limits' model where nothing was measured yet).
+    blocks^`SDP_TIME_EXPONENT` (the limits' model where nothing was measured yet).
     """
     aff = sp.compiled
     blocks = sdp_blocks(aff, n_points)
@@ -152,7 +152,7 @@ def inner_ball(sp: StudyProblem, radius: float) -> tuple[InnerRadius | None, str
 
     The cube certifies F ≼ −100τI on the whole box at its (x, γ_c); λ̄ does not increase
     with γ, so for every trial γ ≥ γ_c the ball of radius (100τ − τ)/L around x lies in
-    the robust set with margin τ (:func:`robustlmi.inner_radius`).
+    the robust set with margin τ (`robustlmi.inner_radius`).
     """
     slack = INNER_MARGIN_FACTOR * SDP_MARGIN
     res = sp.problem.solve_matrix_cube(cp.Minimize(sp.lmis.gamma), margin=slack,
@@ -315,7 +315,7 @@ def scenario_size(sh: Shared, eps: float) -> int:
 
 
 def sequential_size(sh: Shared, eps: float) -> int:
-    """The largest scenario SDP of :func:`robustlmi.sequential` (its last N_k)."""
+    """The largest scenario SDP of `robustlmi.sequential` (its last N_k)."""
     sched = rl.sequential_schedule(eps, sh.settings["delta"], sh.x0.size,
                                    sh.settings["sequential_iterations"])
     return int(sched.design[-1])

@@ -2,14 +2,14 @@
 
 LMIs (13)-(15) for nominal, gridded and uncertain plants (any D11, D12/D21 of any
 rank, D22 by loop shifting), the controller from (R, S) (the paper's (16)-(18) or the
-closed-loop LMI), the check (20), and :func:`hinfsyn`, the one call from a plant
+closed-loop LMI), the check (20), and `hinfsyn`, the one call from a plant
 (also a ``control.StateSpace``) to a verified controller.
 
 Modules, in import order (none imports a later one): ``plant`` → ``parametric`` (plants
 as functions of ρ) → ``lyapunov`` (basis functions and rate bounds) → ``conditioning`` →
 ``synthesis`` → ``reconstruction`` → ``controller`` → ``closedloop`` → ``analysis``
-(:func:`lpvnorm`) → ``continuum`` (:func:`verify_continuum`, refinement) → ``design``
-(:func:`hinfsyn`); ``oracle`` (the sampling oracle of (13)-(15) over (ρ, ρ̇, Δ)) after
+(`lpvnorm`) → ``continuum`` (`verify_continuum`, refinement) → ``design``
+(`hinfsyn`); ``oracle`` (the sampling oracle of (13)-(15) over (ρ, ρ̇, Δ)) after
 ``synthesis``; ``norms`` (the independent H∞ norm) depends on nothing here and
 ``example_plants`` (published test plants) on ``plant`` and ``parametric`` only.
 """

@@ -1,6 +1,6 @@
 """The compiled affine data of LMIs (13)-(15), assembled from the plant matrices.
 
-:meth:`robustlmi.RobustLMI.compile` reads a block's coefficients off CVXPY by evaluating it at
+`robustlmi.RobustLMI.compile` reads a block's coefficients off CVXPY by evaluating it at
 ``(uncertain scalars + 1)·(n + 1)`` unit points, which costs minutes when an LPV plant has
 tens of uncertain scalars.  The gridded H∞ LMIs know their structure, so the same data
 follow in closed form.  For a symmetric variable X with svec entry (a, b) the unit matrix is
@@ -17,7 +17,7 @@ computed for all (k, a, b) at once.  A basis ``R(ρ_j) = Σ_i f_i(ρ_j) R_i`` sc
 coefficients of R_i by f_i(ρ_j); a rate vertex adds ``∓ c_i N_xᵀ E N_x`` to φ_0's.  The
 Δ-dependent constant parts ``N_Rᵀ [[0, 0, B1_k], [0, −γIδ_k0, D11_k], [B1_kᵀ, D11_kᵀ,
 −γIδ_k0]] N_R`` are dense products.  The block order, the variable packing (``slots``) and the
-φ order are the RobustLMI's, so the result is the same :class:`robustlmi.AffineLMI`.
+φ order are the RobustLMI's, so the result is the same `robustlmi.AffineLMI`.
 """
 
 from __future__ import annotations
@@ -176,7 +176,7 @@ def coupling_block(weights_r: np.ndarray, slots_r, slots_s, nx: int, n: int,
     """The coefficients of (15), −[[R(ρ_j), I], [I, S(ρ_j)]] ≺ 0, shape (n_phi, n + 1, 2n_x, 2n_x).
 
     ``weights_r`` are the basis values f_i(ρ_j) (the same for R and S); ``slots_r``,
-    ``slots_s`` as in :func:`lmi_blocks`.
+    ``slots_s`` as in `lmi_blocks`.
     """
     out = np.zeros((n_phi, n + 1, 2 * nx, 2 * nx))
     out[0, 0, :nx, nx:] = out[0, 0, nx:, :nx] = -np.eye(nx)

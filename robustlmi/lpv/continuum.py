@@ -1,17 +1,17 @@
 """Designs over the continuum of scheduling points: verification and adaptive refinement.
 
 A gridded design promises (13)-(15) at its grid points only. With the plant known as a
-function of ρ (:class:`~robustlmi.lpv.ParametricPlant`) the design can be checked
-anywhere: :func:`verify_continuum` samples ρ over the scheduling set, ρ̇ over the rate
+function of ρ (`ParametricPlant`) the design can be checked
+anywhere: `verify_continuum` samples ρ over the scheduling set, ρ̇ over the rate
 box and Δ over [-1, 1]^p, and at every sample checks
 
 * ``frozen``: the frozen closed loop (controller at (ρ, ρ̇ = 0), plant at (ρ, Δ)) is
   stable with an independent H∞ norm ≤ γ (1 + rtol) — the controller in closed form where
   it has one, else interpolated between its grid points (projected onto their hull);
 * ``synthesis_lmis``: (13)-(15) at R(ρ), S(ρ) with the rate terms of the sampled ρ̇
-  (plant coordinates, :func:`robustlmi.lpv.lmi_max_eigenvalues`);
+  (plant coordinates, `robustlmi.lpv.lmi_max_eigenvalues`);
 * ``closed_loop_lmi`` (where the controller is known in closed form, a
-  :class:`~robustlmi.lpv.controller.ControllerFormula`): the bounded-real LMI
+  `ControllerFormula`): the bounded-real LMI
   ``[[A_clᵀP + P A_cl + Ṗ, P B_cl, C_clᵀ], [·, -γI, D_clᵀ], [·, ·, -γI]] ≺ 0`` with the
   design's own ``P(ρ)`` and ``Ṗ`` (design coordinates, a congruence of the plant's).
 
@@ -20,9 +20,9 @@ certificate, applied to the scheduling set as well as to the uncertainty. The ce
 edge midpoints of the design grid's cells, where gridding is weakest, are checked too
 (deterministically, at every rate vertex).
 
-:func:`design_over_continuum` is what :func:`robustlmi.lpv.hinfsyn` runs for a
+`design_over_continuum` is what `robustlmi.lpv.hinfsyn` runs for a
 ParametricPlant: solve on the grid, attach the closed-form controller, and with
-``refine=True`` verify with κ(l, ε, δ) samples in round l (:func:`robustlmi.kappa`), add
+``refine=True`` verify with κ(l, ε, δ) samples in round l (`robustlmi.kappa`), add
 the worst violating points and solve again, until a round's sample shows no violation
 (then, over all rounds, P(no violation) ≥ ε with confidence 1 - δ) or ``max_points``.
 """
@@ -51,12 +51,12 @@ from .reconstruction import is_regular, lyapunov_rate
 from .synthesis import lmi_max_eigenvalues
 
 CHECKS = ("frozen", "synthesis_lmis", "closed_loop_lmi")
-"""The checks of :func:`verify_continuum`, in the order of :attr:`ContinuumCheck.values`."""
+"""The checks of `verify_continuum`, in the order of `ContinuumCheck.values`."""
 
 
 @dataclass
 class ContinuumCheck:
-    """Result of :func:`verify_continuum`.
+    """Result of `verify_continuum`.
 
     Attributes
     ----------
@@ -64,7 +64,7 @@ class ContinuumCheck:
         ``"feasible"``: no sample and no cell centre or edge midpoint violates a check;
         ``"verification_failed"``: some does (see ``worst``).
     success : bool
-        :func:`robustlmi.status.is_success` of ``status``.
+        `robustlmi.status.is_success` of ``status``.
     message : str
         The probabilities and the worst sample, in words.
     n : int
@@ -157,7 +157,7 @@ def _closed_loop_value(ctx: _Context, plant_d, rho, rate) -> float:
 
 
 def _check_one(ctx: _Context, rho: np.ndarray, rate: np.ndarray, delta: np.ndarray) -> np.ndarray:
-    """The three values of :attr:`ContinuumCheck.values` at one sample."""
+    """The three values of `ContinuumCheck.values` at one sample."""
     unc = ctx.plant.at(rho)
     d = None if unc.n_delta == 0 else delta
     plant_d = unc.at_zero() if d is None else unc.at(d)
@@ -296,9 +296,9 @@ def verify_continuum(
     ----------
     design : HinfsynResult or LPVController
         A design of ``plant`` (its controller, pair R, S or coefficients, basis and γ), or
-        a controller holding a :class:`~robustlmi.lpv.controller.ControllerFormula`.
+        a controller holding a `ControllerFormula`.
     plant : ParametricPlant
-        The plant as a function of ρ; ρ is sampled by :meth:`ParametricPlant.sample`
+        The plant as a function of ρ; ρ is sampled by `ParametricPlant.sample`
         (uniform over the domain unless it has a distribution).
     n_samples : int
         Number of random samples (ρ, ρ̇, Δ).
@@ -366,7 +366,7 @@ def verify_continuum(
 # ------------------------------------------------------------------ adaptive refinement
 @dataclass
 class RefinementRound:
-    """One round of :func:`design_over_continuum`: the grid, the design and its check."""
+    """One round of `design_over_continuum`: the grid, the design and its check."""
 
     n_points: int
     gamma_min: float | None
@@ -398,7 +398,7 @@ class Refinement:
     certificate : ContinuumCheck or None
         The last round's check.
     eps, delta : float
-        The certificate's level and confidence parameter (:func:`robustlmi.kappa`).
+        The certificate's level and confidence parameter (`robustlmi.kappa`).
     """
 
     status: str
@@ -482,7 +482,7 @@ def design_over_continuum(
     rng=None,
     executor=None,
 ):
-    """:func:`robustlmi.lpv.hinfsyn` for a ParametricPlant: solve on ``grid``; refine.
+    """`robustlmi.lpv.hinfsyn` for a ParametricPlant: solve on ``grid``; refine.
 
     Parameters
     ----------
@@ -499,7 +499,7 @@ def design_over_continuum(
         Verify on the continuum and refine (see the module notes).
     eps, delta : float
         The certificate: P(every check holds) ≥ eps with confidence 1 - delta; round l
-        (from 0) draws κ(l, eps, delta) samples (:func:`robustlmi.kappa`).
+        (from 0) draws κ(l, eps, delta) samples (`robustlmi.kappa`).
     max_points : int
         No round starts with more grid points.
     add_per_round : int

@@ -1,14 +1,14 @@
 """The gain-scheduled LPV controller: matrices at grid points, and at any ρ in between.
 
-:func:`synthesize_controller` builds one controller per grid point from a Lyapunov pair
-(R, S) (:mod:`robustlmi.lpv.reconstruction`: the paper's formulas (16)-(18) for regular
-plants with D11 = 0, the closed-loop LMI otherwise); :class:`LPVController` holds them
+`synthesize_controller` builds one controller per grid point from a Lyapunov pair
+(R, S) (`robustlmi.lpv.reconstruction`: the paper's formulas (16)-(18) for regular
+plants with D11 = 0, the closed-loop LMI otherwise); `LPVController` holds them
 and converts to python-control: a frozen ``control.StateSpace`` at any ρ
-(:meth:`LPVController.statespace`) or a scheduled nonlinear I/O system whose extra
-inputs are ρ (:meth:`LPVController.iosystem`), for ``control.input_output_response``.
+(`LPVController.statespace`) or a scheduled nonlinear I/O system whose extra
+inputs are ρ (`LPVController.iosystem`), for ``control.input_output_response``.
 
 Between grid points the matrices are interpolated entry by entry, unless the controller
-holds a :class:`ControllerFormula` (a design of a :class:`~robustlmi.lpv.ParametricPlant`
+holds a `ControllerFormula` (a design of a `ParametricPlant`
 by the formulas): then they are rebuilt in closed form at R(ρ), S(ρ) and the plant at ρ.
 """
 
@@ -38,11 +38,11 @@ from .reconstruction import (
 )
 
 METHODS = ("auto", "formulas", "lmi", "explicit")
-"""Controller reconstructions accepted by :func:`synthesize_controller`."""
+"""Controller reconstructions accepted by `synthesize_controller`."""
 
 
 FORMULA_METHODS = ("formulas", "explicit")
-"""Reconstructions that :class:`ControllerFormula` evaluates in closed form at any ρ."""
+"""Reconstructions that `ControllerFormula` evaluates in closed form at any ρ."""
 
 
 class RateOutsideBoundsWarning(UserWarning):
@@ -54,20 +54,20 @@ class ControllerFormula:
     """A design's controller in closed form at any ρ: (16)-(18) at R(ρ), S(ρ), plant at ρ.
 
     The controller is built in the design's coordinates (``conditioning``: those of
-    :func:`robustlmi.lpv.hinfsyn`'s steps 3-4) with the factors ``M`` constant and
+    `robustlmi.lpv.hinfsyn`'s steps 3-4) with the factors ``M`` constant and
     ``N(ρ) = (M⁻¹ (I - R(ρ) S(ρ)))ᵀ``, the same choice as on the grid
-    (:func:`robustlmi.lpv.reconstruction.rate_factors`): at a grid point it gives the
+    (`robustlmi.lpv.reconstruction.rate_factors`): at a grid point it gives the
     stored matrices, and since M does not move and N(ρ), R(ρ), S(ρ) and the plant are
     smooth in ρ, so are the controller's coordinates (A_k, B_k, C_k are smooth in ρ
     wherever ``I - R S`` stays invertible). A rate-bounded design adds
-    ``Σ_i ρ̇_i N⁻¹ S ∂R/∂ρ_i M⁻ᵀ`` to A_k (:func:`robustlmi.lpv.reconstruction.rate_term`).
+    ``Σ_i ρ̇_i N⁻¹ S ∂R/∂ρ_i M⁻ᵀ`` to A_k (`robustlmi.lpv.reconstruction.rate_term`).
 
     Only the closed-form reconstructions apply: ``"formulas"`` (regular plants, D11 = 0)
     and, for a constant pair, ``"explicit"`` (no solver). The ``"lmi"`` reconstruction
     solves one SDP per point, so a controller built by it is interpolated between its
     grid points instead (build it on a fine grid); a plant that is singular at ρ (D12 or
     D21 rank deficient) or has D11 ≠ 0 there has no (16)-(18), and evaluating the formula
-    there raises :class:`~robustlmi.errors.InputError`.
+    there raises `InputError`.
 
     Attributes
     ----------
@@ -110,8 +110,8 @@ class ControllerFormula:
         method: str = "formulas",
     ) -> ControllerFormula:
         """The formula of a design: its pair (plant coordinates, or basis coefficients),
-        level, coordinates and basis (:class:`~robustlmi.lpv.LyapunovBasis` or None); M
-        is the SVD factor of the grid averages, as :func:`synthesize_controller` takes it."""
+        level, coordinates and basis (`LyapunovBasis` or None); M
+        is the SVD factor of the grid averages, as `synthesize_controller` takes it."""
         if not isinstance(plant, ParametricPlant):
             raise InputError(f"plant must be a ParametricPlant; got {type(plant).__name__}")
         # The same operations, in the same order, as the gridded controller's
@@ -205,20 +205,20 @@ class LPVController:
         depends on ρ̇; B_k, C_k, D_k do not. None: the controller does not use ρ̇.
     rate_bounds : array_like, shape (s, 2), optional (keyword)
         The design's rate box ``(low_i, high_i)`` [units of ρ_i per second]; None: no
-        box (a constant pair, or unknown). A direct :meth:`statespace` or
-        :meth:`evaluate` call with ρ̇ outside it warns (:class:`RateOutsideBoundsWarning`);
-        :meth:`iosystem` and :meth:`clip_rates` clip such rates onto the box and count
-        them in :attr:`rate_clips` (flights leave the box; the guarantee holds only in it).
+        box (a constant pair, or unknown). A direct `statespace` or
+        `evaluate` call with ρ̇ outside it warns (`RateOutsideBoundsWarning`);
+        `iosystem` and `clip_rates` clip such rates onto the box and count
+        them in `rate_clips` (flights leave the box; the guarantee holds only in it).
     formula : ControllerFormula, optional (keyword)
-        The design in closed form: then :meth:`evaluate_batch` (and everything built on
+        The design in closed form: then `evaluate_batch` (and everything built on
         it) rebuilds the controller at ρ from R(ρ), S(ρ) and the plant at ρ instead of
         interpolating (``interpolate=True`` still interpolates).
 
     Attributes
     ----------
     rate_clips : int
-        Rates clipped onto the rate box so far (by :meth:`iosystem` and
-        :meth:`clip_rates`).
+        Rates clipped onto the rate box so far (by `iosystem` and
+        `clip_rates`).
 
     Notes
     -----
@@ -344,7 +344,7 @@ class LPVController:
     def edge_midpoints(self) -> np.ndarray:
         """Midpoints of the interpolation cells' edges, shape (n_edges, s): with the cell
         centres, the points where a gridded design is weakest (see
-        :meth:`robustlmi.lpv.interpolation.Interpolator.edge_midpoints`)."""
+        `robustlmi.lpv.interpolation.Interpolator.edge_midpoints`)."""
         return self._interp.edge_midpoints()
 
     def project(self, rho) -> tuple[np.ndarray, np.ndarray]:
@@ -353,7 +353,7 @@ class LPVController:
         The distance is Euclidean in the range-normalised axes ``(ρ − low) / span`` (an axis
         on which all grid points agree counts with span 1). On a rectangular grid the hull is
         the box and the projection is the clamp; for scattered points it is the exact
-        projection onto the polytope (see :mod:`robustlmi.lpv.interpolation`).
+        projection onto the polytope (see `robustlmi.lpv.interpolation`).
 
         Parameters
         ----------
@@ -365,7 +365,7 @@ class LPVController:
         rho_on_hull : ndarray, shape (Q, s)
             ``rho`` where it is not outside; the nearest hull point where it is.
         outside : ndarray (Q,) of bool
-            Farther than :data:`robustlmi.lpv.interpolation.HULL_TOLERANCE` (10⁻⁹ of the
+            Farther than `robustlmi.lpv.interpolation.HULL_TOLERANCE` (10⁻⁹ of the
             grid's range) from the hull.
         """
         return self._interp.project(self._rho(rho))
@@ -376,17 +376,17 @@ class LPVController:
         """Grid points and weights of the interpolation at many scheduling points.
 
         Every interpolated matrix is ``M(ρ_q) = Σ_c weights[q, c] · M[indices[q, c]]``
-        (the grid point data combined by :meth:`evaluate_batch`).
+        (the grid point data combined by `evaluate_batch`).
 
         Parameters
         ----------
         rho : array_like, shape (Q, s)
             Scheduling points (the plant's units); for s = 1 also shape (Q,).
         clip : bool
-            As in :meth:`evaluate_batch`: raise for a point outside the hull, or use its
-            projection (:meth:`project`).
+            As in `evaluate_batch`: raise for a point outside the hull, or use its
+            projection (`project`).
         return_outside : bool
-            Also return the outside flags of :meth:`project` (before the projection).
+            Also return the outside flags of `project` (before the projection).
 
         Returns
         -------
@@ -427,8 +427,8 @@ class LPVController:
         """(A_k, B_k, C_k) — and D_k with ``feedthrough=True`` — at many points.
 
         Interpolated between the grid points, or, when the controller holds a
-        :attr:`formula` (and ``interpolate`` is False), rebuilt in closed form at each ρ
-        (:class:`ControllerFormula`; ``clip`` then clips ρ onto the plant's bounds box,
+        `formula` (and ``interpolate`` is False), rebuilt in closed form at each ρ
+        (`ControllerFormula`; ``clip`` then clips ρ onto the plant's bounds box,
         and a point outside it raises without ``clip``).
 
         Parameters
@@ -437,7 +437,7 @@ class LPVController:
             Scheduling points (the plant's units); for s = 1 also shape (Q,).
         clip : bool
             False: a point outside the hull of the grid raises. True: it is
-            replaced by its projection onto the hull (:meth:`project`) first, for
+            replaced by its projection onto the hull (`project`) first, for
             simulations that stray out of the envelope.
         feedthrough : bool
             Also return D_k (shape (Q, n_u, n_y)).
@@ -501,7 +501,7 @@ class LPVController:
 
     def clip_rates(self, rate) -> np.ndarray:
         """Rates (Q, s) clipped onto the rate box; adds the number clipped to
-        :attr:`rate_clips` (simulation: rates outside the box are clipped, not refused)."""
+        `rate_clips` (simulation: rates outside the box are clipped, not refused)."""
         r = np.atleast_2d(as_real_array("rate", rate)).astype(float)
         if self.rate_bounds is None:
             return r
@@ -538,8 +538,8 @@ class LPVController:
         return r
 
     def evaluate(self, rho=None, *, clip: bool = False, feedthrough: bool = False, rate=None):
-        """(A_k, B_k, C_k[, D_k]) at one point (see :meth:`evaluate_batch`); a rate outside
-        the rate box warns (:class:`RateOutsideBoundsWarning`)."""
+        """(A_k, B_k, C_k[, D_k]) at one point (see `evaluate_batch`); a rate outside
+        the rate box warns (`RateOutsideBoundsWarning`)."""
         self._warn_rate(rate)
         arr = self._rho(rho)
         if arr.shape[0] != 1:
@@ -550,9 +550,9 @@ class LPVController:
     def statespace(self, rho=None, rate=None, *, clip: bool = False, name: str = "K"):
         """The frozen controller at ρ as a ``control.StateSpace`` (D may be nonzero).
 
-        With a :attr:`formula` (a design by the formulas of a ParametricPlant) the
+        With a `formula` (a design by the formulas of a ParametricPlant) the
         matrices are the closed form at R(ρ), S(ρ) and the plant at ρ; else they are
-        interpolated between the grid points (see :class:`ControllerFormula` for the
+        interpolated between the grid points (see `ControllerFormula` for the
         "lmi" reconstruction and singular plants).
 
         Parameters
@@ -564,7 +564,7 @@ class LPVController:
             pair gives a controller that does not depend on ρ̇; a rate-bounded design's
             A_k does (``A_k(ρ) + Σ_i ρ̇_i rate_A_i(ρ)``; see the class notes for how to
             supply ρ̇ in simulation). Outside the design's rate box it warns
-            (:class:`RateOutsideBoundsWarning`) and is used as given.
+            (`RateOutsideBoundsWarning`) and is used as given.
         clip : bool
             Project ρ onto the hull of the grid (the plant's bounds box with a formula)
             instead of raising.
@@ -593,12 +593,12 @@ class LPVController:
     def iosystem(self, *, name: str = "K", clip: bool = True):
         """The scheduled controller as a python-control nonlinear I/O system.
 
-        Inputs: the measurements (:attr:`input_names`) followed by the scheduling
-        variables (:attr:`names`) and, for a rate-bounded design (:attr:`has_rate_terms`),
+        Inputs: the measurements (`input_names`) followed by the scheduling
+        variables (`names`) and, for a rate-bounded design (`has_rate_terms`),
         their rates ``<name>_dot`` (measured, estimated or zero: see the class notes;
         rates outside the design's rate box are clipped onto it and counted in
-        :attr:`rate_clips`);
-        outputs: the controls (:attr:`output_names`); state: x_k. At every instant the
+        `rate_clips`);
+        outputs: the controls (`output_names`); state: x_k. At every instant the
         matrices are interpolated at the current ρ (projected onto the hull of the grid
         when ``clip``), so that ``control.input_output_response`` simulates the
         gain-scheduled loop with any scheduling signal.
@@ -661,7 +661,7 @@ def synthesize_controller(
     Parameters
     ----------
     plants : GriddedPlant, GeneralizedPlant, UncertainPlant or sequence of them
-        The gridded plant (see :func:`robustlmi.lpv.as_gridded`).
+        The gridded plant (see `robustlmi.lpv.as_gridded`).
     R, S : array_like, shape (n_x, n_x)
         Lyapunov pair satisfying (13)-(15) at level ``gamma`` (plant coordinates).
     gamma : float
@@ -683,7 +683,7 @@ def synthesize_controller(
         and ``N(ρ) = (M⁻¹ (I - R S))ᵀ``: the closed-loop LMI at every rate vertex ("lmi",
         also "auto"), or the formulas (16)-(18) at every point ("formulas");
         its A_k depends on ρ̇ (``rate_A``, see
-        :func:`robustlmi.lpv.reconstruction.rate_term`).
+        `robustlmi.lpv.reconstruction.rate_term`).
 
     Returns
     -------
@@ -741,7 +741,7 @@ def _assemble(gp: GriddedPlant, mats, gamma: float, **extra) -> LPVController:
 
 def _rate_controller(gp, R, S, gamma, method, solver_options, basis) -> LPVController:
     """Controller of a parameter-dependent pair, ``M`` constant and ``N(ρ_j)``
-    (:func:`robustlmi.lpv.reconstruction.rate_factors`), plus the rate term of A_k.
+    (`robustlmi.lpv.reconstruction.rate_factors`), plus the rate term of A_k.
 
     ``"formulas"``: (16)-(18) at every point with ``R(ρ_j), S(ρ_j)`` and those factors. The
     congruence of ``Ṗ`` adds ``-Ṙ`` and ``+Ṡ`` to the diagonal blocks of the congruent
@@ -751,7 +751,7 @@ def _rate_controller(gp, R, S, gamma, method, solver_options, basis) -> LPVContr
     here. In closed form at any point: the controller of a design can be built on a finer
     grid than the design's (the same R, S, basis functions and rate bounds on the new
     points; its frozen loops there need (13)-(15) to hold there, which
-    :func:`robustlmi.lpv.lmi_max_eigenvalues` checks). ``"lmi"``: per point, one solution G
+    `robustlmi.lpv.lmi_max_eigenvalues` checks). ``"lmi"``: per point, one solution G
     of the closed-loop LMI at every rate vertex (any plant; one SDP per point)."""
     if method not in ("auto", "lmi", "formulas"):
         raise InputError(

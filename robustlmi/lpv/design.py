@@ -2,29 +2,29 @@
 
 The pipeline, for a single plant or a gridded LPV plant (one Lyapunov pair (R, S)):
 
-1. **min γ** subject to (13)-(15) (:func:`robustlmi.lpv.nominal_hinf`, states balanced),
+1. **min γ** subject to (13)-(15) (`robustlmi.lpv.nominal_hinf`, states balanced),
    then again in *balanced coordinates* of that first pair (``R̃ = S̃ = Σ``,
-   :func:`robustlmi.lpv.balancing_transform`) with the level brought to about 1. Singular
+   `robustlmi.lpv.balancing_transform`) with the level brought to about 1. Singular
    problems, whose infimum is approached as R → 0 or S → ∞ along some directions,
    reach the optimum only in such coordinates. ``gamma_min`` is the smallest level
    whose pair passes the NumPy check of (13)-(15) in the plant's coordinates.
 2. **back-off**: at ``γ = backoff · gamma_min`` an interior pair is found (largest
    common margin of (13)-(15) with R̃, S̃ bounded), far from the coupling boundary
    where ``I - RS`` is singular and the controller stiff.
-3. **controller** at every grid point (:func:`robustlmi.lpv.synthesize_controller`):
+3. **controller** at every grid point (`robustlmi.lpv.synthesize_controller`):
    the paper's (16)-(18) for regular plants with D11 = 0, else the closed-loop LMI (20)
    with P fixed (any D11, D12/D21 of any rank, nonzero D_k); controls and measurements
    are normalised first and the controller mapped back; D22 ≠ 0 by loop shifting.
 4. **verification** in the plant's own coordinates: every frozen closed loop is stable
    with an independently computed H∞ norm ≤ γ (1 + verify_rtol)
-   (:func:`robustlmi.lpv.verify_controller`).
+   (`robustlmi.lpv.verify_controller`).
 
 With a parameter-dependent Lyapunov function ``R(ρ) = Σ f_k(ρ) R_k`` and rate bounds
 (the ``basis`` and ``rate_bounds`` arguments) the same steps run on the coefficients
 ``R_k, S_k``: the LMIs hold at each grid point and rate vertex
-(:func:`robustlmi.lpv.hinf_lmis`), balancing uses the grid average of the pair, and the
+(`robustlmi.lpv.hinf_lmis`), balancing uses the grid average of the pair, and the
 controller at each point solves the closed-loop LMI at every rate vertex, its A_k
-depending on ρ̇ (:class:`robustlmi.lpv.LPVController`).
+depending on ρ̇ (`robustlmi.lpv.LPVController`).
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ from .synthesis import (
 
 @dataclass
 class HinfsynResult:
-    """Result of :func:`hinfsyn`.
+    """Result of `hinfsyn`.
 
     Attributes
     ----------
@@ -77,7 +77,7 @@ class HinfsynResult:
         or exceeds γ (1 + verify_rtol)), or the solver's failure word
         (``"infeasible"`` ...: the message says why, e.g. an unstabilizable mode).
     success : bool
-        :func:`robustlmi.status.is_success` of ``status``.
+        `robustlmi.status.is_success` of ``status``.
     message : str
         What happened, step by step.
     controller : LPVController or None
@@ -258,7 +258,7 @@ def _min_gamma(gp: GriddedPlant, radius, opts, basis=None) -> tuple[list, int | 
     Pass 1 in the plant's coordinates (states balanced); then (only without a radius) up
     to three passes, each in balanced coordinates of the previous pair, while they lower
     γ by more than 1e-4. The best uncertified point, when lower than every certified one,
-    is certified at a slightly higher level (:func:`_certify`).
+    is certified at a slightly higher level (`_certify`).
     """
     notes: list[str] = []
     ref = gp.plants[0].nominal
@@ -394,8 +394,8 @@ def _interior_pair(gp_c: GriddedPlant, gamma_c: float, bound: float, opts, basis
 def _design_pair(gp, cond, gamma, bound, opts, fallback, basis=None):
     """The pair the controller is built from, and a note on how it was found.
 
-    An interior pair in the coordinates ``cond`` (:func:`_interior_pair`); if that fails,
-    one in balanced coordinates of a feasible pair at γ (:func:`_feasible_pair`), or that
+    An interior pair in the coordinates ``cond`` (`_interior_pair`); if that fails,
+    one in balanced coordinates of a feasible pair at γ (`_feasible_pair`), or that
     feasible pair itself; the optimum pair ``fallback`` only as the last resort.
     """
     try:
@@ -502,7 +502,7 @@ def hinfsyn(
         checked against finite differences at every grid point). (13) and (14) are then
         imposed at every grid point and every vertex of the rate box, with ``-Ṙ`` in (13)
         and ``+Ṡ`` in (14) (``Ṙ = Σ_i ρ̇_i ∂R/∂ρ_i``), and (15) at every grid point; the
-        controller's A_k depends on ρ̇ (see :class:`LPVController`). Include the constant
+        controller's A_k depends on ρ̇ (see `LPVController`). Include the constant
         function: ``(lambda r: 1.0, lambda r: np.zeros(s))``.
     rate_bounds : None or array_like, shape (s, 2)
         One ``(low, high)`` per scheduling variable [units of ρ_i per second], with
@@ -516,14 +516,14 @@ def hinfsyn(
         and not attained (see Notes).
     radius : float or None
         Feasibility radius of the min-γ SDP in the plant's coordinates (as in
-        :func:`nominal_hinf`); None (default) = unbounded, with the balanced second pass.
+        `nominal_hinf`); None (default) = unbounded, with the balanced second pass.
     method : {"auto", "formulas", "lmi", "explicit"}
-        Controller reconstruction (see :func:`synthesize_controller`). "auto" builds
+        Controller reconstruction (see `synthesize_controller`). "auto" builds
         every one that applies (the formulas only for regular plants with D11 = 0),
         checks each, and keeps the verified controller with the slowest fastest pole; with
         a parameter-dependent basis "auto" builds the closed-loop LMI one ("lmi"), and
         ``method="formulas"`` the closed-form one (regular plants, D11 = 0), which can be
-        rebuilt on a finer grid without an SDP (see :func:`synthesize_controller`). Which
+        rebuilt on a finer grid without an SDP (see `synthesize_controller`). Which
         behaves better between grid points depends on the plant: on LPVTools' rotation
         example the formulas on 37 points keep the loop where the interpolated LMI
         controllers lose it; on the F-16 the formulas controller departs in flight.
@@ -531,14 +531,14 @@ def hinfsyn(
         Slack of the closed-loop check ``norm ≤ γ (1 + verify_rtol)``.
     solver_options : mapping, optional
         Clarabel settings of the min-γ SDPs, merged over
-        :data:`robustlmi.lpv.DEFAULT_SOLVER_OPTIONS`.
+        `robustlmi.lpv.DEFAULT_SOLVER_OPTIONS`.
     grid : array_like, shape (m, s), optional
-        With a :class:`~robustlmi.lpv.ParametricPlant`: the design grid (required).
+        With a `ParametricPlant`: the design grid (required).
     refine, eps, delta, max_points, rng, executor :
         With a ParametricPlant: adaptive refinement until
-        :func:`robustlmi.lpv.verify_continuum` finds no violation in κ(l, eps, delta)
+        `robustlmi.lpv.verify_continuum` finds no violation in κ(l, eps, delta)
         samples, or ``max_points`` (see
-        :func:`robustlmi.lpv.continuum.design_over_continuum`); the controller is
+        `robustlmi.lpv.continuum.design_over_continuum`); the controller is
         evaluated in closed form at any ρ where the reconstruction allows.
 
     Returns

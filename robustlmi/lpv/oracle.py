@@ -1,15 +1,15 @@
 """A sampling oracle for LMIs (13)-(15) over the continuum of (ρ, ρ̇, Δ).
 
-An :class:`~robustlmi.AffineLMI` is affine in Δ: ``F(x, Δ) = Σ_j φ_j(Δ) (F_j0 + Σ_i x_i
+An `AffineLMI` is affine in Δ: ``F(x, Δ) = Σ_j φ_j(Δ) (F_j0 + Σ_i x_i
 F_ji)`` with fixed coefficient matrices. The scheduling parameters enter the LPV LMIs
 through the plant ``fn(ρ)`` (and the null spaces of its B2, D12 and C2, D21), not affinely,
-so no fixed coefficients cover them. :class:`HinfSamplingOracle` is the replacement: for a
+so no fixed coefficients cover them. `HinfSamplingOracle` is the replacement: for a
 *batch of samples* of (ρ, ρ̇, Δ) it returns each block's coefficients, affine in x,
 
     F_b(x; ρ, ρ̇, Δ) = C_b[q, 0] + Σ_i x_i C_b[q, i],
 
-with the decision vector of :func:`robustlmi.lpv.robust_hinf_problem`'s layout, here
-``x = (svec R_1, ..., svec R_K, svec S_1, ..., svec S_K)`` (:func:`robustlmi.svec`) at a
+with the decision vector of `robustlmi.lpv.robust_hinf_problem`'s layout, here
+``x = (svec R_1, ..., svec R_K, svec S_1, ..., svec S_K)`` (`robustlmi.svec`) at a
 fixed γ. The blocks at a sample are (13) and (14) with the rate term of that ρ̇ and (15),
 every block written ``≺ 0`` (the coupling as ``-[[R, I], [I, S]] ≺ 0``). On its own it gives
 what the randomized methods need from a sample — block maxima, the most violated block's
@@ -51,7 +51,7 @@ class HinfSamplingOracle:
     gamma : float
         The fixed level γ.
     basis : None or sequence of (value_fn, gradient_fn)
-        As in :func:`robustlmi.lpv.hinfsyn`; None: constant R, S.
+        As in `robustlmi.lpv.hinfsyn`; None: constant R, S.
     rate_bounds : None or array_like, shape (s, 2)
         The rate box ρ̇ is sampled from (needed with a varying basis).
 
@@ -215,7 +215,7 @@ class HinfSamplingOracle:
     def probability(self, x, n_samples: int, rng=None, *, confidence: float = 0.95,
                     samples=None) -> ProbabilityResult:
         """Monte Carlo probability that every block holds, with Clopper-Pearson bounds
-        (like :func:`robustlmi.probability_of_feasibility` for an AffineLMI)."""
+        (like `robustlmi.probability_of_feasibility` for an AffineLMI)."""
         gen, seed = as_generator(rng)
         if samples is None:
             samples = self.sample(n_samples, gen)

@@ -1,16 +1,16 @@
-"""Plants as functions of the scheduling parameters: :class:`ParametricPlant`.
+"""Plants as functions of the scheduling parameters: `ParametricPlant`.
 
 A gridded design promises its LMIs at the grid points only; a plant known as a function
 ``fn(ρ)`` can be evaluated anywhere in between, so that a design can be checked (and its
 controller built) at any ρ of the scheduling set. The set is the box ``bounds``,
 optionally cut by a predicate ``domain(ρ) -> bool`` (envelopes that are not boxes);
-:meth:`ParametricPlant.sample` draws uniformly from it by rejection unless a
+`ParametricPlant.sample` draws uniformly from it by rejection unless a
 distribution is given.
 
-Where no model exists, :meth:`ParametricPlant.from_gridded` wraps a
-:class:`~robustlmi.lpv.GriddedPlant` by interpolation (piecewise linear, or cubic on a
+Where no model exists, `ParametricPlant.from_gridded` wraps a
+`GriddedPlant` by interpolation (piecewise linear, or cubic on a
 rectangular grid) and reports the interpolation error it measures by leaving grid slices
-out (:class:`InterpolationError`): the error is stated, not hidden.
+out (`InterpolationError`): the error is stated, not hidden.
 
 Everything here pickles when ``fn``, ``domain`` and the distribution do (module-level
 functions or picklable objects), so that designs holding a ParametricPlant travel to the
@@ -31,7 +31,7 @@ from .interpolation import Interpolator
 from .plant import MATRIX_NAMES, GeneralizedPlant, GriddedPlant, UncertainPlant
 
 METHODS = ("linear", "spline")
-"""Interpolation methods of :meth:`ParametricPlant.from_gridded`."""
+"""Interpolation methods of `ParametricPlant.from_gridded`."""
 
 _MAX_REJECTION_ROUNDS = 200  # rejection sampling gives up after this many batches
 
@@ -113,7 +113,7 @@ class ParametricPlant:
         ``distribution(n, rng) -> (n, s)`` samples of ρ; default uniform over the
         scheduling set (rejection from the box).
     interpolation_error : InterpolationError, optional (keyword)
-        Set by :meth:`from_gridded`; None for a plant given by a model.
+        Set by `from_gridded`; None for a plant given by a model.
     """
 
     fn: Callable[[np.ndarray], GeneralizedPlant | UncertainPlant]
@@ -179,7 +179,7 @@ class ParametricPlant:
     __call__ = at
 
     def grid(self, points) -> GriddedPlant:
-        """The plant at the given points, as a :class:`GriddedPlant`.
+        """The plant at the given points, as a `GriddedPlant`.
 
         Parameters
         ----------
@@ -262,7 +262,7 @@ class ParametricPlant:
         ParametricPlant
             Bounds: the grid's box; domain: the grid's convex hull for scattered points;
             ``interpolation_error`` measured by leaving slices out
-            (:class:`InterpolationError`).
+            (`InterpolationError`).
         """
         if not isinstance(gp, GriddedPlant):
             raise InputError(f"gp must be a GriddedPlant; got {type(gp).__name__}")
@@ -324,7 +324,7 @@ class GridInterpolant:
     ----------
     points : ndarray, shape (m, s)
     data : ndarray, shape (m, F)
-        Flattened matrices (:func:`_flatten`).
+        Flattened matrices (`_flatten`).
     ref : UncertainPlant
         A plant with the shapes and signal names.
     method : {"linear", "spline"}
@@ -403,7 +403,7 @@ def _relative(a: np.ndarray, b: np.ndarray, ref: UncertainPlant) -> float:
 
 
 def _leave_out_error(gp: GriddedPlant, method: str) -> InterpolationError:
-    """Interpolation error at left-out interior slices (see :class:`InterpolationError`)."""
+    """Interpolation error at left-out interior slices (see `InterpolationError`)."""
     data, pts, ref = _flatten(gp), gp.points, gp.plants[0]
     groups: list[np.ndarray] = []
     if _product_index(pts) is not None:

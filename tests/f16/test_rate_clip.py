@@ -1,7 +1,7 @@
 """Rates outside a controller's rate box in simulation: clipped onto it and counted.
 
 A rate-dependent controller is designed for ``low <= ρ̇ <= high`` (``rate_bounds``); the
-flights leave that box. :func:`f16.simulate` then gives the controller the clipped ρ̇ and
+flights leave that box. `f16.simulate` then gives the controller the clipped ρ̇ and
 flags the sample in ``rate_clipped`` (issue 24 item 2). Checked against the two limits
 that need no reference: a zero box is the frozen controller (``scheduling_rate="zero"``),
 a box wider than any flight changes nothing.
