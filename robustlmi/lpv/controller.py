@@ -21,6 +21,7 @@ from .lyapunov import LyapunovBasis
 from .plant import GriddedPlant, PlantsLike, as_gridded
 from .reconstruction import (
     CouplingFactors,
+    check_pair,
     controller_matrices,
     controller_matrices_explicit,
     controller_matrices_lmi,
@@ -64,6 +65,9 @@ class LPVController:
         Rate terms of a design with a parameter-dependent Lyapunov function:
         ``A_k(ρ, ρ̇) = A_k(ρ) + Σ_i ρ̇_i rate_A_i(ρ)`` (interpolated like A). Only A_k
         depends on ρ̇; B_k, C_k, D_k do not. None: the controller does not use ρ̇.
+    index_grid : bool, optional (keyword)
+        True when the points are only the index 0, ..., m-1 of a plain list of plants
+        (set by :func:`robustlmi.lpv.hinfsyn`): ρ is then not a scheduling value.
 
     Notes
     -----
@@ -86,6 +90,7 @@ class LPVController:
     input_names: tuple[str, ...] = field(default=(), kw_only=True)
     output_names: tuple[str, ...] = field(default=(), kw_only=True)
     rate_A: np.ndarray | None = field(default=None, kw_only=True)
+    index_grid: bool = field(default=False, kw_only=True)
     _interp: Interpolator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -470,8 +475,7 @@ def synthesize_controller(
         if not basis.is_constant:
             return _rate_controller(gp, R, S, gamma, method, solver_options, basis)
         R, S = basis.combine(R, 0), basis.combine(S, 0)
-    R = as_matrix("R", R, (nx, nx))
-    S = as_matrix("S", S, (nx, nx))
+    R, S = check_pair(as_matrix("R", R, (nx, nx)), as_matrix("S", S, (nx, nx)))
     nominal = gp.nominal()
     if method == "auto":
         simple = all(is_regular(p) and not np.any(p.D11) for p in nominal)

@@ -37,16 +37,19 @@ from dataclasses import dataclass, field
 import cvxpy as cp
 import numpy as np
 
+from .. import limits
 from .. import status as st
-from .._checks import positive_float
+from .._checks import as_bool, check_size, positive_float
 from ..errors import InputError, SolverError
 from ..problem import InaccurateSolutionWarning, RobustLMI
-from .closedloop import ControllerCheck, verify_controller
+from . import riccati
+from .closedloop import ControllerCheck, closed_loop_matrices, verify_controller
 from .conditioning import Conditioning, balancing_transform, state_scaling
 from .controller import METHODS, LPVController, synthesize_controller
 from .lyapunov import LyapunovBasis, lyapunov_basis
-from .plant import GriddedPlant, PlantsLike, as_gridded
-from .reconstruction import CouplingFactors, is_regular
+from .norms import hinf_norm
+from .plant import GriddedPlant, PlantsLike, as_gridded, check_synthesis_plant
+from .reconstruction import CouplingFactors, is_regular, quiet_solve
 from .synthesis import (
     DEFAULT_SOLVER_OPTIONS,
     NominalHinfResult,
@@ -75,9 +78,22 @@ class HinfsynResult:
         or exceeds γ (1 + verify_rtol)), or the solver's failure word
         (``"infeasible"`` ...: the message says why, e.g. an unstabilizable mode).
     success : bool
-        :func:`robustlmi.status.is_success` of ``status``.
+        :func:`robustlmi.status.is_success` of ``status``. ``"optimal_inaccurate"`` counts
+        as success: the optimum is then known only to Clarabel's reduced tolerances, but
+        the pair behind ``gamma_min`` passed the NumPy check of (13)-(15) in the plant's
+        coordinates (so ``gamma_min`` is a certified achievable level, at most slightly
+        above the optimum) and the controller passed the independent closed-loop check.
+        What a user needs — a controller whose loop provably meets ``gamma`` — holds; a
+        :class:`robustlmi.problem.InaccurateSolutionWarning` says how to tighten γ_min.
     message : str
         What happened, step by step.
+    path : str or None
+        ``"riccati"`` (bisection on SLICOT's SB10AD, :mod:`robustlmi.lpv.riccati`) or
+        ``"lmi"`` (LMIs (13)-(15)): the path that produced the answer. On the Riccati path
+        R, S, R_min, S_min, passes and conditioning are not computed (None / empty).
+    index_grid : bool
+        True when a plain list of plants was given without ``grid=``: the controller is
+        scheduled on the index 0, ..., m-1 (an :class:`IndexGridWarning` was issued).
     controller : LPVController or None
         The controller (``.statespace(rho)`` gives a ``control.StateSpace``,
         ``.iosystem()`` a scheduled python-control system).
@@ -136,6 +152,8 @@ class HinfsynResult:
     check: ControllerCheck | None = None
     seconds: dict = field(default_factory=dict)
     lyapunov: LyapunovBasis | None = None
+    path: str | None = None
+    index_grid: bool = False
 
 
 def _representative(R: np.ndarray, S: np.ndarray, basis: LyapunovBasis | None):
@@ -200,7 +218,7 @@ def _in_plant_coordinates(
 _FIRST_RADII = (None, 1e4, 1e2, 1e6)  # pass 1 without a radius, else with these
 _MAX_PASSES = 4  # min-γ solves: plant coordinates, then balanced ones
 _PASS_GAIN = 1e-4  # a balanced pass that lowers γ by less than this ends the passes
-_CERTIFY_STEPS = (1e-6, 1e-5, 1e-4, 1e-3)  # relative raises of γ tried to certify a pair
+_CERTIFY_STEPS = (1e-6, 1e-5, 1e-4, 1e-3, 3e-3)  # relative raises of γ tried to certify a pair
 
 
 def _certify(
@@ -244,6 +262,25 @@ def _certify(
                 sdp=sdp,
             )
     return None
+
+
+def _certify_loose(gp, results: list, opts, basis=None) -> None:
+    """Certify the uncertified passes below every certified one, lowest γ first.
+
+    The first that :func:`_certify` turns into a certified pair is appended to
+    ``results``. On COMPleib HE1 (D21 = 0) pass 1 stops at 0.0757, 2.8 % above the
+    optimum, with a pair that fails the check; the balanced passes reach 0.07363, and
+    where they too fail the check (the solver's accuracy differs between machines) the
+    lowest one is certified at a slightly higher level, else the next, else pass 1.
+    """
+    certified = [r.gamma for r in results if r.verified]
+    limit = min(certified) if certified else np.inf
+    loose = [r for r in results if r.R is not None and not r.verified and r.gamma < limit]
+    for candidate in sorted(loose, key=lambda r: r.gamma):
+        extra = _certify(gp, candidate, limit, opts, basis)
+        if extra is not None:
+            results.append(extra)
+            return
 
 
 def _min_gamma(gp: GriddedPlant, radius, opts, basis=None) -> tuple[list, int | None, list[str]]:
@@ -294,13 +331,7 @@ def _min_gamma(gp: GriddedPlant, radius, opts, basis=None) -> tuple[list, int | 
         results.append(_in_plant_coordinates(gp, res, cond, basis))
         if res.gamma is None or results[-1].gamma > last.gamma * (1.0 - _PASS_GAIN):
             break  # no worthwhile improvement: balancing has converged
-    certified = [r.gamma for r in results if r.verified]
-    limit = min(certified) if certified else np.inf
-    loose = [r for r in results if r.R is not None and not r.verified and r.gamma < limit]
-    if loose:
-        extra = _certify(gp, min(loose, key=lambda r: r.gamma), limit, opts, basis)
-        if extra is not None:
-            results.append(extra)
+    _certify_loose(gp, results, opts, basis)
     ok = [i for i, r in enumerate(results) if r.verified]
     best = min(ok, key=lambda i: results[i].gamma) if ok else None
     return results, best, notes
@@ -419,10 +450,7 @@ def _design_pair(gp, cond, gamma, bound, opts, fallback, basis=None):
 
 
 def _solve_or_raise(problem, opts, what: str) -> None:
-    try:
-        problem.solve(solver=cp.CLARABEL, **opts)
-    except cp.error.SolverError as exc:
-        raise SolverError(f"Clarabel failed on the {what}: {exc}") from exc
+    quiet_solve(problem, {"solver": cp.CLARABEL, **opts}, what)
 
 
 def _controller(gp, cond, R, S, gamma, method, basis=None) -> LPVController:
@@ -456,6 +484,340 @@ def _controller(gp, cond, R, S, gamma, method, basis=None) -> LPVController:
     )
 
 
+PATHS = ("auto", "riccati", "lmi")
+"""Values of ``hinfsyn(path=)``."""
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """The checked options of one :func:`hinfsyn` call."""
+
+    backoff: float
+    gamma: float | None
+    radius: float | None
+    method: str
+    verify_rtol: float
+    opts: dict
+    path: str
+    progress: bool
+
+
+def _settings(backoff, gamma, radius, method, verify_rtol, solver_options, path, progress):
+    """Check hinfsyn's options at the boundary, before any work."""
+    backoff = positive_float("backoff", backoff)
+    if backoff < 1.0:
+        raise InputError(f"backoff must be >= 1; got {backoff!r}")
+    if method not in METHODS:
+        raise InputError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
+    if path not in PATHS:
+        raise InputError(f"path must be one of {', '.join(PATHS)}; got {path!r}")
+    return _Settings(
+        backoff=backoff,
+        gamma=None if gamma is None else positive_float("gamma", gamma),
+        radius=None if radius is None else positive_float("radius", radius),
+        method=method,
+        verify_rtol=positive_float("verify_rtol", verify_rtol),
+        opts={**DEFAULT_SOLVER_OPTIONS, **dict(solver_options or {})},
+        path=path,
+        progress=as_bool("progress", progress),
+    )
+
+
+class IndexGridWarning(UserWarning):
+    """A scheduled controller was built on the index grid 0, 1, ..., m-1 of a plain list."""
+
+
+def design_plant(plants: PlantsLike, *, nmeas=None, ncon=None, grid=None):
+    """The one place where hinfsyn normalises its ``plants`` argument.
+
+    Returns ``(gridded plant, index_grid)``; ``index_grid`` is True when a plain list of
+    several plants was given without ``grid=``: its grid is then the index 0, ..., m-1.
+    Checks that feedback is possible (n_u, n_y ≥ 1), that there is something to bound
+    (n_d, n_e ≥ 1) and that the plant has states.
+    """
+    if grid is not None:
+        if isinstance(plants, GriddedPlant):
+            raise InputError("grid must not be given with a GriddedPlant (it has its points)")
+        gp = as_gridded(plants, nmeas=nmeas, ncon=ncon, grid=grid)
+    else:
+        gp = as_gridded(plants, nmeas=nmeas, ncon=ncon)
+    index_grid = grid is None and not isinstance(plants, GriddedPlant) and gp.n_points > 1
+    check_synthesis_plant(gp.plants[0].nominal, "plants" if gp.n_points == 1 else "plants[0]")
+    return gp, index_grid
+
+
+def _guard_size(gp: GriddedPlant, lyap: LyapunovBasis | None) -> None:
+    """Refuse a min-γ SDP that :mod:`robustlmi.limits` predicts too large, before any work."""
+    nom = gp.plants[0].nominal
+    n = nom.n_x
+    K = 1 if lyap is None else lyap.K
+    vertices = 1
+    if lyap is not None:
+        vertices = max(len(lyap.rate_coefficients(j)) for j in range(gp.n_points))
+    k13 = n - nom.n_u + nom.n_e + nom.n_d  # rows of (13) after the projection (upper bound)
+    k14 = n - nom.n_y + nom.n_d + nom.n_e
+    per_var = K * n * (n + 1) // 2  # entries of R (or S) the state block depends on
+    nnz = gp.n_points * vertices * (k13**2 + k14**2) * per_var
+    blocks = gp.n_points * (2 * vertices + (0 if lyap is None or lyap.is_constant else 1)) + 1
+    check_size(
+        f"hinfsyn: min γ over {gp.n_points:,} grid points ({blocks:,} LMI blocks of up to "
+        f"{max(k13, k14)} rows, n_x = {n}), {nnz:.3g} coefficient nonzeros",
+        nbytes=nnz * limits.SDP_BYTES_PER_NONZERO + blocks * limits.SDP_BYTES_PER_BLOCK,
+        seconds=nnz * limits.SDP_SECONDS_PER_NONZERO + blocks * limits.SDP_SECONDS_PER_BLOCK,
+    )
+
+
+class _Steps:
+    """A tqdm bar over hinfsyn's steps (total: the steps of the path taken), or nothing."""
+
+    def __init__(self, show: bool, total: int, desc: str):
+        self.bar = None
+        if show:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=total, desc=desc, unit="step")
+
+    def done(self, what: str) -> None:
+        if self.bar is not None:
+            self.bar.set_postfix_str(what)
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _riccati_controller(gp: GriddedPlant, ctrl) -> LPVController:
+    ref = gp.plants[0].nominal
+    return LPVController(
+        gp.points,
+        ctrl.A[None],
+        ctrl.B[None],
+        ctrl.C[None],
+        gp.names,
+        gamma=ctrl.gamma,
+        D=ctrl.D[None],
+        input_names=ref.y_names,
+        output_names=ref.u_names,
+    )
+
+
+def _riccati_optimum(plant, notes: list[str]):
+    """γ_min by bisection on SB10AD, cross-checked by the norm of its controller, or None."""
+    found = riccati.optimum(plant)
+    if isinstance(found, str):
+        notes.append(f"Riccati path: {found}")
+        return None
+    gamma_min, top, steps = found
+    achieved = hinf_norm(closed_loop_matrices(plant, top.A, top.B, top.C, top.D).statespace())
+    rel = achieved / gamma_min - 1.0 if np.isfinite(achieved) else np.inf
+    if not abs(rel) <= riccati.OPTIMUM_RTOL:
+        notes.append(
+            f"Riccati path: SB10AD's optimum {gamma_min:.8g} failed its cross-check (its "
+            f"controller there achieves {achieved:.8g})"
+        )
+        return None
+    notes.append(
+        f"γ_min = {gamma_min:.8g} (Riccati: {steps} SB10AD calls, bisection to relative "
+        f"{riccati.RICCATI_RTOL:.0e}; its controller achieves {achieved:.8g}, {rel:+.1e})"
+    )
+    return gamma_min
+
+
+def _riccati_path(gp: GriddedPlant, cfg: _Settings, result: HinfsynResult) -> bool:
+    """Fill ``result`` by the Riccati path; False (with notes in the message) if it failed."""
+    plant, notes = gp.plants[0].nominal, []
+    t0 = time.perf_counter()
+    gamma_min = _riccati_optimum(plant, notes)
+    result.seconds["riccati"] = time.perf_counter() - t0
+    if gamma_min is None:
+        result.message = "; ".join(notes)
+        return False
+    gamma = cfg.backoff * gamma_min if cfg.gamma is None else cfg.gamma
+    if gamma <= gamma_min:
+        result.gamma_min, result.status, result.path = gamma_min, st.INFEASIBLE, "riccati"
+        result.message = "; ".join(notes) + f"; gamma = {gamma:.8g} is not above γ_min"
+        return True
+    ctrl = riccati.sb10ad(plant, gamma)
+    if ctrl is None:
+        result.message = "; ".join(notes) + f"; SB10AD found no controller at γ = {gamma:.8g}"
+        return False
+    controller = _riccati_controller(gp, ctrl)
+    check = verify_controller(gp, controller, gamma, rtol=cfg.verify_rtol)
+    result.seconds["verify"] = time.perf_counter() - t0 - result.seconds["riccati"]
+    if not check.verified:
+        result.message = "; ".join(notes) + (
+            f"; SB10AD's controller at γ = {gamma:.8g} failed its check (norm {check.worst:.8g})"
+        )
+        return False
+    result.gamma_min, result.gamma, result.path, result.infimum_attained = (
+        gamma_min,
+        gamma,
+        "riccati",
+        True,
+    )
+    _record(result, "riccati", controller, check, notes, st.OPTIMAL)
+    return True
+
+
+def _record(result, method, controller, check, notes, status) -> None:
+    """Store the chosen controller, its check and the final status and message."""
+    result.controller, result.method, result.check = controller, method, check
+    result.closed_loop_norms = check.norms
+    result.verified = check.verified
+    result.controller_pole_max = check.pole_max
+    result.closed_loop_pole_max = check.closed_loop_pole_max
+    notes.append(
+        f"controller ({method}) verified: closed-loop H∞ norms ≤ {check.worst:.8g} "
+        f"(γ = {check.gamma:.8g}), fastest controller pole {check.pole_max:.3g} rad/s"
+        if check.verified
+        else f"verification FAILED: worst closed-loop norm {check.worst:.8g} > "
+        f"γ = {check.gamma:.8g}"
+    )
+    result.status = status if check.verified else st.VERIFICATION_FAILED
+    result.success = st.is_success(result.status)
+    result.message = "; ".join(notes)
+
+
+def _lmi_optimum(gp, cfg: _Settings, lyap, result: HinfsynResult):
+    """Step 1 of the LMI path: min γ; returns (optimum pass, design γ, notes) or None.
+
+    None when the call ends here (no certified optimum, an infimum 0 without ``gamma=``,
+    or a ``gamma=`` not above the optimum); ``result`` then holds the answer.
+    """
+    t0 = time.perf_counter()
+    passes, best, notes = _min_gamma(gp, cfg.radius, cfg.opts, lyap)
+    result.seconds["min_gamma"] = time.perf_counter() - t0
+    result.passes, result.status = passes, passes[0].status
+    if best is None:
+        first = passes[0]
+        result.status = first.status if first.gamma is None else st.VERIFICATION_FAILED
+        result.message = (
+            first.message
+            if first.gamma is None
+            else "no min-γ solution passed the check of (13)-(15) in the plant's coordinates: "
+            + "; ".join(p.message for p in passes)
+        )
+        return None
+    opt = passes[best]
+    result.gamma_min, result.R_min, result.S_min = opt.gamma, opt.R, opt.S
+    result.infimum_attained = bool(opt.gamma > _ZERO_RESOLUTION * _gain_scale(gp))
+    notes.insert(0, f"γ_min = {opt.gamma:.8g} ({opt.status}, pass {best + 1} of {len(passes)})")
+    if not result.infimum_attained:
+        result.gamma_min = 0.0
+        notes.append(
+            f"the SDP optimum {opt.gamma:.3g} is zero to the solver's resolution: the infimum "
+            "is 0 and not attained (every γ > 0 is achievable, with gains growing without "
+            "bound as γ → 0)"
+        )
+        if cfg.gamma is None:
+            result.status = st.NOT_RUN
+            result.message = "; ".join(notes) + "; no controller built: pass gamma= the level"
+            return None
+    gamma = cfg.backoff * opt.gamma if cfg.gamma is None else cfg.gamma
+    if gamma <= opt.gamma:
+        result.status = st.INFEASIBLE
+        result.message = "; ".join(notes) + (
+            f"; gamma = {gamma:.8g} is not above γ_min: no controller achieves it"
+        )
+        return None
+    return opt, gamma, notes
+
+
+def _lmi_pair(gp, cfg: _Settings, lyap, opt, gamma: float, notes: list[str]):
+    """Step 2: an interior pair at the design level, and the coordinates to build in.
+
+    The pair is found in balanced coordinates of a reference pair: the optimum's, or for a
+    level far above it a feasible pair at that level.
+    """
+    R_ref, S_ref = opt.R, opt.S
+    if gamma > _FAR_ABOVE * opt.gamma:
+        R_ref, S_ref = _feasible_pair(gp, gamma, cfg.opts, (R_ref, S_ref), lyap)
+    cond = Conditioning.build(gp, balancing_transform(*_representative(R_ref, S_ref, lyap)), gamma)
+    R_c, S_c = cond.pair_to_conditioned(R_ref, S_ref)
+    bound = max(_largest_eig(R_c, lyap), _largest_eig(S_c, lyap))
+    R, S, how = _design_pair(gp, cond, gamma, bound, cfg.opts, (opt.R, opt.S), lyap)
+    notes.append(how)
+    try:
+        cond = Conditioning.build(gp, balancing_transform(*_representative(R, S, lyap)), gamma)
+    except InputError:
+        pass  # keep the coordinates of the optimum
+    return R, S, cond
+
+
+def _methods_to_try(gp, lyap, method: str) -> list[str]:
+    """The reconstructions "auto" builds: formulas (regular, D11 = 0), closed-loop LMI, explicit."""
+    if method != "auto":
+        return [method]
+    if lyap is not None and not lyap.is_constant:
+        return ["lmi"]
+    regular = all(is_regular(p) and not np.any(p.D11) for p in gp.nominal())
+    return (["formulas"] if regular else []) + ["lmi", "explicit"]
+
+
+def _lmi_controllers(gp, cfg: _Settings, lyap, cond, R, S, gamma, notes) -> list:
+    """Step 3-4: every reconstruction that applies, each checked independently."""
+    candidates = []
+    for attempt in _methods_to_try(gp, lyap, cfg.method):
+        try:
+            ctrl = _controller(gp, cond, R, S, gamma, attempt, lyap)
+        except (InputError, SolverError, np.linalg.LinAlgError) as exc:
+            notes.append(f"controller ({attempt}) not built: {exc}")
+            continue
+        check = verify_controller(gp, ctrl, gamma, rtol=cfg.verify_rtol)
+        candidates.append((attempt, ctrl, check))
+        if not check.verified:
+            notes.append(
+                f"controller ({attempt}) failed its check (worst norm {check.worst:.6g}, "
+                f"γ = {gamma:.6g})"
+            )
+    return candidates
+
+
+def _lmi_path(gp, cfg: _Settings, lyap, result: HinfsynResult, steps: _Steps) -> None:
+    """min γ (13)-(15), an interior pair at the design level, controllers, verification."""
+    found = _lmi_optimum(gp, cfg, lyap, result)
+    steps.done("min γ")
+    if found is None:
+        return
+    opt, gamma, notes = found
+    result.gamma, result.path = gamma, "lmi"
+    t1 = time.perf_counter()
+    R, S, cond = _lmi_pair(gp, cfg, lyap, opt, gamma, notes)
+    result.R, result.S, result.conditioning = R, S, cond
+    result.seconds["interior"] = time.perf_counter() - t1
+    steps.done("design pair")
+    t2 = time.perf_counter()
+    candidates = _lmi_controllers(gp, cfg, lyap, cond, R, S, gamma, notes)
+    result.seconds["controller"] = time.perf_counter() - t2
+    steps.done(f"controllers at {gp.n_points} points")
+    if not candidates:
+        result.status = st.VERIFICATION_FAILED
+        result.message = "; ".join(notes)
+        return
+    verified = [c for c in candidates if c[2].verified]
+    if verified:  # the verified controller with the slowest fastest pole
+        attempt, ctrl, check = min(verified, key=lambda c: c[2].pole_max)
+    else:
+        attempt, ctrl, check = min(candidates, key=lambda c: c[2].worst)
+    _record(result, attempt, ctrl, check, notes, opt.status)
+
+
+def _warn_inaccurate(result: HinfsynResult) -> None:
+    """The toolkit's own warning for a verified result whose min γ was only inaccurate."""
+    if result.status != st.OPTIMAL_INACCURATE:
+        return
+    warnings.warn(
+        f"hinfsyn: γ_min = {result.gamma_min:.8g} met only Clarabel's reduced tolerances "
+        "(optimal_inaccurate): it is a certified upper bound on the optimum, not the optimum "
+        "to full accuracy; the controller was verified by independent closed-loop norms. "
+        "For a tighter γ_min try solver_options={'tol_gap_rel': 1e-10, 'tol_feas': 1e-10, "
+        "'max_iter': 1000}, or accept it (result.success is True).",
+        InaccurateSolutionWarning,
+        stacklevel=3,
+    )
+
+
 def hinfsyn(
     plants: PlantsLike,
     *,
@@ -469,6 +831,9 @@ def hinfsyn(
     method: str = "auto",
     verify_rtol: float = 1e-3,
     solver_options: Mapping | None = None,
+    grid=None,
+    path: str = "auto",
+    progress: bool = False,
 ) -> HinfsynResult:
     """Induced-L2 (H∞) synthesis for any plant: min γ, back-off, controller, verification.
 
@@ -477,7 +842,12 @@ def hinfsyn(
     plants : GriddedPlant, GeneralizedPlant, UncertainPlant, control.StateSpace or sequence
         One plant or a gridded LPV plant (uncertain plants are taken at Δ = 0). A
         ``control.StateSpace`` needs ``nmeas`` and ``ncon`` as in ``control.hinfsyn``.
-        Any D11, D22 and D12/D21 of any rank.
+        Any D11, D22 and D12/D21 of any rank. A plain sequence of plants is a gridded LPV
+        plant, one plant per grid point, and the controller is *scheduled* on that grid
+        (one controller per point, one Lyapunov pair for all): give its scheduling values
+        with ``grid=``. Without ``grid=`` the points are the index 0, 1, ..., m-1, an
+        :class:`IndexGridWarning` is issued and ``controller.index_grid`` is True. It is
+        not a multi-model set with one common controller.
     backoff : float
         The controller is built for ``γ = backoff · gamma_min`` (≥ 1; at 1 the
         controller sits on the boundary and is typically stiff or unreliable).
@@ -518,6 +888,17 @@ def hinfsyn(
     solver_options : mapping, optional
         Clarabel settings of the min-γ SDPs, merged over
         :data:`robustlmi.lpv.DEFAULT_SOLVER_OPTIONS`.
+    grid : array_like, shape (m, s) or (m,), optional
+        The scheduling values of a plain sequence of m plants (see ``plants``).
+    path : {"auto", "riccati", "lmi"}
+        ``"auto"``: the exact Riccati path (:mod:`robustlmi.lpv.riccati`: bisection on
+        SLICOT's SB10AD, cross-checked by independent closed-loop norms) where it applies
+        — one regular plant (D12 full column rank, D21 full row rank), no grid, basis,
+        uncertainty, radius or explicit ``method`` — and the LMI path (13)-(15) otherwise
+        or when the Riccati answer fails its check (``result.path`` says which ran).
+        ``"lmi"``: always the LMI path. ``"riccati"``: the Riccati path or an error.
+    progress : bool
+        Show a tqdm bar over the steps of the path taken.
 
     Returns
     -------
@@ -529,7 +910,12 @@ def hinfsyn(
     ------
     InputError
         For bad arguments (the message names the argument), e.g. a basis whose gradient
-        disagrees with its values or rate bounds not of shape (s, 2).
+        disagrees with its values or rate bounds not of shape (s, 2), ``nmeas=0`` or
+        ``ncon=0`` (no feedback), a plant without states, or ``path="riccati"`` where the
+        Riccati path does not apply.
+    TooLargeError
+        When :mod:`robustlmi.limits` predicts the min-γ SDP beyond its memory or time
+        budget (before any work).
 
     Notes
     -----
@@ -544,132 +930,44 @@ def hinfsyn(
     γ needs infinite gain) are approached to the solver's resolution: ``gamma_min`` is
     then slightly above the infimum and the controller at ``backoff · gamma_min`` exists.
     """
-    backoff = positive_float("backoff", backoff)
-    if backoff < 1.0:
-        raise InputError(f"backoff must be >= 1; got {backoff!r}")
-    verify_rtol = positive_float("verify_rtol", verify_rtol)
-    if method not in METHODS:
-        raise InputError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
-    if radius is not None:
-        radius = positive_float("radius", radius)
-    if gamma is not None:
-        gamma = positive_float("gamma", gamma)
-    gp = as_gridded(plants, nmeas=nmeas, ncon=ncon)
+    cfg = _settings(backoff, gamma, radius, method, verify_rtol, solver_options, path, progress)
+    gp, index_grid = design_plant(plants, nmeas=nmeas, ncon=ncon, grid=grid)
     lyap = lyapunov_basis(basis, rate_bounds, gp.points, gp.names) if basis is not None else None
     if basis is None and rate_bounds is not None:
         lyapunov_basis(None, rate_bounds, gp.points, gp.names)  # checked; no effect on (R, S)
-    opts = {**DEFAULT_SOLVER_OPTIONS, **dict(solver_options or {})}
-    seconds: dict[str, float] = {}
-    t0 = time.perf_counter()
-    passes, best, notes = _min_gamma(gp, radius, opts, lyap)
-    seconds["min_gamma"] = time.perf_counter() - t0
-    result = HinfsynResult(
-        gamma_min=None,
-        gamma=None,
-        status=passes[0].status,
-        success=False,
-        message="",
-        backoff=backoff,
-        passes=passes,
-        seconds=seconds,
-        lyapunov=lyap,
-    )
-    if best is None:
-        first = passes[0]
-        result.status = first.status if first.gamma is None else st.VERIFICATION_FAILED
-        result.message = (
-            first.message
-            if first.gamma is None
-            else "no min-γ solution passed the check of (13)-(15) in the plant's coordinates: "
-            + "; ".join(p.message for p in passes)
+    why_not = riccati.not_applicable(gp, lyap, cfg.radius, cfg.method)
+    if cfg.path == "riccati" and why_not is not None:
+        raise InputError(f"path='riccati' does not apply to this call: {why_not}")
+    if cfg.path != "riccati":
+        _guard_size(gp, lyap)
+    if index_grid:
+        warnings.warn(
+            f"hinfsyn: {gp.n_points} plants were given as a plain list: the controller is "
+            f"scheduled on the index grid 0..{gp.n_points - 1}; pass grid= (their scheduling "
+            "values) or a GriddedPlant",
+            IndexGridWarning,
+            stacklevel=2,
         )
-        return result
-    opt = passes[best]
-    result.gamma_min, result.R_min, result.S_min = opt.gamma, opt.R, opt.S
-    result.infimum_attained = bool(opt.gamma > _ZERO_RESOLUTION * _gain_scale(gp))
-    notes.insert(0, f"γ_min = {opt.gamma:.8g} ({opt.status}, pass {best + 1} of {len(passes)})")
-    if not result.infimum_attained:
-        result.gamma_min = 0.0
-        notes.append(
-            f"the SDP optimum {opt.gamma:.3g} is zero to the solver's resolution: the infimum "
-            "is 0 and not attained (every γ > 0 is achievable, with gains growing without "
-            "bound as γ → 0)"
-        )
-        if gamma is None:
-            result.status = st.NOT_RUN
-            result.message = "; ".join(notes) + "; no controller built: pass gamma= the level"
-            return result
-    if gamma is None:
-        gamma = backoff * opt.gamma
-    elif gamma <= opt.gamma:
-        result.status = st.INFEASIBLE
-        result.message = "; ".join(notes) + (
-            f"; gamma = {gamma:.8g} is not above γ_min: no controller achieves it"
-        )
-        return result
-    result.gamma = gamma
-    # Step 2: an interior pair at the design level, in balanced coordinates of a reference
-    # pair: the optimum's, or for a level far above it a feasible pair at that level.
-    t1 = time.perf_counter()
-    R_ref, S_ref = opt.R, opt.S
-    if gamma > _FAR_ABOVE * opt.gamma:
-        R_ref, S_ref = _feasible_pair(gp, gamma, opts, (R_ref, S_ref), lyap)
-    cond = Conditioning.build(gp, balancing_transform(*_representative(R_ref, S_ref, lyap)), gamma)
-    R_c, S_c = cond.pair_to_conditioned(R_ref, S_ref)
-    bound = max(_largest_eig(R_c, lyap), _largest_eig(S_c, lyap))
-    R, S, how = _design_pair(gp, cond, gamma, bound, opts, (opt.R, opt.S), lyap)
-    notes.append(how)
-    result.R, result.S = R, S
-    seconds["interior"] = time.perf_counter() - t1
-    # Steps 3-4: controllers in balanced coordinates of that pair, checked independently.
-    t2 = time.perf_counter()
-    try:
-        cond = Conditioning.build(gp, balancing_transform(*_representative(R, S, lyap)), gamma)
-    except InputError:
-        pass  # keep the coordinates of the optimum
-    result.conditioning = cond
-    regular = all(is_regular(p) and not np.any(p.D11) for p in gp.nominal())
-    varying = lyap is not None and not lyap.is_constant
-    if method == "auto":
-        tried = ["lmi"] if varying else (["formulas"] if regular else []) + ["lmi", "explicit"]
-    else:
-        tried = [method]
-    candidates = []
-    for attempt in tried:
-        try:
-            ctrl = _controller(gp, cond, R, S, gamma, attempt, lyap)
-        except (InputError, SolverError, np.linalg.LinAlgError) as exc:
-            notes.append(f"controller ({attempt}) not built: {exc}")
-            continue
-        check = verify_controller(gp, ctrl, gamma, rtol=verify_rtol)
-        candidates.append((attempt, ctrl, check))
-        if not check.verified:
-            notes.append(
-                f"controller ({attempt}) failed its check (worst norm {check.worst:.6g}, "
-                f"γ = {gamma:.6g})"
-            )
-    seconds["controller"] = time.perf_counter() - t2
-    if not candidates:
-        result.status = st.VERIFICATION_FAILED
-        result.message = "; ".join(notes)
-        return result
-    verified = [c for c in candidates if c[2].verified]
-    if verified:  # the verified controller with the slowest fastest pole
-        attempt, ctrl, check = min(verified, key=lambda c: c[2].pole_max)
-    else:
-        attempt, ctrl, check = min(candidates, key=lambda c: c[2].worst)
-    result.controller, result.method, result.check = ctrl, attempt, check
-    result.closed_loop_norms = check.norms
-    result.verified = check.verified
-    result.controller_pole_max = check.pole_max
-    result.closed_loop_pole_max = check.closed_loop_pole_max
-    notes.append(
-        f"controller ({result.method}) verified: closed-loop H∞ norms ≤ {check.worst:.8g} "
-        f"(γ = {gamma:.8g}), fastest controller pole {check.pole_max:.3g} rad/s"
-        if check.verified
-        else f"verification FAILED: worst closed-loop norm {check.worst:.8g} > γ = {gamma:.8g}"
-    )
-    result.status = opt.status if check.verified else st.VERIFICATION_FAILED
-    result.success = st.is_success(result.status)
-    result.message = "; ".join(notes)
+    result = HinfsynResult(None, None, st.NOT_RUN, False, "", backoff=cfg.backoff, lyapunov=lyap)
+    first = ""
+    if why_not is None and cfg.path != "lmi":
+        steps = _Steps(cfg.progress, 1, "hinfsyn (Riccati)")
+        done = _riccati_path(gp, cfg, result)
+        steps.done("Riccati")
+        steps.close()
+        if done or cfg.path == "riccati":
+            return _finish(result, index_grid)
+        first = result.message + "; the LMI path follows: "
+    steps = _Steps(cfg.progress, 3, f"hinfsyn (LMI, {gp.n_points} points)")
+    _lmi_path(gp, cfg, lyap, result, steps)
+    steps.close()
+    result.message = first + result.message
+    _warn_inaccurate(result)
+    return _finish(result, index_grid)
+
+
+def _finish(result: HinfsynResult, index_grid: bool) -> HinfsynResult:
+    result.index_grid = index_grid
+    if result.controller is not None:
+        result.controller.index_grid = index_grid
     return result

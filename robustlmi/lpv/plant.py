@@ -164,13 +164,21 @@ class GeneralizedPlant:
                     "give nmeas and ncon together (python-control's hinfsyn convention), or "
                     f"n_d, n_u, n_e, n_y; got nmeas={nmeas!r}, ncon={ncon!r}"
                 )
-            for name, val, top in (("nmeas", nmeas, n_out), ("ncon", ncon, n_in)):
+            for name, val, total, rest in (
+                ("nmeas", nmeas, n_out, "controlled output"),
+                ("ncon", ncon, n_in, "disturbance input"),
+            ):
+                top = total - 1  # at least one e and one d remain: there is a gain to bound
                 if (
                     isinstance(val, bool)
                     or not isinstance(val, int | np.integer)
                     or not (0 <= val <= top)
                 ):
-                    raise InputError(f"{name} must be an integer in [0, {top}]; got {val!r}")
+                    raise InputError(
+                        f"{name} must be an integer in [0, {top}] (sys has {total} "
+                        f"{'outputs' if name == 'nmeas' else 'inputs'}; at least one must "
+                        f"remain a {rest}); got {val!r}"
+                    )
             n_u, n_y = int(ncon), int(nmeas)
             n_d, n_e = n_in - n_u, n_out - n_y
         if None in (n_d, n_u, n_e, n_y):
@@ -485,6 +493,7 @@ class GriddedPlant:
                     f"plants[{j}] has {plant.n_delta} uncertain scalars; plants[0] has "
                     f"{ref.n_delta}"
                 )
+        _check_distinct(pts)
         names = tuple(self.names) or tuple(f"rho{i}" for i in range(pts.shape[1]))
         if len(names) != pts.shape[1]:
             raise InputError(f"names must have {pts.shape[1]} entries; got {len(names)}")
@@ -506,6 +515,44 @@ class GriddedPlant:
     def nominal(self) -> list[GeneralizedPlant]:
         """The plants at Δ = 0, one per grid point."""
         return [p.at_zero() for p in self.plants]
+
+
+def _check_distinct(points: np.ndarray) -> None:
+    """Refuse a grid with a repeated point (two plants at one ρ: the scheduling is ambiguous)."""
+    _, first, counts = np.unique(points, axis=0, return_index=True, return_counts=True)
+    if np.all(counts == 1):
+        return
+    k = int(np.argmax(counts > 1))
+    dup = [int(i) for i in np.flatnonzero(np.all(points == points[first[k]], axis=1))]
+    raise InputError(
+        f"points must be distinct; got the point {points[first[k]].tolist()} at rows "
+        f"{dup} (one plant per scheduling point)"
+    )
+
+
+def check_synthesis_plant(plant: GeneralizedPlant, where: str = "plants") -> None:
+    """Refuse a plant on which no output-feedback synthesis is possible.
+
+    Raises
+    ------
+    InputError
+        If the plant has no states (a static plant), no control input (n_u = 0), no
+        measurement (n_y = 0), no disturbance (n_d = 0) or no controlled output (n_e = 0).
+    """
+    if plant.n_x == 0:
+        raise InputError(
+            f"{where} has no states (n_x = 0): a static plant is not handled by the state-space "
+            "synthesis (its gain D11 + D12 K (I - D22 K)⁻¹ D21 is a static design problem); "
+            "expected n_x ≥ 1"
+        )
+    for name, count, what in (
+        ("ncon (n_u)", plant.n_u, "no control input: no feedback is possible"),
+        ("nmeas (n_y)", plant.n_y, "no measurement: no feedback is possible"),
+        ("n_d", plant.n_d, "no disturbance input: there is no gain to bound"),
+        ("n_e", plant.n_e, "no controlled output: there is no gain to bound"),
+    ):
+        if count == 0:
+            raise InputError(f"{where} has {name} = 0, {what}; expected at least 1")
 
 
 def check_regular(plant: GeneralizedPlant, *, where: str = "plant", rtol: float = 1e-10) -> None:
@@ -584,17 +631,20 @@ def plant_dims(plant: GeneralizedPlant | UncertainPlant) -> tuple[int, int]:
 
 
 def as_gridded(
-    plants: PlantsLike, *, nmeas: int | None = None, ncon: int | None = None
+    plants: PlantsLike, *, nmeas: int | None = None, ncon: int | None = None, grid=None
 ) -> GriddedPlant:
     """Return ``plants`` as a :class:`GriddedPlant`.
 
     Parameters
     ----------
     plants : GriddedPlant, GeneralizedPlant, UncertainPlant, control.StateSpace or sequence of them
-        A single plant becomes a one-point grid at ρ = 0; a sequence becomes a
-        grid with points 0, 1, ..., m-1 (one scheduling variable).
+        A single plant becomes a one-point grid at ρ = 0; a sequence of m plants becomes
+        a gridded LPV plant (one plant per grid point) at the points ``grid``, by default
+        the index 0, 1, ..., m-1 (one scheduling variable).
     nmeas, ncon : int, optional
         Numbers of measurements and controls, needed for ``control.StateSpace`` plants.
+    grid : array_like, shape (m, s) or (m,), optional
+        The scheduling values of a sequence of plants (or of a single plant).
     """
     if isinstance(plants, GriddedPlant):
         if nmeas is not None or ncon is not None:
@@ -602,7 +652,8 @@ def as_gridded(
                 as_plant(p, nmeas=nmeas, ncon=ncon, where=f"plants[{j}]")
         return plants
     if isinstance(plants, GeneralizedPlant | UncertainPlant) or is_statespace(plants):
-        return GriddedPlant(np.zeros((1, 1)), [as_plant(plants, nmeas=nmeas, ncon=ncon)])
+        at = np.zeros((1, 1)) if grid is None else _grid_points(grid, 1)
+        return GriddedPlant(at, [as_plant(plants, nmeas=nmeas, ncon=ncon)])
     if isinstance(plants, str | bytes) or not isinstance(plants, Sequence):
         raise InputError(
             "plants must be a GriddedPlant, a GeneralizedPlant/UncertainPlant/control.StateSpace "
@@ -613,4 +664,23 @@ def as_gridded(
     checked = [
         as_plant(p, nmeas=nmeas, ncon=ncon, where=f"plants[{j}]") for j, p in enumerate(plants)
     ]
-    return GriddedPlant(np.arange(len(checked), dtype=float).reshape(-1, 1), checked)
+    if grid is None:
+        return GriddedPlant(np.arange(len(checked), dtype=float).reshape(-1, 1), checked)
+    return GriddedPlant(_grid_points(grid, len(checked)), checked)
+
+
+def _grid_points(grid, m: int) -> np.ndarray:
+    """``grid`` as an (m, s) array of finite points, one row per plant."""
+    try:
+        pts = None if isinstance(grid, str | bytes) else np.asarray(grid, dtype=float)
+    except (TypeError, ValueError):
+        pts = None
+    if pts is not None and pts.ndim == 1:
+        pts = pts.reshape(-1, 1)
+    if pts is None or pts.ndim != 2 or pts.shape[0] != m or not np.all(np.isfinite(pts)):
+        shape = f"{type(grid).__name__} {grid!r:.40}" if pts is None else f"shape {pts.shape}"
+        raise InputError(
+            f"grid must be {m} finite scheduling points, shape ({m}, s) or ({m},), one per "
+            f"plant; got {shape}"
+        )
+    return pts

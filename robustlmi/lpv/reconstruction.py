@@ -28,6 +28,7 @@ D22 (the loop is unchanged). The Lyapunov matrix P of the closed loop is
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -98,6 +99,48 @@ def coupling_factors(R, S) -> CouplingFactors:
     return CouplingFactors(
         M=U * root, N=Vt.T * root, M_inv_T=U / root, N_inv=Vt / root[:, None], singular_values=s
     )
+
+
+def check_pair(R: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Refuse a Lyapunov pair that cannot satisfy (15): R, S symmetric, R ≻ 0, S ≻ 0, RS ⪰ I.
+
+    Parameters
+    ----------
+    R, S : ndarray, shape (n_x, n_x)
+        The pair (plant coordinates).
+
+    Returns
+    -------
+    R, S : ndarray
+        Their symmetric parts.
+
+    Raises
+    ------
+    InputError
+        Naming the first condition that fails and by how much.
+    """
+    for name, M in (("R", R), ("S", S)):
+        scale = max(1.0, float(np.abs(M).max(initial=0.0)))
+        if np.abs(M - M.T).max(initial=0.0) > 1e-8 * scale:
+            raise InputError(
+                f"{name} must be symmetric; got max |{name} - {name}ᵀ| = "
+                f"{np.abs(M - M.T).max():.3g}"
+            )
+        low = float(np.linalg.eigvalsh(0.5 * (M + M.T))[0]) if M.size else 1.0
+        if not low > 0:
+            raise InputError(
+                f"{name} must be positive definite (a Lyapunov matrix); got smallest "
+                f"eigenvalue {low:.3g}"
+            )
+    R, S = 0.5 * (R + R.T), 0.5 * (S + S.T)
+    eye = np.eye(R.shape[0])
+    low = float(np.linalg.eigvalsh(np.block([[R, eye], [eye, S]]))[0]) if R.size else 1.0
+    if low < -1e-9 * max(1.0, float(np.abs(R).max()), float(np.abs(S).max())):
+        raise InputError(
+            "R and S must satisfy the coupling (15) [[R, I], [I, S]] ⪰ 0; got smallest "
+            f"eigenvalue {low:.3g} (solve (13)-(15) with robustlmi.lpv.nominal_hinf)"
+        )
+    return R, S
 
 
 def lyapunov_matrix(R, S, factors: CouplingFactors | None = None) -> np.ndarray:
@@ -463,10 +506,27 @@ def _explicit_hats(Theta, Gamma, Lam, rho_factor: float) -> np.ndarray:
 
 
 def _solve(problem: cp.Problem, opts: dict) -> None:
+    quiet_solve(problem, opts, "controller LMI")
+
+
+def quiet_solve(problem: cp.Problem, opts: dict, what: str) -> None:
+    """Solve with CVXPY, its status left to the caller: no raw "Solution may be inaccurate".
+
+    CVXPY's generic warning is dropped because every caller reads ``problem.status``
+    (``optimal_inaccurate`` included) and checks the point it uses; :func:`hinfsyn`
+    reports an inaccurate optimum with its own warning and advice.
+
+    Raises
+    ------
+    SolverError
+        If Clarabel fails (naming ``what``).
+    """
     try:
-        problem.solve(**opts)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
+            problem.solve(**opts)
     except cp.error.SolverError as exc:
-        raise SolverError(f"Clarabel failed on the controller LMI: {exc}") from exc
+        raise SolverError(f"Clarabel failed on the {what}: {exc}") from exc
 
 
 def loop_shift(Ak, Bk, Ck, Dk, D22) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -245,28 +245,11 @@ def hinf_lmis(
     """
     gp = as_gridded(plants)
     nx = gp.plants[0].nominal.n_x
-    if gamma is None:
-        gamma = cp.Variable(name="gamma")
-    elif not isinstance(gamma, cp.Variable | cp.Parameter):
-        gamma = cp.Parameter(name="gamma", value=positive_float("gamma", gamma))
-    elif isinstance(gamma, cp.Parameter) and gamma.value is not None and gamma.value <= 0:
-        raise InputError(f"gamma must be a positive number; got {gamma.value!r}")
-    if scaling is None:
-        t = np.ones(nx)
-    else:
-        t = np.asarray(scaling, dtype=float).reshape(-1)
-        if t.shape != (nx,) or not np.all(np.isfinite(t)) or np.any(t <= 0):
-            raise InputError(f"scaling must be {nx} positive finite numbers; got {scaling!r}")
+    gamma = _gamma_variable(gamma)
+    t = _checked_scaling(scaling, nx)
     p = gp.n_delta if uncertain else 0
     if p:
-        for j, plant in enumerate(gp.plants):
-            bad = sorted(set(_BASIS_MATRICES) & plant.uncertain_matrices)
-            if bad:
-                raise NotAffineError(
-                    f"plants[{j}] has uncertain {', '.join(bad)}: the null-space bases N_R of "
-                    "[B2ᵀ D12ᵀ] and N_S of [C2 D21] would depend on Δ, so (13)-(14) are not "
-                    "affine in Δ; only A, B1, C1, D11 (and D22) may be uncertain"
-                )
+        _check_affine_basis(gp)
     delta = cp.Parameter(p, name="delta") if p else None
     terms = _distinct_terms(gp) if p else []
     phi = tuple(cp.Parameter(name=f"phi{i}") for i in range(len(terms)))
@@ -277,49 +260,15 @@ def hinf_lmis(
     }
     given = basis
     basis = _checked_basis(basis, gp)
-    K = basis.K
-    Rs = tuple(
-        cp.Variable((nx, nx), symmetric=True, name="R" if K == 1 else f"R{k}") for k in range(K)
-    )
-    Ss = tuple(
-        cp.Variable((nx, nx), symmetric=True, name="S" if K == 1 else f"S{k}") for k in range(K)
-    )
-    constant = basis.is_constant
+    Rs = _pair_variables("R", basis.K, nx)
+    Ss = _pair_variables("S", basis.K, nx)
     blocks, names = [], []
     for j, plant in enumerate(gp.plants):
-        R, S = basis.combine(Rs, j), basis.combine(Ss, j)
-        nom = scaled_matrices((plant.nominal if p else plant.at_zero()).matrices(), t)
-        NR, NS = null_space_bases(GeneralizedPlant(**nom))
-        F13 = _block13(R, gamma, nom, True)
-        F14 = _block14(S, gamma, nom, True)
         multipliers = [delta[k] for k in range(p)]
-        coefficients = list(plant.deltas[:p])
         if p:
             multipliers += [which[_term_key(term)] for term in plant.nonaffine]
-            coefficients += [term.coefficients for term in plant.nonaffine]
-        for mult, raw in zip(multipliers, coefficients, strict=True):
-            coeff = scaled_matrices({**_zero_like(nom, ("A", "B1", "C1", "D11")), **raw}, t)
-            if any(np.any(coeff[n]) for n in ("A", "B1", "C1", "D11")):
-                F13 = F13 + mult * _block13(R, gamma, coeff, False)
-                F14 = F14 + mult * _block14(S, gamma, coeff, False)
-        rates = basis.rate_coefficients(j)
-        for which_lmi, F, N, coeffs, sign in (
-            ("(13)", F13, NR, Rs, -1.0),
-            ("(14)", F14, NS, Ss, 1.0),
-        ):
-            for v, c in enumerate(rates):
-                Fv = (
-                    F if not np.any(c) else F + sign * _corner(_weighted_sum(c, coeffs), F.shape[0])
-                )
-                blocks.append(N.T @ Fv @ N << 0)
-                names.append(
-                    f"{which_lmi} at point {j}" + (f", rate vertex {v}" if len(rates) > 1 else "")
-                )
-    eye = np.eye(nx)
-    for j in range(1 if constant else gp.n_points):
-        R, S = basis.combine(Rs, j), basis.combine(Ss, j)
-        blocks.append(cp.bmat([[R, eye], [eye, S]]) >> 0)
-        names.append("(15)" if constant else f"(15) at point {j}")
+        _point_blocks(plant, j, (Rs, Ss), gamma, t, multipliers, basis, blocks, names)
+    _coupling_blocks(basis, Rs, Ss, blocks, names)
     return HinfLMIs(
         blocks,
         names,
@@ -334,6 +283,88 @@ def hinf_lmis(
         Ss,
         None if given is None else basis,
     )
+
+
+def _gamma_variable(gamma):
+    """γ as a CVXPY Variable (None: min γ) or Parameter (a fixed positive level)."""
+    if gamma is None:
+        return cp.Variable(name="gamma")
+    if not isinstance(gamma, cp.Variable | cp.Parameter):
+        return cp.Parameter(name="gamma", value=positive_float("gamma", gamma))
+    if isinstance(gamma, cp.Parameter) and gamma.value is not None and gamma.value <= 0:
+        raise InputError(f"gamma must be a positive number; got {gamma.value!r}")
+    return gamma
+
+
+def _checked_scaling(scaling, nx: int) -> np.ndarray:
+    """The diagonal state scaling t (ones for None), n_x positive finite numbers."""
+    if scaling is None:
+        return np.ones(nx)
+    t = np.asarray(scaling, dtype=float).reshape(-1)
+    if t.shape != (nx,) or not np.all(np.isfinite(t)) or np.any(t <= 0):
+        raise InputError(f"scaling must be {nx} positive finite numbers; got {scaling!r}")
+    return t
+
+
+def _check_affine_basis(gp) -> None:
+    """Refuse Δ in B2, C2, D12, D21: the null-space bases would depend on Δ."""
+    for j, plant in enumerate(gp.plants):
+        bad = sorted(set(_BASIS_MATRICES) & plant.uncertain_matrices)
+        if bad:
+            raise NotAffineError(
+                f"plants[{j}] has uncertain {', '.join(bad)}: the null-space bases N_R of "
+                "[B2ᵀ D12ᵀ] and N_S of [C2 D21] would depend on Δ, so (13)-(14) are not "
+                "affine in Δ; only A, B1, C1, D11 (and D22) may be uncertain"
+            )
+
+
+def _pair_variables(name: str, K: int, nx: int) -> tuple:
+    """The K symmetric coefficients of R (or S): named R, or R0, R1, ... with a basis."""
+    return tuple(
+        cp.Variable((nx, nx), symmetric=True, name=name if K == 1 else f"{name}{k}")
+        for k in range(K)
+    )
+
+
+def _point_blocks(plant, j: int, pair, gamma, t, multipliers, basis, blocks, names) -> None:
+    """(13) and (14) at grid point j (every rate vertex), appended to ``blocks``/``names``.
+
+    ``multipliers`` are the CVXPY scalars of the uncertain terms (Δ_k, then φ_j), in the
+    order of ``plant.deltas`` and ``plant.nonaffine``; empty at Δ = 0.
+    """
+    Rs, Ss = pair
+    R, S = basis.combine(Rs, j), basis.combine(Ss, j)
+    nom = scaled_matrices((plant.nominal if multipliers else plant.at_zero()).matrices(), t)
+    NR, NS = null_space_bases(GeneralizedPlant(**nom))
+    F13 = _block13(R, gamma, nom, True)
+    F14 = _block14(S, gamma, nom, True)
+    coefficients = list(plant.deltas) + [term.coefficients for term in plant.nonaffine]
+    for mult, raw in zip(multipliers, coefficients[: len(multipliers)], strict=True):
+        coeff = scaled_matrices({**_zero_like(nom, ("A", "B1", "C1", "D11")), **raw}, t)
+        if any(np.any(coeff[n]) for n in ("A", "B1", "C1", "D11")):
+            F13 = F13 + mult * _block13(R, gamma, coeff, False)
+            F14 = F14 + mult * _block14(S, gamma, coeff, False)
+    rates = basis.rate_coefficients(j)
+    for which_lmi, F, N, coeffs, sign in (
+        ("(13)", F13, NR, Rs, -1.0),
+        ("(14)", F14, NS, Ss, 1.0),
+    ):
+        for v, c in enumerate(rates):
+            Fv = F if not np.any(c) else F + sign * _corner(_weighted_sum(c, coeffs), F.shape[0])
+            blocks.append(N.T @ Fv @ N << 0)
+            names.append(
+                f"{which_lmi} at point {j}" + (f", rate vertex {v}" if len(rates) > 1 else "")
+            )
+
+
+def _coupling_blocks(basis, Rs, Ss, blocks, names) -> None:
+    """(15) once for a constant pair, else at every grid point."""
+    nx = Rs[0].shape[0]
+    eye = np.eye(nx)
+    for j in range(1 if basis.is_constant else basis.n_points):
+        R, S = basis.combine(Rs, j), basis.combine(Ss, j)
+        blocks.append(cp.bmat([[R, eye], [eye, S]]) >> 0)
+        names.append("(15)" if basis.is_constant else f"(15) at point {j}")
 
 
 def _weighted_sum(c: np.ndarray, coeffs):

@@ -60,7 +60,7 @@ def test_refusals_name_the_argument():
     sys = _labelled(plant)
     with pytest.raises(rl.InputError, match="give nmeas= and ncon="):
         as_gridded(sys)
-    with pytest.raises(rl.InputError, match=r"nmeas must be an integer in \[0, 3\]"):
+    with pytest.raises(rl.InputError, match=r"nmeas must be an integer in \[0, 2\]"):
         as_plant(sys, nmeas=5, ncon=1)
     with pytest.raises(rl.InputError, match="continuous-time"):
         as_plant(control.ss(plant.A, sys.B, sys.C, sys.D, dt=0.1), nmeas=1, ncon=1)
@@ -81,8 +81,8 @@ def test_replace_and_uncertain_at_keep_names():
 
 
 # The layering of robustlmi.lpv: each module may import only earlier ones, never later.
-ORDER = ["plant", "conditioning", "synthesis", "reconstruction", "controller", "closedloop",
-         "analysis", "design"]
+ORDER = ["plant", "conditioning", "synthesis", "reconstruction", "riccati", "controller",
+         "closedloop", "analysis", "design"]
 LEAVES = {"norms": {"plant"}, "example_plants": {"plant"}, "interpolation": set(),
           "lyapunov": set()}
 
