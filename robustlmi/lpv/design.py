@@ -215,6 +215,7 @@ def _in_plant_coordinates(
     )
 
 
+_RESOLVE_MARGINS = False  # balanced passes: no re-solves with raised margins (see _min_gamma)
 _FIRST_RADII = (None, 1e4, 1e2, 1e6)  # pass 1 without a radius, else with these
 _MAX_PASSES = 4  # min-γ solves: plant coordinates, then balanced ones
 _PASS_GAIN = 1e-4  # a balanced pass that lowers γ by less than this ends the passes
@@ -323,7 +324,12 @@ def _min_gamma(gp: GriddedPlant, radius, opts, basis=None) -> tuple[list, int | 
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", InaccurateSolutionWarning)
                 res = nominal_hinf(
-                    cond.gridded(gp), radius=None, scale=False, solver_options=opts, basis=basis
+                    cond.gridded(gp),
+                    radius=None,
+                    scale=False,
+                    solver_options=opts,
+                    basis=basis,
+                    verify=_RESOLVE_MARGINS,
                 )
         except (InputError, np.linalg.LinAlgError) as exc:
             notes.append(f"balanced pass {len(results) + 1} skipped ({exc})")
@@ -774,6 +780,40 @@ def _lmi_controllers(gp, cfg: _Settings, lyap, cond, R, S, gamma, notes) -> list
     return candidates
 
 
+_STIFF = 1e3  # a controller pole this many times the plant's fastest (≥ 1 rad/s) is stiff
+
+
+def _scaled_pair_controllers(gp, cfg: _Settings, lyap, opt, gamma: float, result) -> list:
+    """Verified, non-stiff controllers from the optimum pair scaled by ``c = γ/γ_min``, or [].
+
+    With ``c > 1``, ``(c R, c S)`` satisfies (13)-(15) strictly at ``c γ_min``: (13) at
+    ``(c R, c γ)`` is congruent (by ``diag(I/√c, I/√c, √c I)``, which commutes with N_R) to
+    (13) at ``(R, γ)`` plus ``-(c² - 1) γ I`` in its d-block, (14) alike, and
+    ``[[cR, I], [I, cS]] ≻ 0`` since ``c² R S ⪰ c² I``. This saves the interior-pair SDPs
+    where the controllers built from it verify and are not stiff (fastest pole below
+    :data:`_STIFF` times the plant's); otherwise ``[]`` and the interior pair is computed.
+    """
+    c = gamma / opt.gamma
+    if not 1.0 < c <= _FAR_ABOVE:
+        return []
+    R, S = c * opt.R, c * opt.S
+    if not np.all(lmi_max_eigenvalues(gp, R, S, gamma, basis=lyap) < 0):
+        return []
+    t0 = time.perf_counter()
+    try:
+        cond = Conditioning.build(gp, balancing_transform(*_representative(R, S, lyap)), gamma)
+    except InputError:
+        return []
+    scratch: list[str] = []
+    candidates = _lmi_controllers(gp, cfg, lyap, cond, R, S, gamma, scratch)
+    fastest = max(1.0, max(float(np.abs(np.linalg.eigvals(p.A)).max()) for p in gp.nominal()))
+    good = [k for k in candidates if k[2].verified and k[2].pole_max <= _STIFF * fastest]
+    result.seconds["scaled_pair"] = time.perf_counter() - t0
+    if good:
+        result.R, result.S, result.conditioning = R, S, cond
+    return good
+
+
 def _lmi_path(gp, cfg: _Settings, lyap, result: HinfsynResult, steps: _Steps) -> None:
     """min γ (13)-(15), an interior pair at the design level, controllers, verification."""
     found = _lmi_optimum(gp, cfg, lyap, result)
@@ -783,13 +823,18 @@ def _lmi_path(gp, cfg: _Settings, lyap, result: HinfsynResult, steps: _Steps) ->
     opt, gamma, notes = found
     result.gamma, result.path = gamma, "lmi"
     t1 = time.perf_counter()
-    R, S, cond = _lmi_pair(gp, cfg, lyap, opt, gamma, notes)
-    result.R, result.S, result.conditioning = R, S, cond
-    result.seconds["interior"] = time.perf_counter() - t1
-    steps.done("design pair")
-    t2 = time.perf_counter()
-    candidates = _lmi_controllers(gp, cfg, lyap, cond, R, S, gamma, notes)
-    result.seconds["controller"] = time.perf_counter() - t2
+    candidates = _scaled_pair_controllers(gp, cfg, lyap, opt, gamma, result)
+    if candidates:
+        notes.append(f"pair: the optimum's scaled by γ/γ_min = {gamma / opt.gamma:.6g} (no SDP)")
+        steps.done("design pair")
+    else:
+        R, S, cond = _lmi_pair(gp, cfg, lyap, opt, gamma, notes)
+        result.R, result.S, result.conditioning = R, S, cond
+        result.seconds["interior"] = time.perf_counter() - t1
+        steps.done("design pair")
+        t2 = time.perf_counter()
+        candidates = _lmi_controllers(gp, cfg, lyap, cond, R, S, gamma, notes)
+        result.seconds["controller"] = time.perf_counter() - t2
     steps.done(f"controllers at {gp.n_points} points")
     if not candidates:
         result.status = st.VERIFICATION_FAILED

@@ -271,3 +271,31 @@ def test_he1_when_every_pass_fails_its_check(monkeypatch):
     assert len(calls) == 2 and calls[0] < calls[1]
     assert_verified(res, plant)
     assert res.gamma_min == pytest.approx(HE1_OPTIMUM, rel=1e-2)
+
+
+# ------------------------------------------------------------------ the LMI path's shortcuts
+@pytest.mark.parametrize("c", [1.001, 1.02, 1.5])
+def test_scaled_optimum_pair_is_strictly_feasible_at_the_scaled_level(c):
+    # (c R, c S) satisfies (13)-(15) strictly at c γ when (R, S) does at γ (the congruence of
+    # design._scaled_pair_controllers), on a singular gridded plant.
+    gp = gridded_family((0.0, 0.5, 1.0))
+    opt = quiet(rl.lpv.nominal_hinf, gp, radius=None)
+    assert opt.verified
+    lam = rl.lpv.lmi_max_eigenvalues(gp, c * opt.R, c * opt.S, c * opt.gamma)
+    base = rl.lpv.lmi_max_eigenvalues(gp, opt.R, opt.S, opt.gamma)
+    assert np.all(lam < 0)
+    assert np.all(lam[:-1] <= base[:-1] / c * (1 - 1e-12))  # (13)/(14): at least the old margin
+    RS = np.linalg.eigvals(c * opt.R @ (c * opt.S)).real
+    assert RS.min() >= c**2 * (1 - 1e-9)  # coupling: c² R S ⪰ c² I
+
+
+def test_scaled_pair_and_interior_pair_give_the_same_optimum(monkeypatch):
+    gp = gridded_family((0.0, 1.0))
+    fast = quiet(hinfsyn, gp, backoff=1.05)
+    assert "scaled by γ/γ_min" in fast.message and "interior" not in fast.seconds
+    monkeypatch.setattr(design, "_STIFF", 0.0)  # no controller passes: the interior pair runs
+    slow = quiet(hinfsyn, gp, backoff=1.05)
+    assert "interior" in slow.seconds
+    assert fast.gamma_min == slow.gamma_min
+    assert_verified(fast, gp)
+    assert_verified(slow, gp)
