@@ -19,6 +19,13 @@ relative difference of the norms (issue 13's speed item).
 
 Run ``python benchmarks/bench_hinfsyn.py [--plants AC2,HE1] [--out bench_hinfsyn.json]``;
 it prints Markdown tables for ``docs/benchmarks.md``.
+
+``--paths 10,20,40,100`` instead times hinfsyn's two paths on random regular plants of those
+orders (3 disturbances, 2 controls, 3 controlled outputs, 2 measurements, one unstable mode)
+against ``control.hinfsyn`` and, where installed, dkpy's ``HinfSynLmi`` (a benchmark-only
+dependency: ``pip install --no-deps dkpy``), all in one run; the LMI path and dkpy only up
+to ``--lmi-max`` states. Each γ is checked by an independent closed-loop norm of its
+controller; ``--singular`` adds plants with D21's second row zero (the LMI path and dkpy).
 """
 
 from __future__ import annotations
@@ -78,6 +85,123 @@ def run_control(plant) -> dict:
     return {"status": "ok", "gamma": float(gam), "achieved": float(achieved), "seconds": seconds}
 
 
+def random_regular(n: int, seed: int = 1, singular: bool = False):
+    """Random plant of order n (the draws of random_plant(seed, n, 3, 2, 3, 2, unstable=True))."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(n, n))
+    A = A - (np.max(np.linalg.eigvals(A).real) - 0.5) * np.eye(n)
+    B1, B2 = rng.normal(size=(n, 3)), rng.normal(size=(n, 2))
+    C1, C2 = rng.normal(size=(3, n)), rng.normal(size=(2, n))
+    D12, D21 = rng.normal(size=(3, 2)), rng.normal(size=(2, 3))
+    if singular:
+        D21[1] = 0.0
+    return rl.lpv.GeneralizedPlant(A, B1, B2, C1, C2, np.zeros((3, 3)), D12, D21, np.zeros((2, 2)))
+
+
+def _timed(fn):
+    t0 = time.perf_counter()
+    try:
+        out = fn()
+    except Exception as exc:  # the peers' failures are reported, not raised
+        return {
+            "status": f"failed: {str(exc).strip().splitlines()[0][:50]}",
+            "seconds": time.perf_counter() - t0,
+        }
+    return {**out, "seconds": time.perf_counter() - t0}
+
+
+def _ours(plant, path: str) -> dict:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        res = rl.lpv.hinfsyn(plant, path=path)
+    return {"status": res.status, "gamma": res.gamma_min, "verified": bool(res.verified)}
+
+
+def _python_control(plant) -> dict:
+    import control
+
+    K, _, gam, _ = control.hinfsyn(plant.to_statespace(), plant.n_y, plant.n_u)
+    return {
+        "status": "ok",
+        "gamma": float(gam),
+        "achieved": rl.lpv.hinf_norm(rl.lpv.closed_loop(plant, K)),
+    }
+
+
+def _dkpy(plant) -> dict:
+    import dkpy
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        K, _, gam, info = dkpy.HinfSynLmi().synthesize(plant.to_statespace(), plant.n_y, plant.n_u)
+    if K is None:  # dkpy returns no controller unless CVXPY's status is "optimal"
+        return {"status": f"no controller (objective {info.get('result', float('nan')):.6g})"}
+    return {
+        "status": "ok",
+        "gamma": float(gam),
+        "achieved": rl.lpv.hinf_norm(rl.lpv.closed_loop(plant, K)),
+    }
+
+
+def paths_case(orders, lmi_max: int, singular: bool) -> list[dict]:
+    """Both hinfsyn paths, python-control and dkpy on random plants, one run."""
+    import importlib.util
+
+    has_dkpy = importlib.util.find_spec("dkpy") is not None
+    rows = []
+    for n, sing in [(n, False) for n in orders] + [(n, True) for n in orders if singular]:
+        plant = random_regular(n, singular=sing)
+        row = {"n": n, "singular": sing}
+        if not sing:
+            row["riccati"] = _timed(lambda p=plant: _ours(p, "riccati"))
+            row["control"] = _timed(lambda p=plant: _python_control(p))
+        if n <= lmi_max:
+            row["lmi"] = _timed(lambda p=plant: _ours(p, "lmi"))
+            if has_dkpy:
+                row["dkpy"] = _timed(lambda p=plant: _dkpy(p))
+        rows.append(row)
+        print(
+            f"n={n} singular={sing}: "
+            + ", ".join(
+                f"{k} {v.get('gamma', v['status'])} ({v['seconds']:.2f} s)"
+                for k, v in row.items()
+                if isinstance(v, dict)
+            ),
+            file=sys.stderr,
+        )
+    return rows
+
+
+def print_paths(rows: list[dict]) -> None:
+    """The paths case as a Markdown table, every time as a ratio to python-control's."""
+    print(
+        "| n_x | D21 | hinfsyn Riccati γ_min [s] | hinfsyn LMI γ_min [s] | control.hinfsyn γ "
+        "(its loop) [s] | dkpy γ (its loop) [s] | Riccati / control | LMI / dkpy |"
+    )
+    print("|---:|---|---|---|---|---|---:|---:|")
+
+    def cell(r, key):
+        v = r.get(key)
+        if v is None:
+            return "—"
+        if "gamma" not in v:
+            return f"{v['status']} ({v['seconds']:.2f} s)"
+        loop = f" ({fmt(v['achieved'])})" if "achieved" in v else ""
+        return f"{fmt(v['gamma'])}{loop} ({v['seconds']:.2f} s)"
+
+    def ratio(r, a, b):
+        if a not in r or b not in r or "gamma" not in r[a] or "gamma" not in r[b]:
+            return "—"
+        return f"{r[a]['seconds'] / r[b]['seconds']:.3g}"
+
+    for r in rows:
+        print(
+            f"| {r['n']} | {'one row 0' if r['singular'] else 'full rank'} | "
+            f"{cell(r, 'riccati')} | {cell(r, 'lmi')} | {cell(r, 'control')} | "
+            f"{cell(r, 'dkpy')} | {ratio(r, 'riccati', 'control')} | {ratio(r, 'lmi', 'dkpy')} |"
+        )
+
+
 def fmt(x, spec=".6g") -> str:
     return "—" if x is None or (isinstance(x, float) and not np.isfinite(x)) else format(x, spec)
 
@@ -88,7 +212,18 @@ def main(argv=None) -> int:
         "--plants", default=",".join(ex.BENCHMARKS), help="comma-separated names (default: all)"
     )
     parser.add_argument("--out", default=None, help="write the rows as JSON here")
+    parser.add_argument("--paths", default=None, help="orders n, e.g. 10,20,40,100: the paths case")
+    parser.add_argument("--lmi-max", type=int, default=20, help="largest n for the LMI path")
+    parser.add_argument("--singular", action="store_true", help="add singular plants")
     args = parser.parse_args(argv)
+    if args.paths:
+        rows = paths_case([int(n) for n in args.paths.split(",")], args.lmi_max, args.singular)
+        print(f"machine: {json.dumps(machine())}\n")
+        print_paths(rows)
+        if args.out:
+            with open(args.out, "w", encoding="utf-8") as fh:
+                json.dump({"machine": machine(), "paths": rows}, fh, indent=2)
+        return 0
     names = [n for n in args.plants.split(",") if n]
     unknown = [n for n in names if n not in ex.BENCHMARKS]
     if unknown:

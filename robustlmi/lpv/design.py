@@ -1,6 +1,13 @@
 """``hinfsyn``: the one call from a plant to a verified induced-L2 (H∞) controller.
 
-The pipeline, for a single plant or a gridded LPV plant (one Lyapunov pair (R, S)):
+Two paths. For one regular plant (D12 of full column rank, D21 of full row rank; no grid,
+basis, uncertainty or radius) the **Riccati path** comes first (:mod:`robustlmi.lpv.riccati`):
+γ_min by bisection on SLICOT's SB10AD to relative 1e-6, cross-checked by the independent
+norm its controller achieves, and the controller at ``backoff · γ_min`` verified the same
+way; O(n³) per level, so 100 states take seconds. Where it does not apply, or its answer
+fails a check, the **LMI path** runs (``result.path`` says which answered).
+
+The LMI path, for a single plant or a gridded LPV plant (one Lyapunov pair (R, S)):
 
 1. **min γ** subject to (13)-(15) (:func:`robustlmi.lpv.nominal_hinf`, states balanced),
    then again in *balanced coordinates* of that first pair (``R̃ = S̃ = Σ``,
@@ -8,9 +15,11 @@ The pipeline, for a single plant or a gridded LPV plant (one Lyapunov pair (R, S
    problems, whose infimum is approached as R → 0 or S → ∞ along some directions,
    reach the optimum only in such coordinates. ``gamma_min`` is the smallest level
    whose pair passes the NumPy check of (13)-(15) in the plant's coordinates.
-2. **back-off**: at ``γ = backoff · gamma_min`` an interior pair is found (largest
-   common margin of (13)-(15) with R̃, S̃ bounded), far from the coupling boundary
-   where ``I - RS`` is singular and the controller stiff.
+2. **back-off**: at ``γ = backoff · gamma_min`` first the optimum pair scaled by
+   ``γ / gamma_min`` (strictly feasible there, no SDP); where its controllers fail the
+   check or are stiff, an interior pair is found (largest common margin of (13)-(15)
+   with R̃, S̃ bounded), far from the coupling boundary where ``I - RS`` is singular and
+   the controller stiff.
 3. **controller** at every grid point (:func:`robustlmi.lpv.synthesize_controller`):
    the paper's (16)-(18) for regular plants with D11 = 0, else the closed-loop LMI (20)
    with P fixed (any D11, D12/D21 of any rank, nonzero D_k); controls and measurements
