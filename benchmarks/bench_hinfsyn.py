@@ -24,8 +24,9 @@ it prints Markdown tables for ``docs/benchmarks.md``.
 orders (3 disturbances, 2 controls, 3 controlled outputs, 2 measurements, one unstable mode)
 against ``control.hinfsyn`` and, where installed, dkpy's ``HinfSynLmi`` (a benchmark-only
 dependency: ``pip install --no-deps dkpy``), all in one run; the LMI path and dkpy only up
-to ``--lmi-max`` states. Each γ is checked by an independent closed-loop norm of its
-controller; ``--singular`` adds plants with D21's second row zero (the LMI path and dkpy).
+to ``--lmi-max`` states, python-control up to ``--control-max``. Each γ is checked by an
+independent closed-loop norm of its controller; ``--singular also`` (or ``only``) adds
+plants with D21's second row zero (the LMI path and dkpy).
 """
 
 from __future__ import annotations
@@ -143,18 +144,24 @@ def _dkpy(plant) -> dict:
     }
 
 
-def paths_case(orders, lmi_max: int, singular: bool) -> list[dict]:
-    """Both hinfsyn paths, python-control and dkpy on random plants, one run."""
+def paths_case(orders, lmi_max: int, singular: str, control_max: int) -> list[dict]:
+    """Both hinfsyn paths, python-control and dkpy on random plants, one run.
+
+    ``singular``: "no" (regular plants only), "also" or "only" (D21's second row zero).
+    """
     import importlib.util
 
     has_dkpy = importlib.util.find_spec("dkpy") is not None
+    cases = [(n, False) for n in orders] if singular != "only" else []
+    cases += [(n, True) for n in orders] if singular != "no" else []
     rows = []
-    for n, sing in [(n, False) for n in orders] + [(n, True) for n in orders if singular]:
+    for n, sing in cases:
         plant = random_regular(n, singular=sing)
         row = {"n": n, "singular": sing}
         if not sing:
             row["riccati"] = _timed(lambda p=plant: _ours(p, "riccati"))
-            row["control"] = _timed(lambda p=plant: _python_control(p))
+            if n <= control_max:
+                row["control"] = _timed(lambda p=plant: _python_control(p))
         if n <= lmi_max:
             row["lmi"] = _timed(lambda p=plant: _ours(p, "lmi"))
             if has_dkpy:
@@ -214,10 +221,16 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default=None, help="write the rows as JSON here")
     parser.add_argument("--paths", default=None, help="orders n, e.g. 10,20,40,100: the paths case")
     parser.add_argument("--lmi-max", type=int, default=20, help="largest n for the LMI path")
-    parser.add_argument("--singular", action="store_true", help="add singular plants")
+    parser.add_argument(
+        "--singular", choices=("no", "also", "only"), default="no", help="singular plants"
+    )
+    parser.add_argument(
+        "--control-max", type=int, default=100, help="largest n for control.hinfsyn"
+    )
     args = parser.parse_args(argv)
     if args.paths:
-        rows = paths_case([int(n) for n in args.paths.split(",")], args.lmi_max, args.singular)
+        orders = [int(n) for n in args.paths.split(",")]
+        rows = paths_case(orders, args.lmi_max, args.singular, args.control_max)
         print(f"machine: {json.dumps(machine())}\n")
         print_paths(rows)
         if args.out:

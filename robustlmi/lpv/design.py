@@ -49,7 +49,7 @@ import numpy as np
 from .. import limits
 from .. import status as st
 from .._checks import as_bool, check_size, positive_float
-from ..errors import InputError, SolverError
+from ..errors import InputError, SolverError, TooLargeError
 from ..problem import InaccurateSolutionWarning, RobustLMI
 from . import riccati
 from .closedloop import ControllerCheck, closed_loop_matrices, verify_controller
@@ -992,7 +992,8 @@ def hinfsyn(
     why_not = riccati.not_applicable(gp, lyap, cfg.radius, cfg.method)
     if cfg.path == "riccati" and why_not is not None:
         raise InputError(f"path='riccati' does not apply to this call: {why_not}")
-    if cfg.path != "riccati":
+    riccati_first = why_not is None and cfg.path != "lmi"
+    if not riccati_first:
         _guard_size(gp, lyap)
     if index_grid:
         warnings.warn(
@@ -1004,12 +1005,17 @@ def hinfsyn(
         )
     result = HinfsynResult(None, None, st.NOT_RUN, False, "", backoff=cfg.backoff, lyapunov=lyap)
     first = ""
-    if why_not is None and cfg.path != "lmi":
+    if riccati_first:
         steps = _Steps(cfg.progress, 1, "hinfsyn (Riccati)")
         done = _riccati_path(gp, cfg, result)
         steps.done("Riccati")
         steps.close()
         if done or cfg.path == "riccati":
+            return _finish(result, index_grid)
+        try:
+            _guard_size(gp, lyap)
+        except TooLargeError as exc:
+            result.message += f"; the LMI path is not run: {exc}"
             return _finish(result, index_grid)
         first = result.message + "; the LMI path follows: "
     steps = _Steps(cfg.progress, 3, f"hinfsyn (LMI, {gp.n_points} points)")

@@ -299,3 +299,13 @@ def test_scaled_pair_and_interior_pair_give_the_same_optimum(monkeypatch):
     assert fast.gamma_min == slow.gamma_min
     assert_verified(fast, gp)
     assert_verified(slow, gp)
+
+
+def test_size_guard_after_a_failed_riccati_path(monkeypatch):
+    # The Riccati path is not guarded (O(n³)); its LMI fallback is, before any LMI work.
+    monkeypatch.setattr(riccati, "optimum", lambda plant: "SB10AD refused (simulated)")
+    monkeypatch.setattr(rl.limits, "MAX_SECONDS", 1e-6)
+    plant = random_plant(2, 3, 2, 1, 2, 1, unstable=True)
+    res = hinfsyn(plant)
+    assert not res.success and res.status == rl.status.NOT_RUN
+    assert "the LMI path is not run" in res.message and "refused before starting" in res.message
