@@ -21,8 +21,9 @@ Run ``python benchmarks/bench_hinfsyn.py [--plants AC2,HE1] [--out bench_hinfsyn
 it prints Markdown tables for ``docs/benchmarks.md``.
 
 ``--paths 10,20,40,100`` instead times hinfsyn's two paths on random regular plants of those
-orders (3 disturbances, 2 controls, 3 controlled outputs, 2 measurements, one unstable mode)
-against ``control.hinfsyn`` and, where installed, dkpy's ``HinfSynLmi`` (a benchmark-only
+orders (3 disturbances, 2 controls, 3 controlled outputs, 2 measurements, one unstable mode;
+benchmark plants by name too, e.g. ``--paths SCHERER,AC4``) against ``control.hinfsyn``
+and, where installed, dkpy's ``HinfSynLmi`` (a benchmark-only
 dependency: ``pip install --no-deps dkpy``), all in one run; the LMI path and dkpy only up
 to ``--lmi-max`` states, python-control up to ``--control-max``. Each γ is checked by an
 independent closed-loop norm of its controller; ``--singular also`` (or ``only``) adds
@@ -156,8 +157,10 @@ def paths_case(orders, lmi_max: int, singular: str, control_max: int) -> list[di
     cases += [(n, True) for n in orders] if singular != "no" else []
     rows = []
     for n, sing in cases:
-        plant = random_regular(n, singular=sing)
-        row = {"n": n, "singular": sing}
+        plant = ex.benchmark_plant(n) if isinstance(n, str) else random_regular(n, singular=sing)
+        sing = sing or not rl.lpv.is_regular(plant)
+        row = {"n": n if isinstance(n, int) else f"{n} ({plant.n_x})", "singular": sing}
+        n = plant.n_x
         if not sing:
             row["riccati"] = _timed(lambda p=plant: _ours(p, "riccati"))
             if n <= control_max:
@@ -203,7 +206,7 @@ def print_paths(rows: list[dict]) -> None:
 
     for r in rows:
         print(
-            f"| {r['n']} | {'one row 0' if r['singular'] else 'full rank'} | "
+            f"| {r['n']} | {'singular' if r['singular'] else 'full rank'} | "
             f"{cell(r, 'riccati')} | {cell(r, 'lmi')} | {cell(r, 'control')} | "
             f"{cell(r, 'dkpy')} | {ratio(r, 'riccati', 'control')} | {ratio(r, 'lmi', 'dkpy')} |"
         )
@@ -229,7 +232,7 @@ def main(argv=None) -> int:
     )
     args = parser.parse_args(argv)
     if args.paths:
-        orders = [int(n) for n in args.paths.split(",")]
+        orders = [int(n) if n.isdigit() else n for n in args.paths.split(",")]
         rows = paths_case(orders, args.lmi_max, args.singular, args.control_max)
         print(f"machine: {json.dumps(machine())}\n")
         print_paths(rows)

@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 
 import cvxpy as cp
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .. import limits
 from .. import status as st
@@ -643,7 +644,8 @@ def _riccati_path(gp: GriddedPlant, cfg: _Settings, result: HinfsynResult) -> bo
     """Fill ``result`` by the Riccati path; False (with notes in the message) if it failed."""
     plant, notes = gp.plants[0].nominal, []
     t0 = time.perf_counter()
-    gamma_min = _riccati_optimum(plant, notes)
+    with threadpool_limits(limits=1):  # see robustlmi.lpv.riccati: 5-20x on a shared machine
+        gamma_min = _riccati_optimum(plant, notes)
     result.seconds["riccati"] = time.perf_counter() - t0
     if gamma_min is None:
         result.message = "; ".join(notes)
@@ -658,7 +660,8 @@ def _riccati_path(gp: GriddedPlant, cfg: _Settings, result: HinfsynResult) -> bo
         result.message = "; ".join(notes) + f"; SB10AD found no controller at γ = {gamma:.8g}"
         return False
     controller = _riccati_controller(gp, ctrl)
-    check = verify_controller(gp, controller, gamma, rtol=cfg.verify_rtol)
+    with threadpool_limits(limits=1):
+        check = verify_controller(gp, controller, gamma, rtol=cfg.verify_rtol)
     result.seconds["verify"] = time.perf_counter() - t0 - result.seconds["riccati"]
     if not check.verified:
         result.message = "; ".join(notes) + (
