@@ -865,11 +865,12 @@ def _warn_inaccurate(result: HinfsynResult) -> None:
     if result.status != st.OPTIMAL_INACCURATE:
         return
     warnings.warn(
-        f"hinfsyn: γ_min = {result.gamma_min:.8g} met only Clarabel's reduced tolerances "
-        "(optimal_inaccurate): it is a certified upper bound on the optimum, not the optimum "
-        "to full accuracy; the controller was verified by independent closed-loop norms. "
-        "For a tighter γ_min try solver_options={'tol_gap_rel': 1e-10, 'tol_feas': 1e-10, "
-        "'max_iter': 1000}, or accept it (result.success is True).",
+        f"hinfsyn: γ_min = {result.gamma_min:.8g} is certified (its pair passed the check of "
+        "(13)-(15) and the controller the independent closed-loop check) but Clarabel met only "
+        "its reduced tolerances (optimal_inaccurate), so it may lie slightly above the "
+        "optimum. result.success is True and the controller can be used. To try for a "
+        "full-accuracy optimum, loosen the tolerances: solver_options={'tol_gap_abs': 1e-8, "
+        "'tol_gap_rel': 1e-8, 'tol_feas': 1e-8} (on COMPleib HE1 this ends 'optimal').",
         InaccurateSolutionWarning,
         stacklevel=3,
     )

@@ -229,7 +229,7 @@ def test_no_raw_cvxpy_warning_reaches_the_user():
 
 def test_inaccurate_but_verified_gets_the_toolkits_warning():
     result = design.HinfsynResult(0.5, 0.51, rl.status.OPTIMAL_INACCURATE, True, "")
-    with pytest.warns(rl.problem.InaccurateSolutionWarning, match="solver_options="):
+    with pytest.warns(rl.problem.InaccurateSolutionWarning, match="loosen the tolerances"):
         design._warn_inaccurate(result)
 
 
@@ -309,3 +309,17 @@ def test_size_guard_after_a_failed_riccati_path(monkeypatch):
     res = hinfsyn(plant)
     assert not res.success and res.status == rl.status.NOT_RUN
     assert "the LMI path is not run" in res.message and "refused before starting" in res.message
+
+
+def test_the_warnings_advice_works_on_he1():
+    plant = rl.lpv.example_plants.compleib("HE1")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = hinfsyn(plant)
+    advice = [w for w in caught if issubclass(w.category, rl.problem.InaccurateSolutionWarning)]
+    if res.status == rl.status.OPTIMAL_INACCURATE:  # machine-dependent; then advised so
+        assert advice and "tol_gap_rel': 1e-8" in str(advice[0].message)
+    looser = {"tol_gap_abs": 1e-8, "tol_gap_rel": 1e-8, "tol_feas": 1e-8}
+    followed = hinfsyn(plant, solver_options=looser)
+    assert_verified(followed, plant)
+    assert followed.gamma_min == pytest.approx(HE1_OPTIMUM, rel=1e-2)
