@@ -58,7 +58,13 @@ from .conditioning import Conditioning, balancing_transform, state_scaling
 from .controller import METHODS, LPVController, synthesize_controller
 from .lyapunov import LyapunovBasis, lyapunov_basis
 from .norms import hinf_norm
-from .plant import GriddedPlant, PlantsLike, as_gridded, check_synthesis_plant
+from .plant import (
+    GriddedPlant,
+    PlantsLike,
+    as_gridded,
+    check_distinct_points,
+    check_synthesis_plant,
+)
 from .reconstruction import CouplingFactors, is_regular, quiet_solve
 from .synthesis import (
     DEFAULT_SOLVER_OPTIONS,
@@ -548,8 +554,9 @@ def design_plant(plants: PlantsLike, *, nmeas=None, ncon=None, grid=None):
 
     Returns ``(gridded plant, index_grid)``; ``index_grid`` is True when a plain list of
     several plants was given without ``grid=``: its grid is then the index 0, ..., m-1.
-    Checks that feedback is possible (n_u, n_y ≥ 1), that there is something to bound
-    (n_d, n_e ≥ 1) and that the plant has states.
+    Checks that the points are distinct (the controller is scheduled on them), that
+    feedback is possible (n_u, n_y ≥ 1), that there is something to bound (n_d, n_e ≥ 1)
+    and that the plant has states.
     """
     if grid is not None:
         if isinstance(plants, GriddedPlant):
@@ -558,6 +565,7 @@ def design_plant(plants: PlantsLike, *, nmeas=None, ncon=None, grid=None):
     else:
         gp = as_gridded(plants, nmeas=nmeas, ncon=ncon)
     index_grid = grid is None and not isinstance(plants, GriddedPlant) and gp.n_points > 1
+    check_distinct_points(gp.points)
     check_synthesis_plant(gp.plants[0].nominal, "plants" if gp.n_points == 1 else "plants[0]")
     return gp, index_grid
 

@@ -493,7 +493,6 @@ class GriddedPlant:
                     f"plants[{j}] has {plant.n_delta} uncertain scalars; plants[0] has "
                     f"{ref.n_delta}"
                 )
-        _check_distinct(pts)
         names = tuple(self.names) or tuple(f"rho{i}" for i in range(pts.shape[1]))
         if len(names) != pts.shape[1]:
             raise InputError(f"names must have {pts.shape[1]} entries; got {len(names)}")
@@ -517,8 +516,19 @@ class GriddedPlant:
         return [p.at_zero() for p in self.plants]
 
 
-def _check_distinct(points: np.ndarray) -> None:
-    """Refuse a grid with a repeated point (two plants at one ρ: the scheduling is ambiguous)."""
+def check_distinct_points(points: np.ndarray) -> None:
+    """Refuse a grid with a repeated point where a controller is scheduled on it.
+
+    A :class:`GriddedPlant` may repeat a point: the LMIs (13)-(15) do not see the points,
+    and a repeated point is how a multi-model set (e.g. one plant per Δ vertex at each
+    grid point) is imposed with one Lyapunov pair. A controller scheduled on the grid
+    cannot have two plants at one ρ, so :func:`robustlmi.lpv.hinfsyn` calls this first.
+
+    Raises
+    ------
+    InputError
+        Naming the repeated point and its rows.
+    """
     _, first, counts = np.unique(points, axis=0, return_index=True, return_counts=True)
     if np.all(counts == 1):
         return

@@ -155,10 +155,17 @@ def test_no_feedback_is_refused():
         hinfsyn(no_u)
 
 
-def test_duplicate_grid_points_are_refused_at_construction():
+def test_duplicate_grid_points_are_refused_before_the_sdp(monkeypatch):
+    # A repeated point is a multi-model set for the LMIs (f16's vertex stage uses it), but a
+    # scheduled controller cannot have two plants at one ρ: hinfsyn refuses it up front.
     p = random_plant(1, 3, 2, 1, 2, 1)
+    q = p.replace(A=p.A - np.eye(3))
+    gp = GriddedPlant([[0.0, 1.0], [1.0, 1.0], [0.0, 1.0]], [p, q, q])
+    monkeypatch.setattr(design, "_min_gamma", lambda *a, **k: pytest.fail("SDP started"))
     with pytest.raises(rl.InputError, match=r"points must be distinct.*rows \[0, 2\]"):
-        GriddedPlant([[0.0, 1.0], [1.0, 1.0], [0.0, 1.0]], [p, p, p])
+        hinfsyn(gp, path="lmi")
+    with pytest.raises(rl.InputError, match=r"points must be distinct"):
+        hinfsyn([p, q], grid=[0.5, 0.5])
 
 
 def test_wrong_nmeas_ncon_are_checked_up_front():
