@@ -962,7 +962,9 @@ def hinfsyn(
         — one regular plant (D12 full column rank, D21 full row rank), no grid, basis,
         uncertainty, radius or explicit ``method`` — and the LMI path (13)-(15) otherwise
         or when the Riccati answer fails its check (``result.path`` says which ran).
-        ``"lmi"``: always the LMI path. ``"riccati"``: the Riccati path or an error.
+        ``"lmi"``: always the LMI path. ``"riccati"``: only the Riccati path (an
+        InputError where it does not apply; status ``"not_run"`` and the reason in the
+        message where SB10AD's answer fails its check).
     progress : bool
         Show a tqdm bar over the steps of the path taken.
 
