@@ -1,6 +1,6 @@
 """Speed of the ellipsoid algorithm and of Monte Carlo, on problems of the F-16's size.
 
-Part 1 — one ellipsoid iteration.  The problem is :func:`robustlmi.testproblems.f16_sized`
+Part 1 — one ellipsoid iteration.  The problem is `robustlmi.testproblems.f16_sized`
 (seed 0): two symmetric 10×10 decision matrices R and S (n = 110), ten "grid points" each
 giving one bounded-real LMI in R and one in S (blocks of 17-20 rows), and the coupling LMI
 [[R, I], [I, S]] ≻ 0 (20 rows): 21 blocks.  One uncertain scalar Δ ~ U(-1, 1) enters every grid
@@ -8,7 +8,7 @@ point's A matrix affinely, like Cmq in the F-16 model.  γ is fixed 2 % above th
 minimum, where the robust LMI is infeasible, so the ellipsoid, started at x = 0, updates on
 every iteration (the most expensive kind).  On the same Δ stream it times
 
-* ``rl.ellipsoid`` (the compiled kernel of :mod:`robustlmi.kernels`);
+* ``rl.ellipsoid`` (the compiled kernel of `robustlmi.kernels`);
 * the library at commit fd855a7 (before the kernel), unpacked from this repository's own git
   history by ``git archive fd855a7 robustlmi`` into a temporary folder as the package
   ``robustlmi_fd855a7`` and run on the same problem built by its own ``testproblems``;
@@ -23,7 +23,7 @@ Part 2 — the kernel's one-time JIT compilation: a fresh interpreter with an em
 runs a tiny ellipsoid problem, then a second one with the cache filled.
 
 Part 3 — Monte Carlo at one fixed x (the nominal solution) on 10,000 common samples with
-:func:`robustlmi.probability_of_feasibility` against a per-sample loop of ``eigvalsh``; the
+`robustlmi.probability_of_feasibility` against a per-sample loop of ``eigvalsh``; the
 feasibility flags must agree on every sample.
 
 Part 4 — the F-16 itself, built as ``f16-robust reproduce`` does (``f16.lpv_model``,
@@ -77,7 +77,7 @@ def build_problem(seed: int, gamma_factor: float) -> tuple[rl.RobustLMI, rl.Affi
 
 def library_at(commit: str = OLD_COMMIT):
     """Import the ``robustlmi`` package of ``commit`` as ``robustlmi_<commit>``
-    (:func:`git_package.package_at`: unpacked from the repository's git history; its modules
+    (`git_package.package_at`: unpacked from the repository's git history; its modules
     import each other relatively, so the renamed package is self-contained)."""
     return package_at("robustlmi", commit)
 

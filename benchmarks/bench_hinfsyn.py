@@ -1,18 +1,18 @@
 """γ and time of ``rl.lpv.hinfsyn`` on the benchmark plants, against ``control.hinfsyn``.
 
-For every plant of :data:`robustlmi.lpv.example_plants.BENCHMARKS` (COMPleib aircraft,
+For every plant of `robustlmi.lpv.example_plants.BENCHMARKS` (COMPleib aircraft,
 helicopter, reactor, decentralised and distillation plants, textbook plants with D11 ≠ 0
 and D22 ≠ 0, the badly scaled Wu et al. LPV example at ρ = 0.3):
 
 * ``rl.lpv.hinfsyn(plant, backoff=1.05)``: status, γ_min, its distance to the independent
-  reference of :data:`robustlmi.lpv.example_plants.REFERENCE_GAMMA`, whether every closed
+  reference of `robustlmi.lpv.example_plants.REFERENCE_GAMMA`, whether every closed
   loop verified, the fastest controller pole and the wall time;
 * python-control's ``hinfsyn`` (SLICOT SB10AD, Riccati γ-iteration) where it applies
   (D12 of full column rank, D21 of full row rank): the γ it returns, the closed-loop norm
   its controller actually achieves (independent norm) and the wall time; "refused" where
   SLICOT rejects the plant.
 
-Part 2 times :func:`robustlmi.lpv.hinf_norm` on the verified closed loops (stiff ones
+Part 2 times `robustlmi.lpv.hinf_norm` on the verified closed loops (stiff ones
 included: controller poles up to 1e9 rad/s) with the default 200-point sweep against a
 2,000-point sweep, both certified by the same Hamiltonian test, and reports the largest
 relative difference of the norms (issue 13's speed item).

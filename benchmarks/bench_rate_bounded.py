@@ -31,7 +31,7 @@ from f16.simulate import simulate
 
 
 def basis():
-    """The basis {1, V̂, α̂} (one place: :mod:`f16.rate_bounded`)."""
+    """The basis {1, V̂, α̂} (one place: `f16.rate_bounded`)."""
     return lyapunov_basis_functions()
 
 
@@ -45,7 +45,7 @@ def design(gp, **kwargs):
 
 def airframe_rate_bounds(res) -> tuple[list[tuple[float, float]], dict]:
     """Twice the largest |V̇|, |α̇| of the constant design's nonlinear doublet campaign
-    (:func:`f16.rate_bounded.doublet_rates` and :func:`f16.rate_bounded.rate_bounds`)."""
+    (`f16.rate_bounded.doublet_rates` and `f16.rate_bounded.rate_bounds`)."""
     seen = doublet_rates(simulate(res.controller, 20, rng=0))
     return rate_bounds(seen), seen
 

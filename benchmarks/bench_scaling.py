@@ -1,7 +1,7 @@
 """Cost growth of deterministic and randomized robust LMI methods with the number of parameters.
 
 A synthetic LPV-like robust bounded-real problem,
-:func:`robustlmi.testproblems.lpv_bounded_real` (data ``lpv_data(seed, 8)``, so
+`robustlmi.testproblems.lpv_bounded_real` (data ``lpv_data(seed, 8)``, so
 every p shares A0, B, C and the first A_jk): a 5×5 symmetric P (n = 15),
 three "grid points" j with A_j(Δ) = A0_j + (1/p) Σ_k Δ_k A_jk, Δ ~ U([-1, 1]^p),
 and the blocks
@@ -124,7 +124,7 @@ def plot_scaling(rows: list[dict], ax=None):
     Parameters
     ----------
     rows : list of dict
-        Output of :func:`run_one` for each p.
+        Output of `run_one` for each p.
     ax : matplotlib.axes.Axes, optional
         Where to draw; a new figure is made when None.
 

@@ -20,10 +20,10 @@ Then, in one run, on the default 20-s, ±10° doublet (fixed step 0.01 s):
 4. a ``--big``-sample campaign of the robust controller, recorded every 0.1 s, serial: this
    code against the previous path — ``f16`` at commit ``--old`` (default f45785e, before the
    compiled plant and the fused stage kernels), unpacked from git history and run in the same
-   process (:mod:`git_package`) — wall and CPU seconds, their ratio and the largest deviation
+   process (`git_package`) — wall and CPU seconds, their ratio and the largest deviation
    between the two; with ``--workers N`` also on a ``ProcessPoolExecutor`` (4 chunks);
 5. the plant's right-hand side alone on the campaign's final states: the compiled kernel
-   (:func:`f16.plant_kernel.plant_rows`) against :func:`f16.state_derivative`, per row.
+   (`f16.plant_kernel.plant_rows`) against `f16.state_derivative`, per row.
 
 Prints everything, writes ``benchmarks/results/bench_simulation.json`` and, with
 ``--figure PATH``, Figure 2.

@@ -1,12 +1,12 @@
 """Nonlinear longitudinal F-16 model and the paper reproduction (section IV).
 
-Public names: the batched dynamics (:func:`state_derivative`), trim (:func:`trim`),
-linearisation (:func:`linearize`), the uncertain quantities (:data:`UNCERTAIN_COEFFICIENTS`,
-:data:`COEFFICIENT_TABLE`), the uncertain LPV model (:func:`lpv_model`, :class:`LPVModel`,
-:class:`NonAffineTerm`, :func:`trim_table`), the weighted model-following generalized plant
-(:func:`generalized_plant`, :func:`weighted_lpv_plant`, :func:`weighted_affine_plant`,
-:func:`weighted_nonaffine_terms`, :func:`uncertain_matrix`,
-:class:`Weights`, :func:`ideal_model`) and Figure 1 (:func:`plot_frequency_responses`).
+Public names: the batched dynamics (`state_derivative`), trim (`trim`),
+linearisation (`linearize`), the uncertain quantities (`UNCERTAIN_COEFFICIENTS`,
+`COEFFICIENT_TABLE`), the uncertain LPV model (`lpv_model`, `LPVModel`,
+`NonAffineTerm`, `trim_table`), the weighted model-following generalized plant
+(`generalized_plant`, `weighted_lpv_plant`, `weighted_affine_plant`,
+`weighted_nonaffine_terms`, `uncertain_matrix`,
+`Weights`, `ideal_model`) and Figure 1 (`plot_frequency_responses`).
 """
 
 from .aero import COEFFICIENTS, MODELS, coefficients

@@ -1,7 +1,7 @@
 """Loading of the packaged F-16 data files (internal).
 
 The JSON files live in ``f16/data`` (copied from the project's reference set, see
-``f16/data/SOURCES.md``) and are read through :mod:`importlib.resources`, never from
+``f16/data/SOURCES.md``) and are read through `importlib.resources`, never from
 outside the package.
 """
 

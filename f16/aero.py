@@ -19,27 +19,27 @@ Assembly (both models, β = 0, x_cgr = 0.35)::
 
 with q̂ = q c̄ / (2V), Cz the *total* Cz (including Czq q̂ and the elevator term), and the
 elevator increments ΔC_δe = C0(α, δe) − C0(α, 0) (elevator effectiveness). The coefficients
-are jointly affine in all the factors. The factors Δ (:mod:`f16.uncertainty`) are a mapping
-by name or an array whose last axis follows :data:`COEFFICIENTS` (length 6) or
-:data:`f16.UNCERTAIN_COEFFICIENTS`; the non-aerodynamic factors there (``Iyy``, ``mass``,
-``thrust``) do not change the coefficients and are applied by :func:`f16.state_derivative`.
+are jointly affine in all the factors. The factors Δ (`f16.uncertainty`) are a mapping
+by name or an array whose last axis follows `COEFFICIENTS` (length 6) or
+`f16.UNCERTAIN_COEFFICIENTS`; the non-aerodynamic factors there (``Iyy``, ``mass``,
+``thrust``) do not change the coefficients and are applied by `f16.state_derivative`.
 Data: ``f16/data``.
 
 Where the model extrapolates
 ----------------------------
-The tables span α −10°…45° (:data:`ALPHA_RANGE_DEG`) and δe −24°…24°. The look-ups, like the
+The tables span α −10°…45° (`ALPHA_RANGE_DEG`) and δe −24°…24°. The look-ups, like the
 book's Fortran routines (``DAMP``, ``CX``, ``CZ``, ``CM``: the cell index is clamped, the
 fraction is not), continue the end cells' slopes linearly beyond these edges:
 
 * α above 45°: Stevens & Lewis Table 3.6-2 trims at 130 ft/s at α = 45.6°, i.e. on this
-  extrapolation (all four tables); :func:`f16.trim` therefore accepts α within
-  :data:`ALPHA_EXTRAPOLATION_DEG` (one table cell, 5°) beyond either edge,
-  :data:`ALPHA_MODEL_RANGE_DEG` = (−15°, 50°), and a :class:`f16.trim.TrimResult` says
+  extrapolation (all four tables); `f16.trim` therefore accepts α within
+  `ALPHA_EXTRAPOLATION_DEG` (one table cell, 5°) beyond either edge,
+  `ALPHA_MODEL_RANGE_DEG` = (−15°, 50°), and a `f16.trim.TrimResult` says
   whether it used the extrapolation (``extrapolated``);
 * δe between ±24° and the ±25° limits (CX, CM);
 * Morelli's polynomials (fitted on the same α range) are evaluated as they are.
 
-The engine tables (Mach 0–1, 0–50,000 ft) extrapolate the same way (:mod:`f16.engine`);
+The engine tables (Mach 0–1, 0–50,000 ft) extrapolate the same way (`f16.engine`);
 trims are restricted to 0–50,000 ft and the low-speed envelope is far below Mach 1.
 """
 
@@ -56,7 +56,7 @@ from .uncertainty import INDEX, LEGACY_ORDER, factors
 
 COEFFICIENTS: tuple[str, ...] = LEGACY_ORDER
 """The six table factors, in the order of the last axis of a length-6 ``delta`` array (every
-uncertain name: :data:`f16.UNCERTAIN_COEFFICIENTS`)."""
+uncertain name: `f16.UNCERTAIN_COEFFICIENTS`)."""
 
 MODELS: tuple[str, ...] = ("tables", "morelli")
 """Names of the aerodynamic models."""
@@ -72,14 +72,14 @@ DE_GRID_DEG = np.asarray(_TAB["axes"]["de_deg"], dtype=float)
 ALPHA_RANGE_DEG: tuple[float, float] = (float(ALPHA_GRID_DEG[0]), float(ALPHA_GRID_DEG[-1]))
 """Angle-of-attack range of the tables (and of Morelli's fit) [deg]."""
 ALPHA_EXTRAPOLATION_DEG: float = 5.0
-"""How far beyond :data:`ALPHA_RANGE_DEG` a trim may use the linear extrapolation [deg]
+"""How far beyond `ALPHA_RANGE_DEG` a trim may use the linear extrapolation [deg]
 (one table cell: far enough for the book's own 130 ft/s trim at α = 45.6°, not so far that the
 end cells' slopes would be trusted over a range they were never measured on)."""
 ALPHA_MODEL_RANGE_DEG: tuple[float, float] = (
     ALPHA_RANGE_DEG[0] - ALPHA_EXTRAPOLATION_DEG,
     ALPHA_RANGE_DEG[1] + ALPHA_EXTRAPOLATION_DEG,
 )
-"""Angle-of-attack range accepted by :func:`f16.trim` [deg]: the tables plus one extrapolated
+"""Angle-of-attack range accepted by `f16.trim` [deg]: the tables plus one extrapolated
 cell at each end."""
 
 _CX = np.asarray(_TAB["CX"]["table"], dtype=float)  # (de, alpha)
@@ -91,7 +91,7 @@ _POLY = {k: np.asarray(_MOR[k]["coefficients"], dtype=float) for k in _MOR}
 
 
 def check_model(model: str) -> str:
-    """Return ``model`` if it names an aerodynamic model, else raise :class:`InputError`."""
+    """Return ``model`` if it names an aerodynamic model, else raise `InputError`."""
     if model not in MODELS:
         raise InputError(f"model must be one of {MODELS}; got {model!r}")
     return model
@@ -196,8 +196,8 @@ def static_coefficients(alpha, elevator, *, model: str = "tables") -> StaticCoef
 
 
 as_delta = factors
-"""Alias of :func:`f16.uncertainty.factors` (the factors as an array in the order of
-:data:`f16.UNCERTAIN_COEFFICIENTS`)."""
+"""Alias of `f16.uncertainty.factors` (the factors as an array in the order of
+`f16.UNCERTAIN_COEFFICIENTS`)."""
 
 
 def coefficients(
@@ -222,7 +222,7 @@ def coefficients(
     xcg : float or array_like
         Centre of gravity [fraction of c̄].
     delta : None, array_like or mapping
-        Relative uncertainty factors, see :func:`f16.uncertainty.factors` (names ``Cx``,
+        Relative uncertainty factors, see `f16.uncertainty.factors` (names ``Cx``,
         ``Cz``, ``Cm``, ``Cxq``, ``Czq``, ``Cmq`` and ``elevator`` act here).
     model : {"tables", "morelli"}
         Aerodynamic model.
@@ -239,8 +239,8 @@ _AERO_COLUMNS = tuple(INDEX[k] for k in ("Cx", "Cz", "Cm", "Cxq", "Czq", "Cmq", 
 
 
 def total_coefficients(alpha, elevator, qhat, xcg, d: np.ndarray, model: str):
-    """:func:`coefficients` for factors ``d`` already parsed by
-    :func:`f16.uncertainty.factors` (the batched dynamics parse them once per call)."""
+    """`coefficients` for factors ``d`` already parsed by
+    `f16.uncertainty.factors` (the batched dynamics parse them once per call)."""
     s = static_coefficients(alpha, elevator, model=model)
     qhat = np.asarray(qhat, dtype=float)
     dx, dz, dm, dxq, dzq, dmq, de = (d[..., k] for k in _AERO_COLUMNS)

@@ -2,7 +2,7 @@
 
 Every flag and the output folder are checked before any work: a bad one ends the
 command with one line on stderr and exit status 2, no traceback.  A toolkit error
-during a run (a :class:`robustlmi.RobustLMIError`, a failed trim, a file-system
+during a run (a `robustlmi.RobustLMIError`, a failed trim, a file-system
 error) ends it with one line and status 1; Ctrl-C with status 130, keeping the
 stages already finished (``--resume`` reuses them).
 
@@ -136,7 +136,7 @@ def _known_coefficients() -> tuple[str, ...] | None:
 
 
 def out_dir(text: str) -> Path:
-    """``--out``: a non-empty path (checked further by :func:`check_output_folder`)."""
+    """``--out``: a non-empty path (checked further by `check_output_folder`)."""
     if not text.strip() or "\0" in text:
         raise argparse.ArgumentTypeError(f"expected a folder path, got {text!r}")
     return Path(text).expanduser()
@@ -174,7 +174,7 @@ def _common(sub: argparse.ArgumentParser, parallel_available: bool) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The command-line parser (its errors raise :class:`CommandError`)."""
+    """The command-line parser (its errors raise `CommandError`)."""
     from .reproduce import reproduce
 
     parser = _Parser(

@@ -1,4 +1,4 @@
-r"""Right-hand side of the gain-scheduled nonlinear closed loop, for :mod:`f16.imex`.
+r"""Right-hand side of the gain-scheduled nonlinear closed loop, for `f16.imex`.
 
 ::
 
@@ -10,29 +10,29 @@ r"""Right-hand side of the gain-scheduled nonlinear closed loop, for :mod:`f16.i
         └── F-16 ◄── elevator δe (actuator state) ◄── a/(s+a) ◄── clip(δe₀ + u₂, ±25°)
 
 Explicit states (non-stiff): ``[V, α, q, θ, pow, h, δe]`` — airframe and engine
-(:func:`f16.state_derivative`, one Δ per sample) and the elevator actuator
+(`f16.state_derivative`, one Δ per sample) and the elevator actuator
 ``δe' = a (clip(δe₀ + u₂) − δe)`` (optionally rate limited). Implicit states (stiff): the
 controller's, ``x_k' = A_k(ρ) x_k + B_k(ρ) y``. Controller matrices are interpolated at every
-stage from the *measured* ρ = (V, α) with :meth:`robustlmi.lpv.LPVController.interpolation_weights`
+stage from the *measured* ρ = (V, α) with `robustlmi.lpv.LPVController.interpolation_weights`
 (ρ outside the hull of the grid is replaced by its projection onto the hull, and the row is
-flagged in :attr:`ClosedLoop.hull_exits`). A feedthrough ``D_k`` is used when the controller
+flagged in `ClosedLoop.hull_exits`). A feedthrough ``D_k`` is used when the controller
 has one (attribute ``D``, shape (m, n_u, n_y)).
 
 The implicit stage ``(I − hγ A_k(ρ)) x_k = r + hγ B_k(ρ) y`` and the output
 ``u = C_k(ρ) x_k + D_k(ρ) y`` are computed per sample by one compiled kernel
-(:func:`_solve_stage`) that interpolates the matrices and factors the stage matrix by LU with
+(`_solve_stage`) that interpolates the matrices and factors the stage matrix by LU with
 partial pivoting, 32 samples at a time in SIMD lanes. Every lane runs the same IEEE operations
 (no fast-math), so a sample's numbers do not depend on the batch it is in.
 
-Each stage of the integrator is one compiled pass over the rows (:func:`_implicit_pass`,
-:func:`_explicit_pass`), ``_CHUNK`` rows at a time: measurements, the controller kernel, the
-limits, the plant's right-hand side (:func:`f16.plant_kernel.plant_row`, equal to
-:func:`f16.state_derivative`) and the actuator — no NumPy temporaries and no Python call per
-piece. Only the interpolation weights (:meth:`robustlmi.lpv.LPVController.interpolation_weights`)
+Each stage of the integrator is one compiled pass over the rows (`_implicit_pass`,
+`_explicit_pass`), ``_CHUNK`` rows at a time: measurements, the controller kernel, the
+limits, the plant's right-hand side (`f16.plant_kernel.plant_row`, equal to
+`f16.state_derivative`) and the actuator — no NumPy temporaries and no Python call per
+piece. Only the interpolation weights (`robustlmi.lpv.LPVController.interpolation_weights`)
 are computed before the pass, once per stage for all controllers on the same grid.
 
 A rate-dependent controller (a design with a parameter-dependent Lyapunov function,
-:attr:`robustlmi.lpv.LPVController.has_rate_terms`) uses ``A_k(ρ, ρ̇) = A_k(ρ) + Σ_i ρ̇_i
+`robustlmi.lpv.LPVController.has_rate_terms`) uses ``A_k(ρ, ρ̇) = A_k(ρ) + Σ_i ρ̇_i
 rate_A_i(ρ)``. With ``scheduling_rate="measured"`` (the default) ρ̇ = (V̇ [ft/s²], α̇ [deg/s])
 is the airframe's own derivative at the stage's state — exact and available before the
 controller's stage solve, because V̇ and α̇ depend on the state only (the throttle drives the
@@ -42,7 +42,7 @@ C_k, D_k padded with zeros, which adds exact zeros). With ``"zero"`` the rate te
 dropped (ρ̇ = 0: the frozen controller). Controllers without rate terms are unaffected.
 
 Several controllers are simulated in one batch: consecutive blocks of rows belong to one
-controller each (:class:`ClosedLoop` ``blocks``); the plant is evaluated for all rows at once.
+controller each (`ClosedLoop` ``blocks``); the plant is evaluated for all rows at once.
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ from .uncertainty import UNCERTAIN_COEFFICIENTS
 __all__ = ["N_EXPLICIT", "SCHEDULING_RATES", "ClosedLoop"]
 
 N_EXPLICIT = 7
-"""Explicit states per sample: the six of :func:`f16.state_derivative` and δe [deg]."""
+"""Explicit states per sample: the six of `f16.state_derivative` and δe [deg]."""
 
 SCHEDULING_RATES = ("measured", "zero")
 """What a rate-dependent controller is given as ρ̇ (see the module notes)."""
@@ -133,9 +133,9 @@ def _load_rows(q0, nl, idx, w, A, B, n, y, r, hg, M, b, ta, tb):  # pragma: no c
 
 @numba.njit(cache=True, error_model="numpy")
 def _load_block(q0, idx, w, A, B, n, y, r, hg, M, b, wl, yl, acc, by):  # pragma: no cover
-    """As :func:`_load_rows` for a full block whose rows share their grid points, vectorised
+    """As `_load_rows` for a full block whose rows share their grid points, vectorised
     over the lanes; every lane performs the same operations in the same order, so the
-    numbers equal :func:`_load_rows`'s bit for bit."""
+    numbers equal `_load_rows`'s bit for bit."""
     L, K, ny = M.shape[1], w.shape[1], y.shape[1]
     for c in range(K):
         for s in range(L):
@@ -241,7 +241,7 @@ def _lu_solve(M, b, n, big, piv, f):  # pragma: no cover - compiled
 @numba.njit(cache=True, error_model="numpy")
 def _output_block(q0, idx, C, D, n, b, wl, yl, u, acc, cz, dy):  # pragma: no cover
     """u of a full block whose rows share their grid points (x_k in the lanes of ``b``),
-    vectorised over the lanes, bit for bit equal to :func:`_output_row`."""
+    vectorised over the lanes, bit for bit equal to `_output_row`."""
     L, K = b.shape[1], wl.shape[0]
     ny = yl.shape[0]
     for o in range(u.shape[1]):
@@ -280,7 +280,7 @@ def _solve_stage(idx, w, A, B, C, D, n, y, r, hg, z, u):  # pragma: no cover - c
 
     z[q] = (I − hg A(w))⁻¹ (r[q] + hg B(w) y[q]),   u[q] = C(w) z[q] + D(w) y[q],
 
-    ``_LANES`` rows at a time, one per SIMD lane (:func:`_lu_solve`). A full block of rows
+    ``_LANES`` rows at a time, one per SIMD lane (`_lu_solve`). A full block of rows
     that share their grid points (the usual case: the samples of a campaign stay close) is
     loaded and read out vectorised; any other block row by row — the same numbers either way.
     """
@@ -321,7 +321,7 @@ def _solve_stage(idx, w, A, B, C, D, n, y, r, hg, z, u):  # pragma: no cover - c
 @numba.njit(cache=True, error_model="numpy")
 def _rhs_block(q0, idx, w, A, B, n, zk, y, fz, wl, yl, zl, acc, fa, fb):  # pragma: no cover
     """fz of a full block whose rows share their grid points, vectorised over the lanes, bit
-    for bit equal to the row path of :func:`_rhs_stage` (same products, same order); leaves
+    for bit equal to the row path of `_rhs_stage` (same products, same order); leaves
     the block's weights, measurements and states in ``wl``, ``yl``, ``zl``."""
     L, K, ny = zl.shape[1], w.shape[1], y.shape[1]
     for c in range(K):
@@ -373,7 +373,7 @@ def _rhs_block(q0, idx, w, A, B, n, zk, y, fz, wl, yl, zl, acc, fa, fb):  # prag
 def _rhs_stage(idx, w, A, B, C, D, n, zk, y, fz, u):  # pragma: no cover - compiled
     """fz[q] = A(w) zk[q] + B(w) y[q] and u[q] = C(w) zk[q] + D(w) y[q] for every row;
     full blocks of ``_LANES`` rows on the same grid points vectorised over the lanes
-    (:func:`_rhs_block`, :func:`_output_block`), other rows one by one — the same numbers."""
+    (`_rhs_block`, `_output_block`), other rows one by one — the same numbers."""
     Q, K = w.shape
     ny, nu = y.shape[1], u.shape[1]
     L = _LANES
@@ -409,7 +409,7 @@ _DE_LO, _DE_HI = ELEVATOR_LIMITS_DEG
 
 @numba.njit(cache=True, error_model="numpy")
 def _clamp(v, lo, hi):  # pragma: no cover - compiled
-    """``min(max(v, lo), hi)`` with NaN kept (as :func:`_limit`)."""
+    """``min(max(v, lo), hi)`` with NaN kept (as `_limit`)."""
     if v < lo:
         v = lo
     if v > hi:
@@ -420,8 +420,8 @@ def _clamp(v, lo, hi):  # pragma: no cover - compiled
 @numba.njit(cache=True, error_model="numpy")
 def _explicit_rows(x, u, delta, thr0, de0, a, rate, xcg, model, f):  # pragma: no cover
     """Airframe, engine and actuator derivatives f (Q, 7) of every row, from the controller
-    output u (Q, 2): the limits of :meth:`ClosedLoop.actuation`, the plant
-    (:func:`f16.plant_kernel.plant_row`) and ``δe' = a (cmd − δe)``, limited to ±rate
+    output u (Q, 2): the limits of `ClosedLoop.actuation`, the plant
+    (`f16.plant_kernel.plant_row`) and ``δe' = a (cmd − δe)``, limited to ±rate
     (``inf``: no rate limit)."""
     for r in range(x.shape[0]):
         thr = _clamp(thr0 + u[r, 0], _THR_LO, _THR_HI)
@@ -448,7 +448,7 @@ def _measure_rows(x, ref, cmd, y):  # pragma: no cover - compiled
 @numba.njit(cache=True, error_model="numpy")
 def _implicit_pass(idx, w, A, B, C, D, n, x, r, hg, cmd, ref, delta, act, z, f):  # pragma: no cover
     """The implicit stage of every row: measurements, the controller's stage solve
-    (:func:`_solve_stage`) and the explicit derivatives (:func:`_explicit_rows`) at its
+    (`_solve_stage`) and the explicit derivatives (`_explicit_rows`) at its
     output, ``_CHUNK`` rows at a time so that a chunk's data stays in cache. ``act`` =
     (throttle₀, δe₀, a, rate, x_cg, model code)."""
     Q = x.shape[0]
@@ -467,7 +467,7 @@ def _implicit_pass(idx, w, A, B, C, D, n, x, r, hg, cmd, ref, delta, act, z, f):
 @numba.njit(cache=True, error_model="numpy")
 def _explicit_pass(idx, w, A, B, C, D, n, x, zk, cmd, ref, delta, act, fz, f):  # pragma: no cover
     """The explicit (first) stage of every row: measurements, the controller's derivatives
-    and output (:func:`_rhs_stage`) and the explicit derivatives, chunk by chunk."""
+    and output (`_rhs_stage`) and the explicit derivatives, chunk by chunk."""
     Q = x.shape[0]
     y = np.empty((Q, 4))
     u = np.empty((Q, 2))
@@ -519,11 +519,11 @@ def _kernel_data(controller: LPVController, with_rate: bool) -> tuple[np.ndarray
 
 
 class ClosedLoop:
-    """Closed-loop right-hand side in the form :class:`f16.imex.IMEXProblem` asks for.
+    """Closed-loop right-hand side in the form `f16.imex.IMEXProblem` asks for.
 
     Rows of the batch are samples, in consecutive blocks of ``blocks[c]`` rows per controller c. The
     stage functions take the command γ_cmd [rad] (held over the step) as their extra
-    argument. Before stepping a subset of the rows (the others frozen), call :meth:`select`.
+    argument. Before stepping a subset of the rows (the others frozen), call `select`.
 
     Parameters
     ----------
@@ -532,7 +532,7 @@ class ClosedLoop:
     blocks : sequence of int
         Number of rows of each controller.
     delta : ndarray (N, p)
-        Uncertainty factors of every row, as :func:`f16.state_derivative` takes them.
+        Uncertainty factors of every row, as `f16.state_derivative` takes them.
     op : TrimResult
         The trim: initial state and the origin of the measurements and controls.
     weights : f16.interconnection.Weights
@@ -641,7 +641,7 @@ class ClosedLoop:
     def _stage_weights(self, x: np.ndarray):
         """``(c, rows, idx, w)`` of every controller group at the rows' ρ (one interpolation
         call for all groups when the controllers share their grid); extended with the
-        measured ρ̇ for the rate-dependent groups (:meth:`_with_rate`)."""
+        measured ρ̇ for the rate-dependent groups (`_with_rate`)."""
         if self.shared_grid and len(self.groups) > 1:
             idx, w = self._weights(0, x, slice(None))
             groups = [(c, rows, idx[rows], w[rows]) for c, rows in self.groups]
@@ -666,7 +666,7 @@ class ClosedLoop:
 
     def _with_rate(self, c: int, x: np.ndarray, rows: slice, idx: np.ndarray, w: np.ndarray):
         """Weights ``[w, w ρ̇_1, …]`` on the points ``[idx, idx + m, …]`` of the stacked
-        kernel data of :func:`_kernel_data`."""
+        kernel data of `_kernel_data`."""
         rd = self.rho_dot(x, rows)
         m = self.controllers[c].A.shape[0]
         s = rd.shape[1]
@@ -718,7 +718,7 @@ class ClosedLoop:
         return z, f
 
     def rhs(self, state: np.ndarray, cmd: float) -> np.ndarray:
-        """Derivative of one sample's ``[x (7), x_k]`` (for :func:`scipy.integrate.solve_ivp`)."""
+        """Derivative of one sample's ``[x (7), x_k]`` (for `scipy.integrate.solve_ivp`)."""
         x = state[None, :N_EXPLICIT]
         z = state[None, N_EXPLICIT:]
         fx, fz = self.explicit_stage(0.0, x, z, cmd)
@@ -727,7 +727,7 @@ class ClosedLoop:
 
 def delta_cmq(cmq: np.ndarray) -> np.ndarray:
     """Uncertainty factors (N, len(UNCERTAIN_COEFFICIENTS)) with Cmq multiplied by
-    ``1 + cmq`` and every other factor nominal (the order :func:`f16.state_derivative` takes
+    ``1 + cmq`` and every other factor nominal (the order `f16.state_derivative` takes
     without conversion)."""
     delta = np.zeros((cmq.size, len(UNCERTAIN_COEFFICIENTS)))
     delta[:, UNCERTAIN_COEFFICIENTS.index("Cmq")] = cmq

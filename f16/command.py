@@ -1,7 +1,7 @@
 """The flight-path-angle command of the doublet campaigns and the ideal model's response to it.
 
-The command (:class:`Doublet`) is piecewise constant. The ideal response is the
-interconnection's ideal model (:func:`f16.interconnection.ideal_model`) driven by the same
+The command (`Doublet`) is piecewise constant. The ideal response is the
+interconnection's ideal model (`f16.interconnection.ideal_model`) driven by the same
 command, computed by its exact zero-order-hold discretisation on a grid whose step divides the
 switching times (exact, since the command is then constant within every step).
 """

@@ -22,8 +22,8 @@ The engine's angular momentum enters only through r, so it vanishes here.
 Every function takes a leading batch of states, inputs and uncertainty factors Δ (NumPy
 broadcasting, no Python loop), for Monte Carlo simulation over many Δ samples at once.
 
-Uncertainty (:mod:`f16.uncertainty`): the aerodynamic and c.g. factors act inside
-:func:`f16.aero.coefficients`; ``thrust`` scales T, ``mass`` replaces m by (1 + Δ) m and
+Uncertainty (`f16.uncertainty`): the aerodynamic and c.g. factors act inside
+`f16.aero.coefficients`; ``thrust`` scales T, ``mass`` replaces m by (1 + Δ) m and
 ``Iyy`` replaces Iyy by (1 + Δ) Iyy. The state derivative is affine in every factor except
 ``mass`` and ``Iyy``, which enter through 1/(1 + Δ).
 """
@@ -106,7 +106,7 @@ def _split(x: np.ndarray, u: np.ndarray):
 
 
 def forces(x, u, *, delta=None, xcg: float = aero.XCG_REF, model: str = "tables") -> Forces:
-    """Aerodynamic coefficients, thrust and air data (see :func:`state_derivative`).
+    """Aerodynamic coefficients, thrust and air data (see `state_derivative`).
 
     ``thrust`` is the engine's thrust times ``1 + Δ_thrust``.
     """
@@ -147,9 +147,9 @@ def state_derivative(
     delta : None, mapping or array_like, optional
         Relative uncertainty factors: each named quantity is multiplied by ``1 + delta``.
         A mapping ``{name: value or samples}`` with any names of
-        :data:`f16.UNCERTAIN_COEFFICIENTS` (values broadcast with the batch), or an array whose
-        last axis has length 6 (order :data:`f16.aero.COEFFICIENTS`) or
-        ``len(UNCERTAIN_COEFFICIENTS)`` (that order). See :func:`f16.uncertainty.factors`.
+        `f16.UNCERTAIN_COEFFICIENTS` (values broadcast with the batch), or an array whose
+        last axis has length 6 (order `f16.aero.COEFFICIENTS`) or
+        ``len(UNCERTAIN_COEFFICIENTS)`` (that order). See `f16.uncertainty.factors`.
     xcg : float or array_like
         Centre of gravity [fraction of c̄]; broadcasts with the batch.
     model : {"tables", "morelli"}

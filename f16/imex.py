@@ -16,7 +16,7 @@ the implicit part is solved, and the stage equation of z is *linear*::
 
     z_i = r_i + h γ (J(t_i, x_i) z_i + g(t_i, x_i)),    r_i = z_n + h Σ_{j<i} a_I,ij k_j
 
-— no Newton iteration. The problem solves it (:meth:`IMEXProblem.implicit_stage`); the stage
+— no Newton iteration. The problem solves it (`IMEXProblem.implicit_stage`); the stage
 derivative of z is then recovered from the solve, ``k_i = (z_i − r_i) / (h γ)``, instead of being
 re-evaluated as ``J z_i + g`` (which would multiply the round-off by ‖J‖). For a stiffly
 accurate tableau (``b = A_I[-1]``) the new z is the last stage value, not a weighted sum of
@@ -53,7 +53,7 @@ __all__ = ["ARK436L2SA", "ARKTableau", "IMEXProblem", "IMEXRungeKutta"]
 
 @dataclass(frozen=True)
 class ARKTableau:
-    """Coefficients of an additive Runge–Kutta pair of the kind :class:`IMEXRungeKutta` needs.
+    """Coefficients of an additive Runge–Kutta pair of the kind `IMEXRungeKutta` needs.
 
     Attributes
     ----------
@@ -139,9 +139,9 @@ ARK436L2SA: ARKTableau = _ark436l2sa()
 
 
 class IMEXProblem(Protocol):
-    """What :class:`IMEXRungeKutta` asks of a problem (arrays batched over N rows).
+    """What `IMEXRungeKutta` asks of a problem (arrays batched over N rows).
 
-    ``args`` are passed through from :meth:`IMEXRungeKutta.step` unchanged.
+    ``args`` are passed through from `IMEXRungeKutta.step` unchanged.
     """
 
     def explicit_stage(self, t: float, x: np.ndarray, z: np.ndarray, *args):
@@ -152,7 +152,7 @@ class IMEXProblem(Protocol):
 
 
 class IMEXRungeKutta:
-    """Fixed-step IMEX additive Runge–Kutta solver for :class:`IMEXProblem` s.
+    """Fixed-step IMEX additive Runge–Kutta solver for `IMEXProblem` s.
 
     Parameters
     ----------

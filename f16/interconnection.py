@@ -23,7 +23,7 @@ Controls ``u = [throttle, elevator command deg]``.
 Errors ``e = [W_e (γ − γ_id), W_V V, w_th u1, w_de u2]``.
 Measurements ``y = [V + noise, q + noise, γ + noise, γ_cmd]``.
 
-Weights (:class:`Weights`, defaults) and why
+Weights (`Weights`, defaults) and why
 --------------------------------------------
 ``actuator_bandwidth = 20.2`` rad/s
     First-order elevator servo 20.2/(s + 20.2), the standard F-16 elevator actuator
@@ -72,18 +72,18 @@ What the weights cannot fix
 ---------------------------
 The engine: above the 0.77 throttle kink (afterburner) the linearised throttle → power gain is
 17 times the dry one and the lag five times faster, so controllers designed at dry and at
-afterburner points differ too much to be interpolated. The grid (:mod:`f16.lpv_model`) is
+afterburner points differ too much to be interpolated. The grid (`f16.lpv_model`) is
 therefore held in the dry regime (level flight up to 0.70 throttle, else a steady descent);
 the weights make every frozen grid-point loop track and keep the control demands within the
 travel, and the scheduled nonlinear response is limited by the grid, not by them.
 
 Only A depends on Δ; B1, B2, C1, C2 and all D are constant in Δ. D11 = 0 and D22 = 0 by
 construction. The paper's Cmq factor enters A_f(3,3) only. The other uncertain factors
-(:data:`f16.UNCERTAIN_COEFFICIENTS`) also move B_f's elevator column (elevator effectiveness,
+(`f16.UNCERTAIN_COEFFICIENTS`) also move B_f's elevator column (elevator effectiveness,
 and every aerodynamic factor through the trim δe), but the elevator reaches the aircraft
 through the actuator state, so that column sits inside the weighted A (column 6); B_f's
 throttle column (the engine's power lag, which no uncertain factor touches) is B2's only
-aircraft entry and stays certain. :func:`uncertain_matrix` builds the weighted A coefficient
+aircraft entry and stays certain. `uncertain_matrix` builds the weighted A coefficient
 and refuses a throttle column that moves.
 """
 
@@ -178,7 +178,7 @@ def ideal_model(weights: Weights | None = None):
     -------
     control.StateSpace
         Input γ_cmd [rad]; outputs ``[γ_id, γ_id']`` [rad, rad/s]; states ``[γ_id, γ_id']``
-        (the same realisation as inside :func:`generalized_plant`).
+        (the same realisation as inside `generalized_plant`).
     """
     import control
 
@@ -284,9 +284,9 @@ def generalized_plant(
     Parameters
     ----------
     lin : Linearization
-        Aircraft model at the point (from :func:`f16.linearize`).
+        Aircraft model at the point (from `f16.linearize`).
     weights : Weights, optional
-        Interconnection weights (defaults: :class:`Weights`).
+        Interconnection weights (defaults: `Weights`).
     uncertainty : sequence of (A_f, B_f) pairs, optional
         The coefficient of each uncertain factor in the aircraft's A_f (5, 5) and B_f (5, 2);
         default: the paper's single Cmq factor, ``[(lin.A_cmq, 0)]``.
@@ -295,7 +295,7 @@ def generalized_plant(
     -------
     robustlmi.lpv.UncertainPlant
         ``nominal`` of order 10 with 4 disturbances, 2 controls, 4 errors, 4 measurements;
-        ``deltas = ({"A": M_k}, ...)`` with :func:`uncertain_matrix` of each pair.
+        ``deltas = ({"A": M_k}, ...)`` with `uncertain_matrix` of each pair.
     """
     if not isinstance(lin, Linearization):
         raise InputError(f"lin must be an f16.Linearization; got {type(lin).__name__}")
@@ -317,7 +317,7 @@ def weighted_lpv_plant(
     Parameters
     ----------
     model : LPVModel, optional
-        Default: :func:`f16.lpv_model` (10 points, x_cg = 0.30, tables, Cmq uncertain).
+        Default: `f16.lpv_model` (10 points, x_cg = 0.30, tables, Cmq uncertain).
     weights : Weights, optional
         Interconnection weights.
     uncertain : sequence of str, optional
@@ -333,7 +333,7 @@ def weighted_lpv_plant(
     ------
     robustlmi.errors.NotAffineError
         ``mass`` or ``Iyy`` is among the names: they enter A non-affinely; use
-        :func:`weighted_affine_plant` and :func:`weighted_nonaffine_terms` (the terms
+        `weighted_affine_plant` and `weighted_nonaffine_terms` (the terms
         φ_t(δ) N_t) for them.
     robustlmi.errors.InputError
         A name that is not among ``model.uncertain``.
@@ -373,13 +373,13 @@ def weighted_nonaffine_terms(model: LPVModel, *, uncertain=None) -> list[list[tu
     model : LPVModel
         With ``mass`` or ``Iyy`` among its uncertain names.
     uncertain : sequence of str, optional
-        As in :func:`weighted_lpv_plant` (φ then reads δ in this order).
+        As in `weighted_lpv_plant` (φ then reads δ in this order).
 
     Returns
     -------
     list (one per grid point) of list of (fn, {"A": N}, (low, high))
         φ_t as a function of the (S, p) batch of normalised δ, its weighted (10, 10)
-        coefficient (:func:`uncertain_matrix` of the term's A_f and B_f parts) and φ_t's exact
+        coefficient (`uncertain_matrix` of the term's A_f and B_f parts) and φ_t's exact
         range over [−1, 1]^p: the arguments of a non-affine term of ``robustlmi.lpv``. With the
         affine plant of the same names the weighted A is
         ``A(δ) = A_0 + Σ_k δ_k A_k + Σ_t φ_t(δ) N_t``.
@@ -393,6 +393,6 @@ def weighted_nonaffine_terms(model: LPVModel, *, uncertain=None) -> list[list[tu
 
 def weighted_affine_plant(model: LPVModel, weights: Weights | None = None, *, uncertain=None):
     """The gridded weighted plant of the affine part only (for use with
-    :func:`weighted_nonaffine_terms`): like :func:`weighted_lpv_plant`, with ``mass`` and
+    `weighted_nonaffine_terms`): like `weighted_lpv_plant`, with ``mass`` and
     ``Iyy`` kept as Δ_k whose affine coefficient is zero."""
     return _gridded(_model(model, uncertain), weights)

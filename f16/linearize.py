@@ -19,7 +19,7 @@ central difference returns their mean (to O(step)); this is the linearisation us
 A(3,3) by 100 Cmq / (Cmq + Czq (x_cgr − x_cg)) percent: about ±80 % at x_cg = 0.30 and
 exactly ±100 % at x_cg = 0.35.
 
-The other uncertain factors (:func:`uncertainty_jacobians`): the state derivative is affine in
+The other uncertain factors (`uncertainty_jacobians`): the state derivative is affine in
 every factor but ``mass`` and ``Iyy``, so its Jacobian is affine in them too and the coefficient
 of Δ_k is the Jacobian of ``f(x, u, Δ = e_k) − f(x, u, 0)``, obtained exactly (to round-off)
 as half the difference of the Jacobians at Δ_k = ±1 on the same stencil. ``mass`` and ``Iyy``
@@ -78,7 +78,7 @@ class Linearization:
         The operating point.
     delta : ndarray (n,)
         Uncertainty factors at which A and B were evaluated (zero by default), in the order of
-        :data:`f16.UNCERTAIN_COEFFICIENTS`.
+        `f16.UNCERTAIN_COEFFICIENTS`.
     """
 
     A: np.ndarray
@@ -118,7 +118,7 @@ def jacobians(op: TrimResult, *, delta=None, rel_step: float = 1e-7):
     op : TrimResult
         Operating point (its ``xcg`` and ``model`` are used).
     delta : None, mapping or array_like
-        Uncertainty factors, see :func:`f16.uncertainty.factors`; an array ``(..., n)`` gives
+        Uncertainty factors, see `f16.uncertainty.factors`; an array ``(..., n)`` gives
         one pair of Jacobians per row (all in one batched evaluation).
     rel_step : float
         Step as a fraction of each variable's scale (V 100 ft/s, angles 1 rad, pow 10 %,
@@ -179,11 +179,11 @@ def linearize(op: TrimResult, *, delta=None, rel_step: float = 1e-7) -> Lineariz
     Parameters
     ----------
     op : TrimResult
-        Operating point from :func:`f16.trim`.
+        Operating point from `f16.trim`.
     delta : None, array_like (6,) or mapping, optional
         Uncertainty factors at which A and B are evaluated (default: nominal).
     rel_step : float
-        Relative finite-difference step, see :func:`jacobians`.
+        Relative finite-difference step, see `jacobians`.
 
     Returns
     -------
@@ -242,16 +242,16 @@ def uncertainty_jacobians(
     op : TrimResult
         Operating point (the nominal trim: the uncertain model is the Jacobian there).
     names : sequence of str
-        Names from :data:`f16.UNCERTAIN_COEFFICIENTS`.
+        Names from `f16.UNCERTAIN_COEFFICIENTS`.
     bounds : sequence of float
         One relative bound per name (Δ_k = bounds[k] δ_k).
     rel_step : float
-        Finite-difference step, see :func:`jacobians`.
+        Finite-difference step, see `jacobians`.
 
     Returns
     -------
     UncertainJacobians
-        Cmq's coefficient is the exact :func:`cmq_jacobian` (times its bound); the other affine
+        Cmq's coefficient is the exact `cmq_jacobian` (times its bound); the other affine
         factors' coefficients are half the difference of the Jacobians at Δ_k = ±1, exact up to
         round-off because f is affine in Δ_k.
     """

@@ -5,10 +5,10 @@ Trim definition
 Steady straight flight (q = 0) at a chosen airspeed V and angle of attack α, with throttle,
 elevator **and altitude** solved (``f16.trim(V, alpha, gamma=...)``):
 
-* **level flight** (flight-path angle γ = 0) where it needs at most :data:`THROTTLE_DRY`
+* **level flight** (flight-path angle γ = 0) where it needs at most `THROTTLE_DRY`
   (0.70) of throttle;
 * otherwise the **steady descent** whose flight-path angle γ < 0 holds the throttle at
-  :data:`THROTTLE_DRY` (:func:`design_trim`).
+  `THROTTLE_DRY` (`design_trim`).
 
 Why: at sea level the 160–200 ft/s, 20–45° envelope trims only on a thin curve, so the altitude
 is the free unknown; and level flight at the upper angles of attack needs afterburner (throttle
@@ -28,14 +28,14 @@ Cmq) α = 20° is not reachable at h ≥ 0 for V ≤ 200 ft/s (it needs h ≈ �
 the grid's lowest α is 25°. The 10 points are two per airspeed, the lowest level-trimmable
 multiple of 5° and 10° above it — a sheared 5 × 2 grid that contains the paper's design point
 (180 ft/s, 30°) and spans α 25–45°. The lower row is level flight; the upper row needs more
-than 0.70 throttle level and is trimmed in a descent of about 8–12°. :func:`trim_table` gives
+than 0.70 throttle level and is trimmed in a descent of about 8–12°. `trim_table` gives
 altitudes, flight-path angles, controls and residuals; nothing in this docstring is used by
 the code.
 
 Uncertainty
 -----------
 ``lpv_model(uncertain=names)`` adds the uncertain parts of A_f for any names of
-:data:`f16.UNCERTAIN_COEFFICIENTS`: ``A(δ)`` is the Jacobian of :func:`f16.state_derivative`
+`f16.UNCERTAIN_COEFFICIENTS`: ``A(δ)`` is the Jacobian of `f16.state_derivative`
 at the **nominal** trim with Δ_k = b_k δ_k, δ ∈ [−1, 1]^p. The nominal trim, because the paper's
 model is "A_f(ρ, Δ)" about fixed operating points ρ: the scheduling variables (V, α) and the
 trims are what the controller is scheduled on, and Cmq, Czq and Cxq (which enter only through
@@ -47,8 +47,8 @@ the nominal trim keeps B_2 and C_2 of the weighted plant certain and puts all un
 A, which is what the LMIs (13)–(15) assume; the price is that a perturbed model is the
 linearisation about a point that is not its own equilibrium (the constant force and moment
 imbalance is not part of a linear model about the nominal trim). The parts in which A is
-affine are exact coefficient matrices (:attr:`LPVModel.A_delta`); ``Iyy`` and ``mass`` add
-non-affine terms φ_j(δ) N_j (:attr:`LPVModel.nonaffine`).
+affine are exact coefficient matrices (`LPVModel.A_delta`); ``Iyy`` and ``mass`` add
+non-affine terms φ_j(δ) N_j (`LPVModel.nonaffine`).
 """
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ THROTTLE_DRY: float = 0.70
 
 @dataclass(frozen=True)
 class TrimRow:
-    """One row of :func:`trim_table`.
+    """One row of `trim_table`.
 
     Attributes
     ----------
@@ -187,8 +187,8 @@ class LPVModel:
     """Uncertain LPV model ``A_f(ρ_j, δ)``, ``B_f(ρ_j, δ)``, ``C_f`` on a grid.
 
     ``M(δ) = M0[j] + Σ_k δ_k M_delta[k, j] + Σ_t φ_t(δ) N_t[j]`` for M = A, B, with δ ∈ [−1, 1]^p
-    the normalised factors of :attr:`uncertain` (Δ_k = bounds[k] δ_k) and the terms φ_t N_t of
-    :attr:`nonaffine` (only for ``mass`` and ``Iyy``). See the module docstring for why the
+    the normalised factors of `uncertain` (Δ_k = bounds[k] δ_k) and the terms φ_t N_t of
+    `nonaffine` (only for ``mass`` and ``Iyy``). See the module docstring for why the
     Jacobian is taken at the nominal trim.
 
     Attributes
@@ -201,7 +201,7 @@ class LPVModel:
         Nominal linear models at the points.
     A0, A1 : ndarray (m, 5, 5)
         Nominal A_f and its coefficient for the relative Cmq factor (the paper's model
-        ``A0 + Δ_Cmq A1``, whatever :attr:`uncertain` holds).
+        ``A0 + Δ_Cmq A1``, whatever `uncertain` holds).
     B : ndarray (m, 5, 2)
         Nominal B_f.
     C : ndarray (3, 5)
@@ -262,7 +262,7 @@ class LPVModel:
         Parameters
         ----------
         names : sequence of str
-            A subset of :attr:`uncertain`.
+            A subset of `uncertain`.
 
         Returns
         -------
@@ -312,18 +312,18 @@ class LPVModel:
         Parameters
         ----------
         delta : array_like (p,) or (S, p)
-            δ ∈ [−1, 1]^p in the order of :attr:`uncertain`.
+            δ ∈ [−1, 1]^p in the order of `uncertain`.
 
         Returns
         -------
         ndarray (m, 5, 5) or (S, m, 5, 5)
-            The Jacobian ∂f/∂x of :func:`f16.state_derivative` at each nominal trim with
+            The Jacobian ∂f/∂x of `f16.state_derivative` at each nominal trim with
             ``delta = {name_k: bounds[k] δ_k}``.
         """
         return self._assemble(self._delta(delta), self.A0, self.A_delta, "A")
 
     def B_at(self, delta) -> np.ndarray:
-        """B_f at every grid point for normalised factors δ (shapes as :meth:`A`)."""
+        """B_f at every grid point for normalised factors δ (shapes as `A`)."""
         return self._assemble(self._delta(delta), self.B, self.B_delta, "B")
 
     def index(self, V: float, alpha_deg: float) -> int:
@@ -462,27 +462,27 @@ def lpv_model(
     uncertain=("Cmq",),
     bounds: Mapping[str, float] | None = None,
 ) -> LPVModel:
-    """Trim (:func:`design_trim`) and linearise at every point; assemble the LPV model.
+    """Trim (`design_trim`) and linearise at every point; assemble the LPV model.
 
     Parameters
     ----------
     points : array_like (m, 2)
-        Scheduling points (V ft/s, α deg); default :data:`DESIGN_POINTS`.
+        Scheduling points (V ft/s, α deg); default `DESIGN_POINTS`.
     xcg : float
         Centre of gravity [fraction of c̄]; default 0.30.
     model : {"tables", "morelli"}
         Aerodynamic model.
     uncertain : sequence of str
-        Names from :data:`f16.UNCERTAIN_COEFFICIENTS` (the order of δ); default the paper's
+        Names from `f16.UNCERTAIN_COEFFICIENTS` (the order of δ); default the paper's
         ``("Cmq",)``, which gives exactly the paper's model ``A0 + δ A1``.
     bounds : mapping, optional
-        Relative bounds that replace the defaults of :data:`f16.uncertainty.BOUNDS` for some
+        Relative bounds that replace the defaults of `f16.uncertainty.BOUNDS` for some
         names (``mass`` and ``Iyy`` below 1).
 
     Returns
     -------
     LPVModel
-        ``A(δ)`` is the Jacobian of :func:`f16.state_derivative` at the nominal trims (module
+        ``A(δ)`` is the Jacobian of `f16.state_derivative` at the nominal trims (module
         docstring: why nominal).
 
     Raises

@@ -48,7 +48,7 @@ METRIC_NAMES: tuple[str, ...] = (
     "overshoot", "settling_time", "rms_error", "max_error", "elevator_peak", "throttle_peak",
     "elevator_saturation",
 )
-"""Per-sample metrics of :class:`DoubletMetrics`, in the order of the summaries."""
+"""Per-sample metrics of `DoubletMetrics`, in the order of the summaries."""
 
 
 @dataclass(frozen=True)
@@ -136,12 +136,12 @@ class StepSettling:
 
 @dataclass(frozen=True)
 class MetricSummary:
-    """Summary of :class:`DoubletMetrics` over the samples that did not depart.
+    """Summary of `DoubletMetrics` over the samples that did not depart.
 
     Attributes
     ----------
     median, p95 : dict
-        Median and 95th percentile of each metric in :data:`METRIC_NAMES` over the samples
+        Median and 95th percentile of each metric in `METRIC_NAMES` over the samples
         with a finite value (settling time: over the samples where every step settled);
         None where there is none.
     n_samples, n_departed, n_unsettled : int
@@ -223,7 +223,7 @@ def _step_measures(t, g, switch, levels, duration, band):
 
 
 def doublet_metrics(result, *, band: float = 0.05) -> DoubletMetrics:
-    """Per-sample metrics of a :class:`f16.simulate.SimulationResult` (see the module notes).
+    """Per-sample metrics of a `f16.simulate.SimulationResult` (see the module notes).
 
     Parameters
     ----------
@@ -280,7 +280,7 @@ def doublet_metrics(result, *, band: float = 0.05) -> DoubletMetrics:
 
 
 def summarize(metrics: DoubletMetrics) -> MetricSummary:
-    """Median, 95th percentile and counts of :func:`doublet_metrics` output.
+    """Median, 95th percentile and counts of `doublet_metrics` output.
 
     Parameters
     ----------

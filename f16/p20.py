@@ -7,8 +7,8 @@ fixed controller and P, (20) at grid point j is ``F0_j + Δ·E_j`` with one unce
 ``μ_min ≤ … ≤ μ_max`` the eigenvalues of ``(−F0_j)^{-1/2} E_j (−F0_j)^{-1/2}``, (20) holds
 exactly for ``1/μ_min < Δ < 1/μ_max`` (computed as the roots of the convex λ_max(F0 + ΔE),
 which keeps the digits the pencil loses when the controller state is badly scaled).
-:func:`p20_investigation` reports this exact P(20) beside the Monte Carlo one of
-:func:`robustlmi.lpv.probability_lmi20`, and measures
+`p20_investigation` reports this exact P(20) beside the Monte Carlo one of
+`robustlmi.lpv.probability_lmi20`, and measures
 
 * how far inside the robust set of (13)-(15) each answer lies (λ̄ on a sample and at the
   vertices Δ = ±1, block by block, and the coupling spectrum eig(RS) − 1);
@@ -21,7 +21,7 @@ which keeps the digits the pencil loses when the controller state is badly scale
   so the tolerated |Δ| is about 1/(σ·√(v̄ᵀHv̄ · (Pū)ᵀH(Pū))) with H = (−F0)⁻¹; both
   quadratic forms are reported per grid point.
 
-:func:`render_markdown` turns the result into a short report section.
+`render_markdown` turns the result into a short report section.
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ reproduction's nominal stage)."""
 
 @dataclass(frozen=True)
 class P20Settings:
-    """Sample sizes and grids of :func:`p20_investigation` (the defaults fit in ~15 s).
+    """Sample sizes and grids of `p20_investigation` (the defaults fit in ~15 s).
 
     Attributes
     ----------
@@ -117,7 +117,7 @@ def lmi20_interval(gp: GriddedPlant, controller: LPVController, R, S, gamma: flo
 
 
 def _intervals(aff: rl.AffineLMI) -> dict[str, Any]:
-    """:func:`lmi20_interval` from the compiled (20): block j is F0_j + Δ·E_j."""
+    """`lmi20_interval` from the compiled (20): block j is F0_j + Δ·E_j."""
     low, high, mu_min, mu_max = [], [], [], []
     for c in aff.coeffs:
         F0, E = c[0, 0], c[1, 0]
@@ -311,7 +311,7 @@ def p20_investigation(gp: GriddedPlant, *, gamma: float, x_nominal, x_ellipsoid,
         ``status``, ``iterations``, ``updates``, ``elapsed`` of the run that gave
         ``x_ellipsoid`` (the τ = 0 row of the margin table; omitted without it).
     settings : P20Settings, optional
-        Sample sizes and grids (default: :class:`P20Settings`).
+        Sample sizes and grids (default: `P20Settings`).
     problem : RobustHinfProblem, optional
         The robust problem at ``gamma`` (built when not given; never modified).
     progress : bool
@@ -493,7 +493,7 @@ def _gain_range(row: dict, key: str) -> str:
 
 
 def render_markdown(result: dict) -> str:
-    """A report section (markdown) with the tables and findings of :func:`p20_investigation`."""
+    """A report section (markdown) with the tables and findings of `p20_investigation`."""
     s, ans = result["settings"], result["answers"]
     lines = [
         "## P(20): why the ellipsoid's answer scores low, and the levers",

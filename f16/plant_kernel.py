@@ -1,11 +1,11 @@
 r"""Compiled (numba) right-hand side of the F-16 plant, row by row, for the campaigns.
 
-:func:`plant_rows` evaluates :func:`f16.state_derivative` — atmosphere (:mod:`f16.atmosphere`),
-aerodynamic model (:mod:`f16.aero`, ``"tables"`` or ``"morelli"``), uncertainty factors
-(:mod:`f16.uncertainty`), engine (:mod:`f16.engine`) and the equations of motion
-(:mod:`f16.dynamics`) — for a batch of rows in one compiled loop, without NumPy temporaries or
-per-call Python overhead. It is what the closed-loop campaigns (:mod:`f16.closedloop`) call at
-every stage; :func:`f16.state_derivative` stays the public, broadcasting NumPy reference.
+`plant_rows` evaluates `f16.state_derivative` — atmosphere (`f16.atmosphere`),
+aerodynamic model (`f16.aero`, ``"tables"`` or ``"morelli"``), uncertainty factors
+(`f16.uncertainty`), engine (`f16.engine`) and the equations of motion
+(`f16.dynamics`) — for a batch of rows in one compiled loop, without NumPy temporaries or
+per-call Python overhead. It is what the closed-loop campaigns (`f16.closedloop`) call at
+every stage; `f16.state_derivative` stays the public, broadcasting NumPy reference.
 
 The arithmetic follows the NumPy functions operation by operation (same association, same
 table data read from those modules, no fast-math, no fused multiply-add), so the two agree to
@@ -14,7 +14,7 @@ pow) of two libm implementations; the tests compare them on random states, input
 over the envelope for both models. A row's numbers do not depend on the other rows.
 
 Inputs are used as given (no saturation, no checks): the callers pass checked factors
-(:func:`f16.uncertainty.factors`) and limited inputs.
+(`f16.uncertainty.factors`) and limited inputs.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from .uncertainty import INDEX, UNCERTAIN_COEFFICIENTS
 __all__ = ["MODEL_CODES", "plant_rows"]
 
 MODEL_CODES: dict[str, int] = {"tables": 0, "morelli": 1}
-"""The ``model`` argument of :func:`plant_rows` for each name of :data:`f16.aero.MODELS`."""
+"""The ``model`` argument of `plant_rows` for each name of `f16.aero.MODELS`."""
 
 N_FACTORS = len(UNCERTAIN_COEFFICIENTS)
 
@@ -174,7 +174,7 @@ def plant_row(x, thtl, de, d, r, xcg, morelli, out):  # pragma: no cover - compi
     """``out[r, :6] = f16.state_derivative(x[r, :6], [thtl, de], delta=d[r], xcg, model)``.
 
     ``x`` (Q, ≥ 6) states, ``thtl`` [-] and ``de`` [deg] the inputs of row r, ``d`` (Q, p)
-    factors in the order of :data:`f16.UNCERTAIN_COEFFICIENTS`, ``out`` (Q, ≥ 6); rows are
+    factors in the order of `f16.UNCERTAIN_COEFFICIENTS`, ``out`` (Q, ≥ 6); rows are
     indexed rather than sliced (a view per row costs as much as a table look-up).
     """
     V, alpha, q, theta, pw, h = x[r, 0], x[r, 1], x[r, 2], x[r, 3], x[r, 4], x[r, 5]
@@ -217,6 +217,6 @@ def plant_row(x, thtl, de, d, r, xcg, morelli, out):  # pragma: no cover - compi
 
 @numba.njit(cache=True, error_model="numpy")
 def plant_rows(x, u, d, xcg, morelli, out):  # pragma: no cover - compiled
-    """:func:`plant_row` for every row: x (Q, ≥ 6), u (Q, 2), d (Q, p), out (Q, ≥ 6)."""
+    """`plant_row` for every row: x (Q, ≥ 6), u (Q, 2), d (Q, p), out (Q, ≥ 6)."""
     for r in range(x.shape[0]):
         plant_row(x, u[r, 0], u[r, 1], d, r, xcg, morelli, out)

@@ -120,7 +120,7 @@ def plot_frequency_responses(
         Row 0 magnitude [dB], row 1 phase [deg]; columns V [ft/s], q [rad/s], γ [deg] per
         degree of elevator. A new figure is made when omitted.
     n_samples, rng, point, xcg, model, omega
-        See :func:`frequency_response_samples` (ignored when ``data`` is given).
+        See `frequency_response_samples` (ignored when ``data`` is given).
     data : FrequencyResponseSamples, optional
         Precomputed responses.
 

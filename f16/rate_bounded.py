@@ -2,15 +2,15 @@
 
 The one place of the F-16's rate-bounded design data (GitHub issue 11, item 5):
 
-* :func:`lyapunov_basis_functions` — the basis {1, V̂, α̂}, ``V̂ = (V − 180)/20``,
+* `lyapunov_basis_functions` — the basis {1, V̂, α̂}, ``V̂ = (V − 180)/20``,
   ``α̂ = (α − 35)/10`` (V in ft/s, α in deg: the grid's centre and half-widths), so that
   ``R(ρ) = R_1 + V̂ R_2 + α̂ R_3``;
-* :func:`doublet_rates` and :func:`rate_bounds` — the rate bounds from the airframe:
-  :data:`RATE_MARGIN` times the largest |V̇| [ft/s²] and |α̇| [deg/s] of the completed
+* `doublet_rates` and `rate_bounds` — the rate bounds from the airframe:
+  `RATE_MARGIN` times the largest |V̇| [ft/s²] and |α̇| [deg/s] of the completed
   samples of a nonlinear doublet campaign;
-* :func:`dropped_rate_term` — how large ``Σ_i ρ̇_i rate_A_i(ρ)`` is along flown trajectories
+* `dropped_rate_term` — how large ``Σ_i ρ̇_i rate_A_i(ρ)`` is along flown trajectories
   (what flying with ρ̇ = 0 would drop; ``f16.simulate`` feeds the measured ρ̇ by default);
-* :func:`rate_bounded_stage` — the reproduction's optional stage ``rate_bounded``
+* `rate_bounded_stage` — the reproduction's optional stage ``rate_bounded``
   (``f16-robust reproduce --rate-bounded``): the same steps as the constant design (nominal
   min γ, Algorithm 1 at the same ratio γ_design/γ*, P(13–15), the controller, P(20) with the
   design's own P(ρ) at every grid point and rate vertex, frozen-loop H∞ norms, the doublet
@@ -41,10 +41,10 @@ RATE_MARGIN = 2.0
 
 FALLBACK_GAP_REL = 1e-3
 """Relative duality gap of the rate-bounded nominal SDP's second attempt, made only when
-Clarabel fails with the nominal stage's tolerances (:data:`f16.reproduce.NOMINAL_SOLVER_OPTIONS`).
+Clarabel fails with the nominal stage's tolerances (`f16.reproduce.NOMINAL_SOLVER_OPTIONS`).
 On the reproduction's plant with the basis {1, V̂, α̂} and radius 10⁴ it stops with
 ``NumericalError`` (a step of length 0) at a relative gap of 2.8·10⁻⁴ with primal and dual
-residuals ≤ 2·10⁻¹⁰ (the vertex SDP's stall, see :data:`f16.reproduce.VERTEX_SOLVER_OPTIONS`);
+residuals ≤ 2·10⁻¹⁰ (the vertex SDP's stall, see `f16.reproduce.VERTEX_SOLVER_OPTIONS`);
 at 10⁻³ it stops one or two iterations earlier, ``optimal``: γ* certified feasible (the
 NumPy self-check) and minimal to within 0.1 %. Both attempts are reported."""
 
@@ -79,7 +79,7 @@ def lyapunov_basis_functions() -> list[tuple]:
     Returns
     -------
     list of (callable, callable)
-        As :func:`robustlmi.lpv.hinfsyn` and :func:`robustlmi.lpv.lyapunov_basis` take them
+        As `robustlmi.lpv.hinfsyn` and `robustlmi.lpv.lyapunov_basis` take them
         (gradients in 1/(ft/s) and 1/deg). Module-level functions, so the basis pickles.
     """
     return [(_one, _zero_gradient), (_v_hat, _v_hat_gradient),
@@ -129,7 +129,7 @@ def doublet_rates(result) -> dict[str, Any]:
 
 
 def rate_bounds(seen: dict, margin: float = RATE_MARGIN) -> list[tuple[float, float]]:
-    """``±margin ×`` the largest |V̇|, |α̇| of :func:`doublet_rates`: one (low, high) per ρ_i.
+    """``±margin ×`` the largest |V̇|, |α̇| of `doublet_rates`: one (low, high) per ρ_i.
 
     Raises
     ------
@@ -196,9 +196,9 @@ def between_grid_points(controllers: dict, deltas=(-1.0, 0.0, 1.0), *,
                         executor=None) -> dict[str, Any]:
     """Frozen loops (ρ̇ = 0) between the grid points: at every interpolation cell's centre.
 
-    The F-16 is trimmed and linearised at :meth:`robustlmi.lpv.LPVController.cell_centres`
-    (the reproduction's LPV model and weights, :func:`f16.lpv_model`,
-    :func:`f16.interconnection.weighted_lpv_plant`), each controller is interpolated there,
+    The F-16 is trimmed and linearised at `robustlmi.lpv.LPVController.cell_centres`
+    (the reproduction's LPV model and weights, `f16.lpv_model`,
+    `f16.interconnection.weighted_lpv_plant`), each controller is interpolated there,
     and the closed loops at the frozen Cmq factors ``deltas`` are measured: the largest real
     part of their poles [1/s] and their H∞ norm (``inf`` when unstable). Where the
     interpolated controller loses the loop, this shows it; the LMIs say nothing there.
@@ -211,7 +211,7 @@ def between_grid_points(controllers: dict, deltas=(-1.0, 0.0, 1.0), *,
         Frozen Cmq factors.
     executor : None, concurrent.futures.Executor or Dask Client
         Where the loops of each (controller, Δ) are evaluated
-        (:func:`robustlmi.parallel.map_tasks`); the result does not depend on it.
+        (`robustlmi.parallel.map_tasks`); the result does not depend on it.
 
     Returns
     -------
@@ -260,7 +260,7 @@ def rate_bounded_stage(ctx, gp, *, nominal: dict, simulation: dict, closed: dict
     Returns
     -------
     dict
-        Every number of the report's section (see :func:`f16.report`); ``success`` False with
+        Every number of the report's section (see `f16.report`); ``success`` False with
         the failing step's status and message where a solver did not deliver.
 
     Raises

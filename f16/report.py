@@ -1,5 +1,5 @@
-"""The reproduction report: its notes (:func:`compose_notes`) and ``report.md``
-(:func:`render_markdown`), both from the ``report.json`` data alone.
+"""The reproduction report: its notes (`compose_notes`) and ``report.md``
+(`render_markdown`), both from the ``report.json`` data alone.
 
 Every number in them is read from that data (computed by the run) or is one of the paper's,
 quoted beside it; a sentence whose number is missing is left out rather than filled in.
@@ -50,7 +50,7 @@ def compose_notes(r: dict) -> list[str]:
     Parameters
     ----------
     r : dict
-        The report dictionary of :func:`f16.reproduce.run_stages`.
+        The report dictionary of `f16.reproduce.run_stages`.
 
     Returns
     -------

@@ -1,8 +1,8 @@
 """The paper's section IV end to end: ``f16-robust reproduce``.
 
-:func:`reproduce` runs the stages below in this order. A stored stage is written atomically to
+`reproduce` runs the stages below in this order. A stored stage is written atomically to
 ``<out>/stages/<name>.npz``; with ``resume=True`` it is reused when it was made with the same
-:class:`ReproduceConfig` and :data:`STAGE_FORMAT`, and the stage lines and the report say so.
+`ReproduceConfig` and `STAGE_FORMAT`, and the stage lines and the report say so.
 
 1. ``model`` (not stored: recomputed on every run) — trim the 10 grid points, linearise, build
    the weighted model-following plant (order 10, only A uncertain, through Cmq).
@@ -21,17 +21,17 @@
 7. ``closed_loop`` — controllers (16)-(18) of every design, the probability of (20) and the
    frozen-Δ closed-loop H∞ norms.
 8. ``p20`` — why P(20) of the ellipsoid's answer is low, and what raises it
-   (:func:`f16.p20.p20_investigation`).
+   (`f16.p20.p20_investigation`).
 9. ``simulation`` — nonlinear doublet campaign for every controller, in one batch; draws
    Figure 2.
 10. ``figures`` (not stored) — Figure 1 and the ellipsoid history.
 11. ``rate_bounded`` (only with ``rate_bounded=True``, ``--rate-bounded``) — the constant
     design against a parameter-dependent Lyapunov pair {1, V̂, α̂} with rate bounds from the
-    simulation stage's flights (:func:`f16.rate_bounded.rate_bounded_stage`).
+    simulation stage's flights (`f16.rate_bounded.rate_bounded_stage`).
 
 Then ``report.json`` (strict JSON: null where a number does not exist, never NaN) and
-``report.md`` (:func:`f16.report.render_markdown`). Every stage builds what it needs from
-explicit arguments (γ included: :class:`RobustProblems` holds one problem per γ, never
+``report.md`` (`f16.report.render_markdown`). Every stage builds what it needs from
+explicit arguments (γ included: `RobustProblems` holds one problem per γ, never
 changed). Warnings raised inside a stage are recorded, counted per stage and listed in the
 report, not printed. No figure goes through pyplot, so no backend is selected here.
 """
@@ -117,7 +117,7 @@ class ReproduceConfig:
     rate_bounded : bool
         Also run the optional stage ``rate_bounded`` (constant vs rate-bounded Lyapunov
         functions). It selects a stage, not a setting of the others: it is left out of the
-        stages' store key (:meth:`stage_key`), so the other stages are reused either way.
+        stages' store key (`stage_key`), so the other stages are reused either way.
     """
 
     gamma_factor: float = 60.0 / 48.47
@@ -198,7 +198,7 @@ class Context:
     executor: Any = None
 
     def cached(self, name: str, compute: Callable[[], dict]) -> dict:
-        """Stage ``name``: loaded from the store, or computed (see :meth:`run`) and saved."""
+        """Stage ``name``: loaded from the store, or computed (see `run`) and saved."""
         self.stored.append(name)
         data = self.store.load(name)
         if data is not None:
@@ -287,7 +287,7 @@ def reproduce(config: ReproduceConfig | None = None, *, out="out", resume: bool 
 def run_command(config, stages, render, stage_format: int, *, out, resume: bool,
                 progress: bool, verbose: bool, workers, scheduler) -> dict:
     """The driver shared by ``reproduce`` and ``study``: open the executor, run ``stages(ctx)``
-    with a resumable :class:`StageStore` keyed by ``config`` and ``stage_format``, write
+    with a resumable `StageStore` keyed by ``config`` and ``stage_format``, write
     ``report.json`` (strict JSON) and ``render(report)`` as ``report.md``; return the report."""
     spec = rl.parallel.executor_spec(workers, scheduler)
     out = Path(out)
@@ -430,7 +430,7 @@ def _model_summary(model, gp) -> dict:
 
 def _engine_gains(throttles) -> list[dict]:
     """Linearised engine at the equilibrium power of each throttle (central differences of
-    :func:`f16.engine.power_rate`): throttle → power-rate gain [percent/s per unit throttle]
+    `f16.engine.power_rate`): throttle → power-rate gain [percent/s per unit throttle]
     and power-lag rate [1/s]."""
     from .engine import power_rate, tgear
 
@@ -491,7 +491,7 @@ def _run_ellipsoid(ctx: Context, problem: rl.AffineLMI, x0, gamma: float,
 
 def _ellipsoid_record(res: rl.EllipsoidResult, gamma: float, bisection: list[dict]) -> dict:
     """A stored ellipsoid stage: the γ it ran at, the upward search, and the result's fields
-    (:class:`robustlmi.EllipsoidResult` is rebuilt from them with ``EllipsoidResult(**...)``)."""
+    (`robustlmi.EllipsoidResult` is rebuilt from them with ``EllipsoidResult(**...)``)."""
     return {"gamma": float(gamma), "bisection": bisection, "result": asdict(res)}
 
 
@@ -502,7 +502,7 @@ def ellipsoid_stage(ctx: Context, problems: RobustProblems, x0, gamma_design: fl
     -------
     dict
         ``gamma`` (the level of the returned run), ``bisection`` (the steps, empty when the
-        design γ succeeded) and ``result`` (the run's :class:`robustlmi.EllipsoidResult`
+        design γ succeeded) and ``result`` (the run's `robustlmi.EllipsoidResult`
         fields); the run at the design γ when the search found no level either.
     """
     found: dict[float, rl.EllipsoidResult] = {}
@@ -581,7 +581,7 @@ def _closed_loop_stage(ctx: Context, gp, designs: dict[str, tuple]) -> dict:
 
     (20) is tested with the one Lyapunov matrix P built from (R, S); it is sufficient, not
     necessary, for ‖T_ed‖∞ < γ.  The H∞ norm of each closed loop on a grid of frozen Δ
-    (computed independently by :func:`robustlmi.lpv.hinf_norm`) shows what the
+    (computed independently by `robustlmi.lpv.hinf_norm`) shows what the
     controllers actually achieve.  The bar counts, per controller, its synthesis with the
     probability of (20) and one step per frozen Δ (the closed loops at every grid point).
     """
@@ -693,7 +693,7 @@ def _doublet_campaign(cfg: ReproduceConfig) -> tuple[np.ndarray, Any]:
 
 
 def _doublet_summary(res) -> dict:
-    """One controller's doublet metrics (:func:`f16.metrics.summarize`), hull exits, pole."""
+    """One controller's doublet metrics (`f16.metrics.summarize`), hull exits, pole."""
     from .metrics import doublet_metrics, summarize
 
     return asdict(summarize(doublet_metrics(res))) | {

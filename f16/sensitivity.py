@@ -1,11 +1,11 @@
 """How much each uncertain quantity moves the LPV model: the computed coefficient table.
 
-:func:`sensitivity_table` perturbs one factor at a time to its bounds (δ_k = ±1) and reports
+`sensitivity_table` perturbs one factor at a time to its bounds (δ_k = ±1) and reports
 the entries of A_f (and of B_f's elevator column, which sits inside the weighted plant's A) that
 move most, with their relative change at every grid point; and, for the aerodynamic factors,
 how far the two published models of the same data (tables and Morelli's fit) differ at the grid
-trims. ``docs/uncertain_model.md`` shows :func:`sensitivity_markdown` and
-:func:`nonaffine_markdown` of the model with every name; a test regenerates them, so the page
+trims. ``docs/uncertain_model.md`` shows `sensitivity_markdown` and
+`nonaffine_markdown` of the model with every name; a test regenerates them, so the page
 cannot go stale.
 """
 
@@ -54,7 +54,7 @@ class SensitivityRow:
     Attributes
     ----------
     name, bound, multiplies, affine, reason
-        As in :class:`f16.uncertainty.UncertainCoefficient`.
+        As in `f16.uncertainty.UncertainCoefficient`.
     entries : tuple of EntryChange
         The entries that move most (up to three, each by at least 1 % of its row's scale).
     model_spread : tuple of float or None

@@ -2,18 +2,18 @@ r"""Gain-scheduled nonlinear closed-loop simulation, batched over uncertain samp
 
 What runs
 ---------
-* Plant: :func:`f16.state_derivative` (nonlinear, with altitude), Cmq multiplied by
+* Plant: `f16.state_derivative` (nonlinear, with altitude), Cmq multiplied by
   ``1 + Δ`` (the paper's campaign: ``cmq=`` or drawn samples), or any of
-  :data:`f16.UNCERTAIN_COEFFICIENTS` multiplied by their own ``1 + Δ_k`` (``delta=``); Δ is
+  `f16.UNCERTAIN_COEFFICIENTS` multiplied by their own ``1 + Δ_k`` (``delta=``); Δ is
   fixed during a run. Every run starts at the *nominal* trim, so a coefficient that moves the
   force or moment balance starts its sample off equilibrium (as in the uncertain LPV model).
   The closed loop — measurements, limits, elevator actuator, scheduled controller — is
-  :class:`f16.closedloop.ClosedLoop`: controller matrices interpolated at every stage from
+  `f16.closedloop.ClosedLoop`: controller matrices interpolated at every stage from
   the measured (V, α), projected onto the grid's hull
-  (:meth:`robustlmi.lpv.LPVController.project`) when ρ leaves it, flagged in ``clipped``.
+  (`robustlmi.lpv.LPVController.project`) when ρ leaves it, flagged in ``clipped``.
 * Measurements and controls are those of the weighted plant
-  (:data:`f16.interconnection.MEASUREMENT_NAMES`: ft/s, rad/s, rad, rad;
-  :data:`~f16.interconnection.CONTROL_NAMES`: throttle [-], elevator command [deg]), as
+  (`f16.interconnection.MEASUREMENT_NAMES`: ft/s, rad/s, rad, rad;
+  `CONTROL_NAMES`: throttle [-], elevator command [deg]), as
   deviations from the trim at the design point.
 * Elevator actuator: the weighted plant's first-order servo ``a/(s + a)``,
   ``a = Weights.actuator_bandwidth`` (20.2 rad/s); its input (the total elevator command) is
@@ -21,16 +21,16 @@ What runs
   (``elevator_rate_limit``, deg/s; Stevens & Lewis use 60°/s) is off by default because the
   synthesis model has none. Throttle acts directly (the engine lag is in the model), limited
   to [0, 1].
-* Command: a flight-path-angle doublet (:class:`f16.command.Doublet`), by default +10° on
+* Command: a flight-path-angle doublet (`f16.command.Doublet`), by default +10° on
   [1 s, 6 s), −10° on [6 s, 11 s), 0 afterwards, 20 s in all, from the level trim at
-  (180 ft/s, 30°); the ideal response is :func:`f16.command.ideal_response`.
+  (180 ft/s, 30°); the ideal response is `f16.command.ideal_response`.
 
 Integrator, and how the stiffness is handled
 --------------------------------------------
 Controllers (16)–(18) built near the nominal optimum have poles at 1e6–1e8 rad/s (I − RS is
 nearly singular), robust ones at 1e3–1e4 rad/s; the airframe, engine and actuator are slower
 than ≈ 50 rad/s. The loop is integrated by the fixed-step IMEX Runge–Kutta solver
-:class:`f16.imex.IMEXRungeKutta` with Kennedy & Carpenter's ARK4(3)6L[2]SA (order 4):
+`f16.imex.IMEXRungeKutta` with Kennedy & Carpenter's ARK4(3)6L[2]SA (order 4):
 airframe, engine and actuator explicitly (4th-order explicit RK, real stability boundary
 ≈ 4.2/h), the controller states implicitly (L-stable, stiffly accurate ESDIRK, γ = 1/4), so
 modes with |λ| h ≫ 1 are damped instead of exploding. The implicit part has no component in
@@ -40,8 +40,8 @@ controller's stage equation, which is linear: ``(I − h/4 · A_k(ρ_i)) x_k,i =
 conditioned where A_k is not (LU with partial pivoting).
 
 Caveat: an L-stable method also damps *unstable* fast modes (R(z) → 0 for z → +∞), which
-would hide a real, micro-second instability. :func:`simulate` therefore checks the
-controller's poles at the grid points and warns (:class:`FastUnstablePoleWarning`, and
+would hide a real, micro-second instability. `simulate` therefore checks the
+controller's poles at the grid points and warns (`FastUnstablePoleWarning`, and
 ``result.fast_unstable_poles``) when one has Re λ > 0.1/dt.
 
 The step must divide the doublet's switching times so that no discontinuity of the command
@@ -51,8 +51,8 @@ each step. The default dt = 0.01 s.
 Departure
 ---------
 After every step a sample whose new state is non-finite, whose α leaves the aerodynamic
-tables' range (:data:`f16.aero.ALPHA_RANGE_DEG`, −10°…45°, beyond which the tables are only
-extrapolated) or whose airspeed falls below ``v_min`` (default :data:`V_MIN_DEPARTURE`,
+tables' range (`f16.aero.ALPHA_RANGE_DEG`, −10°…45°, beyond which the tables are only
+extrapolated) or whose airspeed falls below ``v_min`` (default `V_MIN_DEPARTURE`,
 80 ft/s: less than half the trim speed, far below the 160 ft/s edge of the envelope) is
 flagged as departed. The step is rejected for that sample: its state stays at the last valid
 value for the rest of the run and it is dropped from all further computation, so it neither
@@ -63,10 +63,10 @@ Batches, controllers and executors
 Every sample's arithmetic is independent of the rest of the batch (elementwise operations, and
 a compiled controller kernel whose SIMD lanes all run the same IEEE operations), so a sample
 gives the same numbers alone, in a batch, in a chunk on another process, or beside other
-controllers. :func:`simulate_controllers` runs several controllers on the same samples in one
+controllers. `simulate_controllers` runs several controllers on the same samples in one
 batch (the plant's right-hand side is then evaluated once per stage for all of them), and
 ``executor=`` runs fixed-size chunks of samples as independent tasks
-(:func:`robustlmi.parallel.map_tasks`), assembled in order.
+(`robustlmi.parallel.map_tasks`), assembled in order.
 """
 
 from __future__ import annotations
@@ -177,7 +177,7 @@ class SimulationResult:
         ``success`` is True for ``"completed"``.
     delta : ndarray (N, len(f16.UNCERTAIN_COEFFICIENTS))
         Every sample's relative factors Δ_k, columns in the order of
-        :data:`f16.UNCERTAIN_COEFFICIENTS` (zero: nominal); built from ``cmq`` when not given.
+        `f16.UNCERTAIN_COEFFICIENTS` (zero: nominal); built from ``cmq`` when not given.
         ``dict(zip(UNCERTAIN_COEFFICIENTS, result.delta.T))`` is a valid ``delta=`` argument.
     """
 
@@ -568,7 +568,7 @@ def simulate_controllers(
 ) -> list[SimulationResult]:
     """Closed-loop doublet responses of several controllers on the same samples, at once.
 
-    The results equal those of :func:`simulate` for each controller alone (every sample's
+    The results equal those of `simulate` for each controller alone (every sample's
     arithmetic is independent of the batch, see the module notes); the plant's right-hand
     side is evaluated once per stage for all controllers, which removes most of the fixed cost
     of separate runs.
@@ -581,11 +581,11 @@ def simulate_controllers(
         (m, 2, 4)) is used when present.
     n_samples, cmq, delta, distribution, std, rng, doublet, dt, trim_point, xcg, model, \
 weights, elevator_rate_limit, scheduling_rate, v_min, record_every
-        As in :func:`simulate`.
+        As in `simulate`.
     progress : bool
         Show a tqdm bar: over the time steps when serial, over the tasks on an executor.
     executor : None, concurrent.futures.Executor or Dask Client
-        Where to run (:func:`robustlmi.parallel.map_tasks`): None integrates the whole batch
+        Where to run (`robustlmi.parallel.map_tasks`): None integrates the whole batch
         here; an executor runs chunks of ``chunk_size`` samples (all controllers each) as
         independent tasks. Results are identical either way.
     chunk_size : int, optional
@@ -689,8 +689,8 @@ def simulate(
     ----------
     controller : robustlmi.lpv.LPVController
         Gain-scheduled controller on (V ft/s, α deg) with the weighted plant's 4 measurements
-        and 2 controls (e.g. from :func:`robustlmi.lpv.synthesize_controller` on
-        :func:`f16.interconnection.weighted_lpv_plant`); a feedthrough ``D_k`` (attribute
+        and 2 controls (e.g. from `robustlmi.lpv.synthesize_controller` on
+        `f16.interconnection.weighted_lpv_plant`); a feedthrough ``D_k`` (attribute
         ``D``, shape (m, 2, 4)) is used when present.
     n_samples : int
         Number N of Cmq samples to draw (ignored when ``cmq`` or ``delta`` is given).
@@ -698,7 +698,7 @@ def simulate(
         Explicit Cmq factors Δ (Cmq multiplied by 1 + Δ), instead of drawing them.
     delta : mapping {name: array_like (N,)}, optional
         Explicit factors of several uncertain quantities, instead of ``cmq`` or drawing:
-        names from :data:`f16.UNCERTAIN_COEFFICIENTS`, the quantity multiplied by ``1 + Δ``
+        names from `f16.UNCERTAIN_COEFFICIENTS`, the quantity multiplied by ``1 + Δ``
         (sample q: ``1 + delta[name][q]``); all arrays of one length N, a number applies to
         every sample, missing names are nominal (Δ = 0). ``delta={"Cmq": c}`` is ``cmq=c``.
         Example: ``delta={"Cmq": c, "Cm": 0.2 * d, "mass": 0.15 * e}``.
@@ -728,7 +728,7 @@ def simulate(
         Lyapunov function, ``controller.has_rate_terms``): "measured" (default) = the
         airframe's own (V̇ [ft/s²], α̇ [deg/s]) at every stage, "zero" = the rate terms
         dropped (the frozen controller). No effect on other controllers (see
-        :mod:`f16.closedloop`).
+        `f16.closedloop`).
     v_min : float
         Departure airspeed [ft/s].
     record_every : int
@@ -736,7 +736,7 @@ def simulate(
     progress : bool
         Show a tqdm bar (over the time steps; over the tasks on an executor).
     executor : None, concurrent.futures.Executor or Dask Client
-        Run chunks of samples as parallel tasks (see :func:`simulate_controllers`); the
+        Run chunks of samples as parallel tasks (see `simulate_controllers`); the
         results are identical to a serial run.
     chunk_size : int, optional
         Samples per task on an executor.
@@ -749,7 +749,7 @@ def simulate(
     ------
     InputError
         Bad controller dimensions, sample count, distribution, ``delta`` (see
-        :func:`simulate_controllers`), step or options.
+        `simulate_controllers`), step or options.
 
     Warns
     -----
@@ -781,16 +781,16 @@ def simulate_solve_ivp(
     elevator_rate_limit: float | None = None,
     scheduling_rate: str = "measured",
 ) -> SimulationResult:
-    """One sample of the same closed loop integrated by :func:`scipy.integrate.solve_ivp`.
+    """One sample of the same closed loop integrated by `scipy.integrate.solve_ivp`.
 
-    The reference for :func:`simulate` (same right-hand side, limits and ρ projection),
+    The reference for `simulate` (same right-hand side, limits and ρ projection),
     integrated piece by piece between the doublet's switching times so that the adaptive
     solver never steps across a discontinuity of the command. Departure is not checked.
 
     Parameters
     ----------
     controller : robustlmi.lpv.LPVController
-        As in :func:`simulate`.
+        As in `simulate`.
     cmq : float
         The Cmq factor Δ.
     doublet : Doublet, optional
@@ -803,7 +803,7 @@ def simulate_solve_ivp(
     rtol, atol : float
         solve_ivp tolerances (atol in the state units, applied to all states).
     trim_point, xcg, model, weights, elevator_rate_limit, scheduling_rate
-        As in :func:`simulate`.
+        As in `simulate`.
 
     Returns
     -------

@@ -70,7 +70,7 @@ def read_stage(path: Path) -> tuple[dict[str, Any], str]:
     Raises
     ------
     DamagedStageError
-        If the file is not a complete stage file of :data:`STORE_FORMAT`.
+        If the file is not a complete stage file of `STORE_FORMAT`.
     """
     try:
         with open(path, "rb") as fh:

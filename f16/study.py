@@ -1,20 +1,20 @@
 """Many uncertain coefficients at once: ``f16-robust study``.
 
-For every p of :attr:`StudyConfig.p_values` the first p names of the study's coefficients
-(:data:`f16.UNCERTAIN_COEFFICIENTS`'s order: the eight affine ones, then ``Iyy`` and ``mass``,
+For every p of `StudyConfig.p_values` the first p names of the study's coefficients
+(`f16.UNCERTAIN_COEFFICIENTS`'s order: the eight affine ones, then ``Iyy`` and ``mass``,
 which enter non-affinely) are uncertain together, each δ_k uniform on [−1, 1] (Δ_k = b_k δ_k).
-Each method's minimum γ of (13)-(15) is found (:mod:`f16.study_methods`), and every design is
+Each method's minimum γ of (13)-(15) is found (`f16.study_methods`), and every design is
 tested on ONE common Monte Carlo sample of Δ per p (Clopper–Pearson 95 % interval).
 
-Stages (stored and resumable exactly like ``reproduce``: :class:`f16.reproduce.Context`,
-:class:`f16.stages.StageStore`):
+Stages (stored and resumable exactly like ``reproduce``: `f16.reproduce.Context`,
+`f16.stages.StageStore`):
 
 1. ``model`` (not stored) — trim and linearise the 10 grid points with every coefficient.
 2. ``nominal`` — γ* and (R, S) at Δ = 0.
-3. ``p<p>`` for every p — compile (13)-(15) (:class:`f16.study_lmi.GammaFamily`), run every
+3. ``p<p>`` for every p — compile (13)-(15) (`f16.study_lmi.GammaFamily`), run every
    (method, ε) as one task on the executor, then the Monte Carlo probabilities.
 4. ``doublet`` — the nonlinear doublet campaign of the worst-case and the ε = 0.99 designs
-   (:mod:`f16.study_doublet`).
+   (`f16.study_doublet`).
 5. ``figures`` (not stored) — γ vs p, cost vs p, γ vs ε (and the doublet responses).
 
 Rows.  ``method`` names the algorithm, ``eps`` its probability level ε (None for the
@@ -62,7 +62,7 @@ class StudyConfig:
     coefficients : tuple of str
         The uncertain coefficients, in the order they are added.
     points : tuple of (V ft/s, α deg)
-        The LPV grid (default :data:`f16.lpv_model.DESIGN_POINTS`, the 10 points).
+        The LPV grid (default `f16.lpv_model.DESIGN_POINTS`, the 10 points).
     p_values : tuple of int
         The numbers of coefficients studied (each ≤ len(coefficients)).
     methods : tuple of str
@@ -177,13 +177,13 @@ def study(config: StudyConfig | None = None, *, out="out_study", resume: bool = 
     Parameters
     ----------
     config : StudyConfig, optional
-        Settings (default: :class:`StudyConfig`).
+        Settings (default: `StudyConfig`).
     out : path
         Output directory (created if needed).
     resume : bool
         Reuse the stages stored by an earlier run with the same config.
     progress, verbose : bool
-        Progress bars; stage lines on stderr (as in :func:`f16.reproduce`).
+        Progress bars; stage lines on stderr (as in `f16.reproduce`).
     workers, scheduler : optional
         Local processes or a Dask scheduler for the (method, ε) tasks of each p and the
         Monte Carlo chunks. The report's numbers do not depend on them.
@@ -282,7 +282,7 @@ def _tasks(sh: sm.Shared, cfg: StudyConfig, reference) -> tuple[list, list[dict]
 
 
 def _task(sh: sm.Shared, kind: str, method: str, eps, n_points: int, rng):
-    """One (method, ε) of one p (a task of :func:`robustlmi.parallel.map_shared`)."""
+    """One (method, ε) of one p (a task of `robustlmi.parallel.map_shared`)."""
     if kind == "sdp":
         return sm.run_sdp(sh, method, eps, n_points, rng)
     return sm.run_randomized(sh, method, eps, rng)

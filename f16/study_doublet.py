@@ -4,7 +4,7 @@ At the largest p where the randomized method reached its highest probability lev
 ε = 0.99 design when it exists), the controllers (16)-(18) of that design, of the worst-case
 (vertex) design at the largest p where the vertex SDP ran, and of the nominal design are
 flown through the paper's doublet on the nonlinear F-16 with the same random factors of all p
-coefficients (δ uniform on [−1, 1]^p, Δ_k = b_k δ_k): :func:`f16.simulate.simulate_controllers`,
+coefficients (δ uniform on [−1, 1]^p, Δ_k = b_k δ_k): `f16.simulate.simulate_controllers`,
 one batch.
 """
 

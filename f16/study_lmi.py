@@ -1,11 +1,11 @@
 """The robust LMIs (13)-(15) of the study at p uncertain coefficients, at any γ.
 
-:func:`study_plant` builds the weighted gridded plant with the first p names (affine parts and
-the non-affine terms of ``Iyy`` and ``mass``, each φ with its exact range).  :class:`GammaFamily`
+`study_plant` builds the weighted gridded plant with the first p names (affine parts and
+the non-affine terms of ``Iyy`` and ``mass``, each φ with its exact range).  `GammaFamily`
 holds the compiled affine data of (13)-(15) at one reference γ and gives it at any other γ
 without compiling again: γ enters the blocks only through the constant −γI parts of the
 Δ-free term, so the compiled data is affine in γ, ``F(γ) = F(γ_ref) + (γ − γ_ref) G`` with G the
-difference of two compiled nominal problems (:meth:`GammaFamily.build` checks the identity at a
+difference of two compiled nominal problems (`GammaFamily.build` checks the identity at a
 third γ).  Compiling the p = 10 problem (24 uncertain scalars) takes about two minutes on this
 machine; the bisections over γ then cost no compile at all.
 """
@@ -32,7 +32,7 @@ def study_plant(model: LPVModel, names) -> GriddedPlant:
     Parameters
     ----------
     model : LPVModel
-        An uncertain model holding every name (:func:`f16.lpv_model`).
+        An uncertain model holding every name (`f16.lpv_model`).
     names : sequence of str
         The coefficients of this plant, a subset of ``model.uncertain``.
 

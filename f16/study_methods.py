@@ -1,15 +1,15 @@
 """One (p, method) run of the study: the minimum γ a method reaches, and its cost.
 
 Deterministic designs (``vertex``, ``grid``, ``scenario_small``) minimise γ in one SDP with γ
-as a variable (:func:`robustlmi.lpv.nominal_hinf` over the plants at the SDP's Δ points, the
+as a variable (`robustlmi.lpv.nominal_hinf` over the plants at the SDP's Δ points, the
 reproduction's margin and tolerances): the limit of a bisection over γ, in one solve. Randomized
-designs (``ellipsoid``, ``gradient``) answer "feasible at this γ?" and :func:`robustlmi.bisect`
+designs (``ellipsoid``, ``gradient``) answer "feasible at this γ?" and `robustlmi.bisect`
 finds the smallest γ at which they stop with a probabilistic solution (a trial that reaches
 the iteration cap counts as infeasible). Rows that would not fit the study's budget are
-returned with status :data:`robustlmi.status.NOT_RUN`, their predicted LMI blocks, memory and
+returned with status `robustlmi.status.NOT_RUN`, their predicted LMI blocks, memory and
 time, and the reason.
 
-Every function here is a task of :func:`robustlmi.parallel.map_shared` (module level, inputs
+Every function here is a task of `robustlmi.parallel.map_shared` (module level, inputs
 picklable): the numbers depend on the task's own arguments only, not on what ran it.
 """
 
@@ -55,7 +55,7 @@ class Shared:
     x0 : ndarray
         The nominal (R, S), packed: the randomized methods' starting point.
     settings : dict
-        The study's settings (:class:`f16.study.StudyConfig` as a dict).
+        The study's settings (`f16.study.StudyConfig` as a dict).
     """
 
     p: int
@@ -96,9 +96,9 @@ def sdp_blocks(n_points: int, n_grid: int) -> int:
 def predict(family: GammaFamily, n_points: float, reference: tuple[int, float] | None) -> dict:
     """Predicted blocks, memory [bytes] and time [s] of an SDP at ``n_points`` Δ.
 
-    Memory from :mod:`robustlmi.limits`' cost model on the compiled blocks' nonzeros; time
+    Memory from `robustlmi.limits`' cost model on the compiled blocks' nonzeros; time
     from the largest SDP measured so far, ``reference = (blocks, seconds)``, scaled by
-    blocks^:data:`SDP_TIME_EXPONENT` (the limits' model where nothing was measured yet).
+    blocks^`SDP_TIME_EXPONENT` (the limits' model where nothing was measured yet).
     """
     aff = family.reference
     n_grid = (len(aff.sizes) - 1) // 2
@@ -114,7 +114,7 @@ def min_gamma(gp: GriddedPlant):
 
     Without the state scaling first; when Clarabel fails on it (it does on some Δ point sets of
     this plant, e.g. the p = 1 vertices), the same SDP with
-    :func:`robustlmi.lpv.nominal_hinf`'s state scaling (which fails on others): both bound
+    `robustlmi.lpv.nominal_hinf`'s state scaling (which fails on others): both bound
     ‖(svec R, svec S, γ)‖ by 10⁴ in the plant's coordinates,
     so their γ mean the same. The result's message says which was used.
     """
@@ -240,7 +240,7 @@ def scenario_size(sh: Shared, eps: float) -> int:
 
 
 def sequential_size(sh: Shared, eps: float) -> int:
-    """The largest scenario SDP of :func:`robustlmi.sequential` (its last N_k)."""
+    """The largest scenario SDP of `robustlmi.sequential` (its last N_k)."""
     sched = rl.sequential_schedule(eps, sh.settings["delta"], sh.x0.size,
                                    sh.settings["sequential_iterations"])
     return int(sched.design[-1])

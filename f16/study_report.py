@@ -1,6 +1,6 @@
 """``report.md`` of ``f16-robust study`` and the findings it states, from the measured rows.
 
-:func:`findings` computes the two answers of the study from the rows (never from fixed
+`findings` computes the two answers of the study from the rows (never from fixed
 text): p*, the smallest p at which a randomized design of γ costs less wall time than the
 worst-case (vertex) design, measured or predicted; and what accepting a risk buys: the
 randomized γ at each ε against the vertex γ of the same p, with each design's probability

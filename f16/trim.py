@@ -12,10 +12,10 @@ The three equations V' = α' = q' = 0 (pow = tgear(throttle) makes pow' = 0, θ'
 solved by bounded least squares from several starts and then polished by Newton steps with a
 central-difference Jacobian, so the reported residual max |ẋ| (over V, α, q, θ, pow) is at the
 round-off level. A trim whose controls leave the limits (throttle 0–1, elevator ±25°), whose
-α leaves :data:`f16.aero.ALPHA_MODEL_RANGE_DEG` (the tables' −10°…45° plus one linearly
+α leaves `f16.aero.ALPHA_MODEL_RANGE_DEG` (the tables' −10°…45° plus one linearly
 extrapolated 5° cell at each end, as the book's look-ups extrapolate: its Table 3.6-2 trims at
-130 ft/s at α = 45.6°), or whose altitude leaves 0–50,000 ft raises :class:`TrimError` with
-the best residual found. :attr:`TrimResult.extrapolated` tells whether a trim lies on the
+130 ft/s at α = 45.6°), or whose altitude leaves 0–50,000 ft raises `TrimError` with
+the best residual found. `TrimResult.extrapolated` tells whether a trim lies on the
 extrapolation.
 """
 
@@ -75,7 +75,7 @@ class TrimResult:
     model : str
         Aerodynamic model.
     status, success, message
-        Solver outcome (``"optimal"`` when the residual is below :data:`RESIDUAL_TOL`).
+        Solver outcome (``"optimal"`` when the residual is below `RESIDUAL_TOL`).
     """
 
     V: float
@@ -138,7 +138,7 @@ def trim(
     V : float
         True airspeed [ft/s], > 0.
     alpha : float, optional
-        Angle of attack [rad] inside :data:`f16.aero.ALPHA_MODEL_RANGE_DEG` (−15°…50°: the
+        Angle of attack [rad] inside `f16.aero.ALPHA_MODEL_RANGE_DEG` (−15°…50°: the
         tables' −10°…45° and one extrapolated cell each side); give it to solve for the
         altitude. Give either ``alpha`` or ``h``, not both.
     h : float, optional

@@ -1,9 +1,9 @@
 """The uncertain quantities of the longitudinal F-16 model: names, bounds, reasons, parsing.
 
-Every name of :data:`UNCERTAIN_COEFFICIENTS` is a relative factor Δ: the quantity it names is
-multiplied by ``1 + Δ`` (:func:`f16.state_derivative` accepts any subset in its ``delta``
+Every name of `UNCERTAIN_COEFFICIENTS` is a relative factor Δ: the quantity it names is
+multiplied by ``1 + Δ`` (`f16.state_derivative` accepts any subset in its ``delta``
 mapping). The study (``f16-robust study``) adds them in the order of the tuple; the uncertain
-LPV model (:func:`f16.lpv_model`) scales each by its relative bound, Δ_k = b_k δ_k with
+LPV model (`f16.lpv_model`) scales each by its relative bound, Δ_k = b_k δ_k with
 δ ∈ [−1, 1]^p.
 
 Order
@@ -34,7 +34,7 @@ Where the quantities enter
 --------------------------
 The aerodynamic factors and the thrust factor enter the equations of motion jointly affinely
 (hence so does the Jacobian); ``Iyy`` and ``mass`` enter through ``1/(1 + Δ)``, which
-makes the Jacobian non-affine in them (:data:`NONAFFINE`).
+makes the Jacobian non-affine in them (`NONAFFINE`).
 """
 
 from __future__ import annotations
@@ -142,7 +142,7 @@ BOUNDS: dict[str, float] = {c.name: c.bound for c in COEFFICIENT_TABLE}
 """Default relative bound of each name."""
 
 INDEX: dict[str, int] = {name: k for k, name in enumerate(UNCERTAIN_COEFFICIENTS)}
-"""Position of each name along the last axis of :func:`factors`."""
+"""Position of each name along the last axis of `factors`."""
 
 _FROM_LEGACY = np.array(  # source column of each factor in [legacy array, 0]
     [LEGACY_ORDER.index(name) if name in LEGACY_ORDER else len(LEGACY_ORDER)
@@ -152,7 +152,7 @@ _NONAFFINE_COLUMNS = tuple(INDEX[name] for name in NONAFFINE)
 
 
 def coefficient(name: str) -> UncertainCoefficient:
-    """The entry of :data:`COEFFICIENT_TABLE` called ``name``."""
+    """The entry of `COEFFICIENT_TABLE` called ``name``."""
     (name,) = check_names([name], "name")
     return COEFFICIENT_TABLE[INDEX[name]]
 
@@ -168,7 +168,7 @@ def check_names(names, argument: str = "uncertain") -> tuple[str, ...]:
     Raises
     ------
     robustlmi.errors.InputError
-        A name that is not in :data:`UNCERTAIN_COEFFICIENTS`, a repeated name, or not a
+        A name that is not in `UNCERTAIN_COEFFICIENTS`, a repeated name, or not a
         sequence of strings.
     """
     if isinstance(names, str):
@@ -197,8 +197,8 @@ def factors(delta, batch_shape: tuple[int, ...] = ()) -> np.ndarray:
     ----------
     delta : None, mapping or array_like
         ``None`` (all zero); a mapping ``{name: value}`` with names from
-        :data:`UNCERTAIN_COEFFICIENTS` (values broadcast; missing names are zero); or an array
-        whose last axis has length 6 (order :data:`LEGACY_ORDER`) or
+        `UNCERTAIN_COEFFICIENTS` (values broadcast; missing names are zero); or an array
+        whose last axis has length 6 (order `LEGACY_ORDER`) or
         ``len(UNCERTAIN_COEFFICIENTS)`` (that order).
     batch_shape : tuple of int
         Shape of the zero array returned for ``None`` (a mapping broadcasts with it too).
@@ -206,7 +206,7 @@ def factors(delta, batch_shape: tuple[int, ...] = ()) -> np.ndarray:
     Returns
     -------
     ndarray
-        Last axis in the order of :data:`UNCERTAIN_COEFFICIENTS`.
+        Last axis in the order of `UNCERTAIN_COEFFICIENTS`.
 
     Raises
     ------

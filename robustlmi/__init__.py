@@ -7,12 +7,12 @@ stopping rule, central or deep cuts; the Calafiore-Polyak stochastic subgradient
 method; a sequential scenario method), and measure the probability of feasibility
 by Monte Carlo.
 
-Subpackages and modules: :mod:`robustlmi.lpv` (gridded LPV synthesis),
-:mod:`robustlmi.plotting` (figures; matplotlib is imported on first use),
-:mod:`robustlmi.limits` (the memory and time limits checked before large work),
-:mod:`robustlmi.status` (status words), :mod:`robustlmi.methods` (the methods
-table), :mod:`robustlmi.parallel` (``executor=``: serial, processes or Dask) and
-:mod:`robustlmi.testproblems` (synthetic problems, imported explicitly).
+Subpackages and modules: `robustlmi.lpv` (gridded LPV synthesis),
+`robustlmi.plotting` (figures; matplotlib is imported on first use),
+`robustlmi.limits` (the memory and time limits checked before large work),
+`robustlmi.status` (status words), `robustlmi.methods` (the methods
+table), `robustlmi.parallel` (``executor=``: serial, processes or Dask) and
+`robustlmi.testproblems` (synthetic problems, imported explicitly).
 """
 
 from . import definiteness, limits, lpv, methods, parallel, plotting, status

@@ -1,7 +1,7 @@
 """Argument checks shared by the public functions (internal).
 
-Each helper raises :class:`robustlmi.errors.InputError` (or its subclass
-:class:`~robustlmi.errors.TooLargeError`) with a message that names the
+Each helper raises `robustlmi.errors.InputError` (or its subclass
+`TooLargeError`) with a message that names the
 argument, says what was expected and shows what came.  The rules are the same
 everywhere: a number is a real, finite int or float (not a bool, a string,
 None or a complex); an integer is an ``int`` or NumPy integer (not a bool and
@@ -210,7 +210,7 @@ def power(base: float, exponent: float) -> float:
 
 
 def check_size(what: str, *, nbytes: float = 0.0, seconds: float = 0.0) -> None:
-    """Refuse work whose predicted memory or time exceeds :mod:`robustlmi.limits`.
+    """Refuse work whose predicted memory or time exceeds `robustlmi.limits`.
 
     Parameters
     ----------

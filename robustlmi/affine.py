@@ -1,6 +1,6 @@
 """Compiled affine data of a robust LMI: F(x, Δ) = Σ_k φ_k(Δ) (F_k0 + Σ_i x_i F_ki).
 
-:class:`AffineLMI` is what :meth:`robustlmi.RobustLMI.compile` returns.  It holds,
+`AffineLMI` is what `robustlmi.RobustLMI.compile` returns.  It holds,
 for every block b, an array ``coeffs[b]`` of shape ``(n_phi, n + 1, m_b, m_b)``
 with ``coeffs[b][k, 0] = F_k0`` and ``coeffs[b][k, i] = F_ki`` (i = 1..n), where
 φ(Δ) = (1, Δ_1, ..., Δ_p, derived(Δ)).  Every block is stated as "≺ 0".
@@ -79,7 +79,7 @@ def pack_values(slots: list[VariableSlot], values: Mapping) -> np.ndarray:
 
 
 def unpack_values(slots: list[VariableSlot], x: np.ndarray) -> dict[cp.Variable, np.ndarray]:
-    """Inverse of :func:`pack_values`."""
+    """Inverse of `pack_values`."""
     out = {}
     for slot in slots:
         part = x[slot.start : slot.stop]
@@ -90,7 +90,7 @@ def unpack_values(slots: list[VariableSlot], x: np.ndarray) -> dict[cp.Variable,
 class PackedVariables:
     """The layout of the decision vector x over CVXPY variables (a mixin).
 
-    Subclasses set ``self.slots`` (a list of :class:`VariableSlot`).
+    Subclasses set ``self.slots`` (a list of `VariableSlot`).
     """
 
     slots: list[VariableSlot]
@@ -148,7 +148,7 @@ class EigenResult:
 class AffineLMI(PackedVariables):
     """NumPy affine data of a robust LMI (see the module docstring).
 
-    Not built directly: use :meth:`robustlmi.RobustLMI.compile`.
+    Not built directly: use `robustlmi.RobustLMI.compile`.
     """
 
     def __init__(
@@ -191,7 +191,7 @@ class AffineLMI(PackedVariables):
         entry (row-major) of block b, column 0 for the constant and column i for x_i, so that
         H = W·(1, x); the block sizes; and offsets of the blocks in the kernel's flat
         m_b × m_b matrix and eigenvector buffers.  ``fill``: the same W with its non-empty
-        rows grouped by length, for :func:`robustlmi.kernels.fill_h`.
+        rows grouped by length, for `robustlmi.kernels.fill_h`.
         """
         if self._kernel is None:
             rows = []
@@ -242,7 +242,7 @@ class AffineLMI(PackedVariables):
         Parameters
         ----------
         margin : float or array_like, shape (n_blocks,)
-            One margin for every block, or one per block in block order (:attr:`names`).
+            One margin for every block, or one per block in block order (`names`).
 
         Raises
         ------
@@ -263,7 +263,7 @@ class AffineLMI(PackedVariables):
         return np.broadcast_to(tau, (nb,)).copy()
 
     def with_margin(self, margin) -> AffineLMI:
-        """The robust LMI ``F_b(x, Δ) ≺ −τ_b·I`` for every block b, as an :class:`AffineLMI`.
+        """The robust LMI ``F_b(x, Δ) ≺ −τ_b·I`` for every block b, as an `AffineLMI`.
 
         The margin is folded into the data: block b's constant coefficient F_b00 (the one of
         φ_0 = 1 and x_0 = 1) becomes ``F_b00 + τ_b·I``, so the shifted LMI
@@ -274,7 +274,7 @@ class AffineLMI(PackedVariables):
         Parameters
         ----------
         margin : float or array_like, shape (n_blocks,)
-            τ ≥ 0 for every block, or one τ_b per block (see :meth:`margins`).
+            τ ≥ 0 for every block, or one τ_b per block (see `margins`).
 
         Returns
         -------
@@ -343,7 +343,7 @@ class AffineLMI(PackedVariables):
         r × r eigenvalue problem instead of an m × m one.  Blocks where this
         reduction would lose digits (F_⊥⊥ close to singular relative to the block's
         largest entry, e.g. a badly scaled block) or gain nothing (r = m) are tested
-        per sample by the scaled Cholesky test of :mod:`robustlmi.definiteness`,
+        per sample by the scaled Cholesky test of `robustlmi.definiteness`,
         which is exact to rounding even when ``eigvalsh`` of F is not; only samples
         that have already passed every other block are tested.
         """

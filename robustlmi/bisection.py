@@ -1,8 +1,8 @@
 """Bisection on a scalar design parameter (γ): the smallest value a method can certify.
 
 The paper fixes γ and asks Algorithm 1 for a feasible (R, S); the
-γ-minimisation is recovered by bisection (section III).  :func:`bisect` does
-this for any method of :data:`robustlmi.methods.METHODS` (the nominal, vertex,
+γ-minimisation is recovered by bisection (section III).  `bisect` does
+this for any method of `robustlmi.methods.METHODS` (the nominal, vertex,
 grid or scenario SDP, the ellipsoid algorithm, the stochastic subgradient
 method, the sequential scenario method) or any callable that answers
 "feasible at this value?".  With an ``executor`` it runs several trials at once:
@@ -42,7 +42,7 @@ class BisectionStep:
 
 @dataclass
 class BisectionResult:
-    """Outcome of :func:`bisect`.
+    """Outcome of `bisect`.
 
     Attributes
     ----------
@@ -180,7 +180,7 @@ def bisect(
     parameter : cvxpy.Parameter, optional
         The design parameter (required for a RobustLMI).
     method : str
-        A name of :data:`robustlmi.methods.METHODS`: ``"nominal"``, ``"vertices"``,
+        A name of `robustlmi.methods.METHODS`: ``"nominal"``, ``"vertices"``,
         ``"grid"`` (pass ``k``), ``"scenario"`` (pass ``n_samples``),
         ``"ellipsoid"`` (pass ``x0``, ``radius``, ``eps``, ``delta``, ``mu``, ...),
         ``"gradient"`` (``x0``, ``radius``, ``inner_radius``, ``eps``, ``delta``) or
@@ -194,12 +194,12 @@ def bisect(
     progress : bool
         Print a tqdm bar over the trials.
     executor : None, concurrent.futures.Executor or Dask Client
-        Where the trials run (:mod:`robustlmi.parallel`).  On Dask the problem is
+        Where the trials run (`robustlmi.parallel`).  On Dask the problem is
         scattered once for the whole search; a process pool gets it once per worker and
         round.  None: one after another here.
     points : int, optional
         Trials per round.  Default: 1 without an executor (bisection), else
-        :func:`robustlmi.parallel.worker_count` of it.  The trials, and so the result,
+        `robustlmi.parallel.worker_count` of it.  The trials, and so the result,
         depend on ``points`` and not on what runs them: give it explicitly when the
         numbers must not depend on the machine.
 
@@ -244,7 +244,7 @@ def bisect(
 
 
 class _Search:
-    """The rounds of :func:`bisect`: trials, the bracket drawn from all of them, the result."""
+    """The rounds of `bisect`: trials, the bracket drawn from all of them, the result."""
 
     def __init__(self, shared, problem, k, max_steps, executor, progress):
         self.shared, self.problem, self.k = shared, problem, k

@@ -1,6 +1,6 @@
 """Side-by-side comparison of randomized and deterministic robust LMI methods.
 
-:func:`compare` runs chosen methods on one :class:`~robustlmi.RobustLMI` and
+`compare` runs chosen methods on one `RobustLMI` and
 reports, for each, the status, the objective, the wall time, how many LMI
 blocks it had to handle, the Monte Carlo probability of feasibility of its
 solution on one common Δ sample, and the worst λ̄ over the box's vertices.
@@ -30,14 +30,14 @@ RANDOMIZED_DEFAULTS: dict[str, dict] = {
     "gradient": {"radius": 1.0, "inner_radius": 1e-2, "eps": 0.9, "delta": 0.1},
     "sequential": {"eps": 0.9, "delta": 0.1},
 }
-"""Options of the randomized methods in :func:`compare` unless the caller overrides them."""
+"""Options of the randomized methods in `compare` unless the caller overrides them."""
 
 
 @dataclass
 class ComparisonRow:
-    """One method's line in a :class:`Comparison`.
+    """One method's line in a `Comparison`.
 
-    ``x`` is the method's solution (packed, see :meth:`robustlmi.AffineLMI.pack`), None
+    ``x`` is the method's solution (packed, see `robustlmi.AffineLMI.pack`), None
     when it found none; ``seconds`` its own wall time where it ran.
     """
 
@@ -55,7 +55,7 @@ class ComparisonRow:
 
 @dataclass
 class Comparison:
-    """Table of :class:`ComparisonRow`, one per method, on one common sample."""
+    """Table of `ComparisonRow`, one per method, on one common sample."""
 
     rows: list[ComparisonRow] = field(default_factory=list)
     n_samples: int = 0
@@ -114,7 +114,7 @@ def compare(
     problem : RobustLMI
         The robust LMI.
     methods : sequence of str
-        Names of :data:`robustlmi.methods.METHODS`: ``"nominal"``, ``"vertices"``,
+        Names of `robustlmi.methods.METHODS`: ``"nominal"``, ``"vertices"``,
         ``"grid"``, ``"scenario"``, ``"ellipsoid"``, ``"gradient"``, ``"sequential"``.
         The randomized methods start from (``sequential``: are centred at) the nominal
         solution.
@@ -122,7 +122,7 @@ def compare(
         For the SDP methods; the randomized ones report its value at their solution.
     rng : numpy.random.Generator, int or None
         Source of the common Monte Carlo sample (drawn first) and of one stream per method
-        (spawned from it, one per name of :data:`~robustlmi.methods.METHODS`: a method's row
+        (spawned from it, one per name of `METHODS`: a method's row
         does not depend on which other methods are in the table, nor on their order).
     n_samples : int
         Size of the common Monte Carlo sample.
@@ -131,15 +131,15 @@ def compare(
     scenario_eps, scenario_beta : float
         Scenario sample size ``scenario_sample_size(eps, beta, n)``.
     ellipsoid_options, gradient_options, sequential_options : mapping
-        Options of :func:`robustlmi.ellipsoid`, :func:`robustlmi.gradient` and
-        :func:`robustlmi.sequential` over :data:`RANDOMIZED_DEFAULTS` (ε = 0.9, δ = 0.1;
+        Options of `robustlmi.ellipsoid`, `robustlmi.gradient` and
+        `robustlmi.sequential` over `RANDOMIZED_DEFAULTS` (ε = 0.9, δ = 0.1;
         the ellipsoid's ``radius`` 1 and ``mu`` 1e-3, the subgradient method's ``radius``
         1 and ``inner_radius`` 0.01: choose them for the problem's scale).
     sdp_options : mapping
-        Options of :meth:`RobustLMI.solve_at` (margin, radius, solver_options), also used
+        Options of `RobustLMI.solve_at` (margin, radius, solver_options), also used
         by the sequential method's SDPs.
     executor : None, concurrent.futures.Executor or Dask Client
-        Where the methods run, one task each (:mod:`robustlmi.parallel`; the problem and
+        Where the methods run, one task each (`robustlmi.parallel`; the problem and
         the common sample are sent to each worker once).  None: one after another here.
         The nominal SDP, which the randomized methods start from, is solved here first
         when one of them is asked for.  The table is the same whatever runs it, except

@@ -63,7 +63,7 @@ def classify(phis, H, m, shift, active, code):
     """Sign of F_s = Σ_j phis[s, j]·H[j] for every sample s with ``active[s]``.
 
     ``H`` has shape (n_phi, m*m).  Writes ``code[s]``: 1 if F_s ≺ 0, 0 if not,
-    :data:`UNDECIDED` if the Cholesky tests cannot tell (module docstring).
+    `UNDECIDED` if the Cholesky tests cannot tell (module docstring).
     """
     A = np.empty(m * m)
     L = np.empty(m * m)

@@ -13,7 +13,7 @@ l = l + 1.  It stops
   ("numerical_error": gᵀQg ≤ 0 or Q no longer positive definite).
 
 With ``margin=τ`` the same algorithm runs on the shifted LMI F(x, Δ) + τI ≺ 0
-(:meth:`robustlmi.AffineLMI.with_margin`): a sample then counts as feasible only when
+(`robustlmi.AffineLMI.with_margin`): a sample then counts as feasible only when
 F(x, Δ) ≺ −τI, the cuts use the same subgradients, and the guarantee of case 1 is
 Prob{Δ : F(x, Δ) ≺ −τI} > ε.  τ = 0 (the default, the paper's) leaves the data untouched.
 
@@ -21,7 +21,7 @@ Volumes are handled in logarithms throughout: vol E(0) for the paper's ball of
 radius 30 in R^110 is 5.28e116 and far larger problems overflow floats.  Each
 central cut multiplies the volume by exactly (n/(n+1))·(n²/(n²−1))^((n−1)/2).
 
-The iteration itself runs compiled (:mod:`robustlmi.kernels`, numba, cached on
+The iteration itself runs compiled (`robustlmi.kernels`, numba, cached on
 disk after the first call); it computes the same λ̄, block and subgradient as a full
 eigen-decomposition of every block, with about one to three eigenpairs per iteration.
 
@@ -154,7 +154,7 @@ def deep_cut(
     """One deep cut: the minimum-volume ellipsoid containing E ∩ {z : gᵀ(z − x) ≤ −lam}.
 
     The depth is α = lam/√(gᵀQg) (Bland, Goldfarb & Todd 1981; formulas in the module
-    docstring); lam = 0 gives :func:`central_cut`.
+    docstring); lam = 0 gives `central_cut`.
 
     Raises
     ------
@@ -222,14 +222,14 @@ def kappa(l: int, eps: float, delta: float) -> int:
 
 
 CUTS = ("central", "deep")
-"""The cuts :func:`ellipsoid` offers; ``"central"`` is the paper's (7)-(8)."""
+"""The cuts `ellipsoid` offers; ``"central"`` is the paper's (7)-(8)."""
 
 _CHECKPOINT = "ellipsoid checkpoint"
 
 
 @dataclass
 class EllipsoidResult:
-    """Outcome of :func:`ellipsoid`.
+    """Outcome of `ellipsoid`.
 
     Attributes
     ----------
@@ -281,7 +281,7 @@ class EllipsoidResult:
         finding λ̄; a full decomposition would take one eigenpair per block per iteration).
     history_log10_volume : ndarray, shape (iterations,), or None
         log10 vol E after iteration k, for deep cuts (for central cuts it is the closed form
-        of :meth:`log10_volumes` and this is None).
+        of `log10_volumes` and this is None).
     margin : float or list of float
         The margin τ (one number, or one per block) of F(x, Δ) ≺ −τI; 0 for the paper's
         F ≺ 0.  With a margin, ``history_lambda`` holds the shifted λ̄[F + τI].
@@ -339,7 +339,7 @@ class EllipsoidResult:
 
     @classmethod
     def load(cls, path) -> EllipsoidResult:
-        """Read a result written by :meth:`save`.
+        """Read a result written by `save`.
 
         Raises
         ------
@@ -455,7 +455,7 @@ def ellipsoid(
         numerical error.  If the file exists when the call starts, the run resumes from it
         and ends exactly as the uninterrupted run would (same x, Q, histories).  A file
         written for another problem, other settings or another seed is ignored with a
-        :class:`CheckpointWarning` (and overwritten); with ``rng=None`` the checkpoint's
+        `CheckpointWarning` (and overwritten); with ``rng=None`` the checkpoint's
         stream is continued.  ``max_iter`` may differ between the calls.
     checkpoint_every : float
         Seconds between checkpoints.

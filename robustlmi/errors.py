@@ -20,7 +20,7 @@ class NotAffineError(InputError):
 
 
 class TooLargeError(InputError):
-    """The work asked for would exceed the memory or time limits of :mod:`robustlmi.limits`.
+    """The work asked for would exceed the memory or time limits of `robustlmi.limits`.
 
     Raised before the work starts; the message gives the predicted size and the
     limit, which can be raised by assigning to ``robustlmi.limits.MAX_MEMORY_BYTES``

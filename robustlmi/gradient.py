@@ -25,11 +25,11 @@ and x(k+1) = x(k) otherwise.  The run stops
   λ̄[F(·, Δ(k))] with a value ≥ 0, so no x satisfies F(x, Δ(k)) ≺ 0), at ``max_iter``, or on a
   numerical breakdown ("numerical_error").
 
-With ``margin=τ`` the method runs on F(x, Δ) + τI ≺ 0 (:meth:`robustlmi.AffineLMI.with_margin`),
+With ``margin=τ`` the method runs on F(x, Δ) + τI ≺ 0 (`robustlmi.AffineLMI.with_margin`),
 so that its answer satisfies Prob{Δ : F(x, Δ) ≺ −τI} > ε; τ = 0 is the default.
 
 Each iteration costs the ellipsoid's λ̄ evaluation and one O(n) step (no n × n matrix), through
-the same compiled kernel (:func:`robustlmi.kernels.run_gradient_batch`).
+the same compiled kernel (`robustlmi.kernels.run_gradient_batch`).
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ from .problem import as_affine
 
 @dataclass
 class GradientResult:
-    """Outcome of :func:`gradient`.
+    """Outcome of `gradient`.
 
     Attributes
     ----------
@@ -61,7 +61,7 @@ class GradientResult:
         ``"feasible"``, ``"no_solution"``, ``"max_iter"``, ``"numerical_error"`` or
         ``"stopped"``.
     success : bool
-        :func:`robustlmi.status.is_success` of ``status``.
+        `robustlmi.status.is_success` of ``status``.
     message : str
         Account of the stop.
     iterations, updates : int

@@ -1,10 +1,10 @@
 """Compiled inner loops of the randomized methods (numba, JIT-compiled once, cached on disk).
 
-This module is the only implementation of the iterations of Algorithm 1 (:func:`run_batch`,
-driven by :func:`robustlmi.ellipsoid`) and of the stochastic subgradient method
-(:func:`run_gradient_batch`, driven by :func:`robustlmi.gradient`); the Python side
+This module is the only implementation of the iterations of Algorithm 1 (`run_batch`,
+driven by `robustlmi.ellipsoid`) and of the stochastic subgradient method
+(`run_gradient_batch`, driven by `robustlmi.gradient`); the Python side
 (samples, stopping bookkeeping, progress, callback, checkpoints) is
-:mod:`robustlmi.randomized_loop`.
+`robustlmi.randomized_loop`.
 
 One ellipsoid iteration, for the sample φ = φ(Δ(k)):
 
@@ -17,7 +17,7 @@ One ellipsoid iteration, for the sample φ = φ(Δ(k)):
    their Rayleigh quotients r_b = v_bᵀY_b v_b (a lower bound of λ_max(Y_b)), the top-ranked
    block gets an exact top eigenpair (LAPACK ``dsyevr``), and every other block is *cleared*
    when a Cholesky factorisation of (λ* − τ_b)·I − Y_b succeeds, which proves
-   λ_max(Y_b) < λ* (see :func:`_cleared`).  A block that is not cleared gets its own exact
+   λ_max(Y_b) < λ* (see `_cleared`).  A block that is not cleared gets its own exact
    eigenpair and replaces the current maximum if larger (ties go to the lower block index, as
    ``numpy.argmax`` does).  The result is the λ̄ and the maximising block of a full
    eigen-decomposition of every block; only the cost differs.
@@ -67,7 +67,7 @@ LOG_VOL, DIAG = 0, 1  # natural log of vol E(k); the offending gᵀQg or α of a
 
 @numba.njit(cache=True)
 def kappa(l, eps, delta):
-    """κ(l) of eq. (10), computed exactly as :func:`robustlmi.kappa` does."""
+    """κ(l) of eq. (10), computed exactly as `robustlmi.kappa` does."""
     return math.ceil(math.log(math.pi**2 * (l + 1) ** 2 / (6 * delta)) / math.log(1 / eps))
 
 
@@ -115,7 +115,7 @@ def _cholesky_pd(ybuf, y0, m, shift, L):
     Y is the m × m matrix in ybuf[y0:y0+m*m] of which only the upper triangle (row-major,
     q ≥ p) is read; L receives the factor (row-major lower triangle).  The inner products may
     be summed in any order and with fused multiply-adds: the backward-error bound that
-    :func:`_cleared` relies on holds for every order (and NaN still fails the test).
+    `_cleared` relies on holds for every order (and NaN still fails the test).
     """
     for j in range(m):
         d = shift - ybuf[y0 + j * m + j]
@@ -180,7 +180,7 @@ def top_eigenpair(ybuf, y0, m, v_out, v0, ws_a, ws_w, ws_work, ws_iwork, ws_int,
 
 
 def new_workspace(max_m: int) -> tuple:
-    """Scratch arrays of :func:`top_eigenpair` and the Cholesky test for blocks up to max_m."""
+    """Scratch arrays of `top_eigenpair` and the Cholesky test for blocks up to max_m."""
     return (
         np.empty(max_m * max_m),  # a (overwritten by LAPACK)
         np.empty(max_m),  # w
@@ -407,11 +407,11 @@ def run_gradient_batch(phis, data, fill, xt, H, vbuf, ints, floats, hist_lam, hi
                        hist_blk, inner_radius, eps, delta, l_bar, max_iter, early, single, ws,
                        work):
     """Iterate the stochastic subgradient method over phis[ints[POS]:] (see
-    :func:`robustlmi.gradient`): λ̄ and its block exactly as in :func:`run_batch`; if λ̄ ≥ 0,
+    `robustlmi.gradient`): λ̄ and its block exactly as in `run_batch`; if λ̄ ≥ 0,
     x ← x − (λ̄ + r‖g‖)/‖g‖² · g with g the subgradient (9) and r = ``inner_radius``.
 
     A zero subgradient at λ̄ ≥ 0 proves that no x satisfies F(x, Δ(k)) ≺ 0 (x minimises the
-    convex λ̄[F(·, Δ(k))]): code EMPTY.  Other codes and counters as in :func:`run_batch`;
+    convex λ̄[F(·, Δ(k))]): code EMPTY.  Other codes and counters as in `run_batch`;
     ``floats`` = (Σ step lengths, diagnostic).
     """
     indptr, indices, coef, hoff, sizes, yoff, voff = data

@@ -2,7 +2,7 @@
 
 Calls whose size the caller chooses (a grid of k^p points, N scenarios, N Monte
 Carlo samples, 2^p vertices, a large test problem) predict their memory and time
-before they start and raise :class:`robustlmi.errors.TooLargeError`, with the
+before they start and raise `robustlmi.errors.TooLargeError`, with the
 predicted size, when either exceeds a limit.  The limits are read at call time;
 assign to change them::
 
@@ -34,7 +34,7 @@ MAX_SECONDS: float = 3600.0
 """Largest predicted run time [s] of one call: one hour."""
 
 MAX_SAMPLE_SIZE: int = 10**12
-"""Largest sample count a function returns or draws (:func:`robustlmi.scenario_sample_size`,
+"""Largest sample count a function returns or draws (`robustlmi.scenario_sample_size`,
 Monte Carlo ``n_samples``): beyond it no single machine evaluates the samples."""
 
 # ----------------------------------------------------------------- cost models
@@ -63,7 +63,7 @@ for rank-one uncertainty, 1e-6 s for 7-row blocks without reduction)."""
 
 def sdp_cost(aff, n_points: float, blocks: float) -> tuple[float, float, float]:
     """``(nonzeros, bytes, seconds)`` predicted for an SDP imposing the blocks of ``aff`` (a
-    compiled :class:`robustlmi.AffineLMI`) at ``n_points`` Δ, with ``blocks`` LMI blocks in all
+    compiled `robustlmi.AffineLMI`) at ``n_points`` Δ, with ``blocks`` LMI blocks in all
     (the SDP cost models above)."""
     per_delta = sum(int((c != 0).any(axis=0).sum()) for c in aff.coeffs)
     nnz = n_points * per_delta

@@ -1,12 +1,12 @@
-"""The one table of solution methods that :func:`robustlmi.bisect` and :func:`robustlmi.compare`
+"""The one table of solution methods that `robustlmi.bisect` and `robustlmi.compare`
 offer, by name.
 
-Deterministic methods are the SDPs of :class:`robustlmi.RobustLMI` (Clarabel); randomized
+Deterministic methods are the SDPs of `robustlmi.RobustLMI` (Clarabel); randomized
 methods are the sample-based solvers, each with its stopping rule and guarantee (see their
 modules).  Every method returns a result with ``status``, ``success`` (one rule:
-:func:`robustlmi.status.is_success`), ``message`` and ``x``.
+`robustlmi.status.is_success`), ``message`` and ``x``.
 
-:func:`run_many` and :func:`run_seeds` run one method many times independently (over seeds,
+`run_many` and `run_seeds` run one method many times independently (over seeds,
 ε values, ...), serially or on an ``executor``, with the same numbers whatever runs them.
 """
 
@@ -34,7 +34,7 @@ class Method:
     Attributes
     ----------
     name : str
-        Its name in :data:`METHODS`.
+        Its name in `METHODS`.
     randomized : bool
         Whether it is a randomized method (its answer holds with a probability and a
         confidence, and the sample-by-sample ones start from a point ``x0``).
@@ -50,7 +50,7 @@ class Method:
     options: str
 
     def check_options(self, options: Mapping | None, argument: str = "options") -> dict:
-        """Return ``options`` as a dict, refusing names that :attr:`run` does not take.
+        """Return ``options`` as a dict, refusing names that `run` does not take.
 
         Checked before any work, so a misspelt option fails at once, not after the other
         methods of a table have run. A ``run`` that forwards ``**options`` is not checked
@@ -99,7 +99,7 @@ METHODS: dict[str, Method] = {
     "sequential": Method("sequential", True, sequential,
                          "eps, delta, x0, iterations (scenario SDPs + validation)"),
 }
-"""Every method by name (module-level functions, so a :class:`Method` pickles)."""
+"""Every method by name (module-level functions, so a `Method` pickles)."""
 
 
 def get_method(name: str) -> Method:
@@ -123,16 +123,16 @@ def run_many(
     Parameters
     ----------
     method : str or callable
-        A name of :data:`METHODS` (``"ellipsoid"``, ``"gradient"``, ``"sequential"``, or an
+        A name of `METHODS` (``"ellipsoid"``, ``"gradient"``, ``"sequential"``, or an
         SDP), or a callable ``method(problem, **options) -> result`` (defined at module
         level when the executor runs other processes).
     problem : RobustLMI or AffineLMI
-        The robust LMI; sent to every worker once (:func:`robustlmi.parallel.map_shared`).
+        The robust LMI; sent to every worker once (`robustlmi.parallel.map_shared`).
     runs : sequence of mappings
         The options of each run that differ between runs, e.g. ``{"rng": 3}`` or
         ``{"eps": 0.8, "rng": 0}``.  A key may not also be given in ``options``.
     executor : None, concurrent.futures.Executor or Dask Client
-        Where the runs go (:mod:`robustlmi.parallel`); None: one after another here.
+        Where the runs go (`robustlmi.parallel`); None: one after another here.
     progress : bool
         Show a tqdm bar over the runs.
     **options
@@ -190,12 +190,12 @@ def run_seeds(
     progress: bool = False,
     **options,
 ) -> list:
-    """:func:`run_many` over seeds: run ``i`` gets ``rng=seeds[i]``.
+    """`run_many` over seeds: run ``i`` gets ``rng=seeds[i]``.
 
     Parameters
     ----------
     method, problem, executor, progress, **options
-        As in :func:`run_many` (``options`` may not contain ``rng``).
+        As in `run_many` (``options`` may not contain ``rng``).
     seeds : sequence of int or numpy.random.Generator
         One per run: non-negative ints, or generators (e.g.
         ``robustlmi.parallel.spawn_generators(0, 10)``: ten independent streams).
@@ -220,7 +220,7 @@ def run_seeds(
 
 
 def _run_one(shared, run: dict):
-    """One run of :func:`run_many` (a task)."""
+    """One run of `run_many` (a task)."""
     method, problem, options = shared
     fn = METHODS[method].run if isinstance(method, str) else method
     with exclusive():  # the methods cache data on the problem (and SDPs set CVXPY values)

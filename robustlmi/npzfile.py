@@ -2,7 +2,7 @@
 
 Every file carries ``kind`` (what it is) and ``version`` in its header, is written atomically
 (a temporary name, then a rename, so an interrupted write leaves the previous file intact) and
-is read back with a :class:`~robustlmi.errors.FileFormatError` naming the file and the reason
+is read back with a `FileFormatError` naming the file and the reason
 when it is missing, truncated, not an ``.npz`` written here, or of another kind.
 """
 
@@ -35,7 +35,7 @@ def write(path, kind: str, meta: dict, arrays: dict[str, np.ndarray]) -> Path:
 
 
 def read(path, kind: str, *, legacy_keys: tuple[str, ...] = ()) -> tuple[dict, dict]:
-    """Read a file written by :func:`write` with this ``kind``: ``(meta, arrays)``.
+    """Read a file written by `write` with this ``kind``: ``(meta, arrays)``.
 
     ``legacy_keys``: a file from before headers existed is accepted if its ``meta`` entry is
     JSON and it has these arrays.

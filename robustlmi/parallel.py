@@ -1,35 +1,35 @@
 """Embarrassingly parallel loops through a standard ``concurrent.futures.Executor``.
 
 Every parallel loop of the toolkit takes ``executor=``: ``None`` runs the tasks serially in
-this process; any :class:`concurrent.futures.Executor` runs them there (a
+this process; any `concurrent.futures.Executor` runs them there (a
 ``ProcessPoolExecutor``, an ``mpi4py.futures`` pool, or a Dask client's
 ``get_executor()``; a Dask ``Client`` itself is accepted). The library never imports Dask:
 it recognises a Dask client or executor by its type's module, and imports
-``distributed`` only when a scheduler address is given to :func:`open_executor`.
+``distributed`` only when a scheduler address is given to `open_executor`.
 
 Same numbers whatever runs it
 -----------------------------
 A loop is cut into tasks whose boundaries do not depend on the number of workers (fixed
 chunk sizes), each task gets its own random stream from ``SeedSequence.spawn`` in task order
-(:func:`spawn_generators`) or a copy of the caller's stream (:func:`copy_generators`), and
-the results are assembled in task order (:func:`map_tasks`, :func:`map_shared`). Serial,
+(`spawn_generators`) or a copy of the caller's stream (`copy_generators`), and
+the results are assembled in task order (`map_tasks`, `map_shared`). Serial,
 2-process and cluster runs therefore give bit-identical results.
 
 Large inputs are sent once
 --------------------------
-:func:`map_shared` runs ``fn(shared, *task)`` for many small tasks that all need one large
-object (a compiled :class:`~robustlmi.AffineLMI`, a :class:`~robustlmi.RobustLMI`). On Dask
+`map_shared` runs ``fn(shared, *task)`` for many small tasks that all need one large
+object (a compiled `AffineLMI`, a `RobustLMI`). On Dask
 the object is scattered to every worker once (``Client.scatter(broadcast=True)``) and each
 task carries only a reference to it; on any other executor the tasks are grouped into one
 contiguous group per worker, so that the object is pickled once per worker, not once per
 task. The grouping changes only how the tasks travel, never what each computes. A
-:class:`Shared` made by :func:`share` serves several calls (a bisection's rounds) with one
+`Shared` made by `share` serves several calls (a bisection's rounds) with one
 scatter. On a worker the object is shared by the worker's threads; a task that changes it
-holds :func:`exclusive`.
+holds `exclusive`.
 
 Failures
 --------
-A task that raises, or a worker that dies, ends the loop with a :class:`ParallelError` that
+A task that raises, or a worker that dies, ends the loop with a `ParallelError` that
 names the task (a toolkit error raised by the task itself, e.g. an ``InputError``, is
 re-raised as it is); no partial result is returned. Dask reschedules the tasks of a dead
 worker by itself (``distributed.scheduler.allowed-failures``, 3 by default) before giving up,
@@ -76,7 +76,7 @@ __all__ = [
 
 
 def as_executor(executor: Any) -> Executor | None:
-    """Return ``executor`` as a :class:`concurrent.futures.Executor` (or None for serial).
+    """Return ``executor`` as a `concurrent.futures.Executor` (or None for serial).
 
     Parameters
     ----------
@@ -174,7 +174,7 @@ _EXCLUSIVE = threading.RLock()
 def exclusive() -> Iterator[None]:
     """Hold this process's lock for a task that changes a shared object while it runs.
 
-    The object of :func:`map_shared` is one object per worker process, used by all of the
+    The object of `map_shared` is one object per worker process, used by all of the
     worker's threads (a Dask worker with several threads, a ``ThreadPoolExecutor``). A task
     that sets a CVXPY parameter's value or solves a CVXPY problem (which writes the
     variables' values) runs inside ``with exclusive():``, so that such tasks run one at a
@@ -201,7 +201,7 @@ def map_tasks(
     tasks : iterable of tuples
         The argument tuples, one per task (each is sent with its task).
     executor : None, Executor or Dask Client
-        Where to run (see :func:`as_executor`); None runs serially here.
+        Where to run (see `as_executor`); None runs serially here.
     progress : bool
         Show a tqdm bar over the tasks (total = number of tasks).
     desc : str
@@ -246,7 +246,7 @@ def map_shared(
     shared : object or Shared
         The large input every task needs (e.g. ``(affine_lmi, x)``). Objects inside it keep
         their identity on the worker (one pickle), so a CVXPY problem and its parameters
-        travel together. A :class:`Shared` from :func:`share` is sent once for all the
+        travel together. A `Shared` from `share` is sent once for all the
         calls that use it.
     tasks : iterable of tuples
         The small per-task arguments.
@@ -310,13 +310,13 @@ def _call_whole(fn, whole: _Whole, *task) -> Any:
 
 
 _RESCATTERS = 3
-"""How often :func:`map_shared` sends the shared input again after Dask lost every copy."""
+"""How often `map_shared` sends the shared input again after Dask lost every copy."""
 
 
 class Shared:
-    """A large input for several :func:`map_shared` calls, sent to Dask workers once.
+    """A large input for several `map_shared` calls, sent to Dask workers once.
 
-    Made by :func:`share`; pass it as ``shared`` to :func:`map_shared`. On Dask the object is
+    Made by `share`; pass it as ``shared`` to `map_shared`. On Dask the object is
     scattered on first use and the same copies serve every later call (and are sent again
     only if every worker holding one died); on other executors it is the object itself.
     """
@@ -345,7 +345,7 @@ class Shared:
 
 @contextlib.contextmanager
 def share(value: Any, executor: Any = None) -> Iterator[Shared]:
-    """Send ``value`` once for several :func:`map_shared` calls on ``executor``.
+    """Send ``value`` once for several `map_shared` calls on ``executor``.
 
     Examples
     --------

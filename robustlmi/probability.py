@@ -3,7 +3,7 @@
 ``probability_of_feasibility`` estimates Prob{Δ : F(x, Δ) ≺ 0} from N samples,
 batched (one eigenvalue call per block size for thousands of Δ at once), with
 the exact 95 % Clopper-Pearson interval; the samples are tested in fixed chunks
-of :data:`CHUNK_SIZE`, serially or on an ``executor``.  ``scenario_sample_size``
+of `CHUNK_SIZE`, serially or on an ``executor``.  ``scenario_sample_size``
 is the smallest N of Campi & Garatti (2008) for the scenario approach.
 """
 
@@ -32,8 +32,8 @@ from .parallel import chunk_slices, map_shared, worker_count
 from .problem import as_affine
 
 CHUNK_SIZE: int = 65_536
-"""Samples per task of :func:`probability_of_feasibility` (16 batches of 4,096: the batch of
-:meth:`robustlmi.AffineLMI.feasible`, so chunked and unchunked tests do the same arithmetic)."""
+"""Samples per task of `probability_of_feasibility` (16 batches of 4,096: the batch of
+`robustlmi.AffineLMI.feasible`, so chunked and unchunked tests do the same arithmetic)."""
 
 
 @dataclass
@@ -140,9 +140,9 @@ def probability_of_feasibility(
         Level of the Clopper-Pearson interval.
     margin : float or array_like, shape (n_blocks,)
         τ ≥ 0 (one, or one per block): count a sample as feasible only when
-        F(x, Δ) ≺ −τI (:meth:`robustlmi.AffineLMI.with_margin`).  Default 0.
+        F(x, Δ) ≺ −τI (`robustlmi.AffineLMI.with_margin`).  Default 0.
     executor : None, concurrent.futures.Executor or Dask Client
-        Where the chunks are tested (:mod:`robustlmi.parallel`); None: serially here.
+        Where the chunks are tested (`robustlmi.parallel`); None: serially here.
     chunk_size : int
         Samples per task.  The boundaries are fixed by it alone, never by the number of
         workers, so the result is bit-identical whatever runs it.
@@ -154,19 +154,19 @@ def probability_of_feasibility(
     count of feasible samples.  What the workers need is the LMI at x, the blocks'
     coefficients of φ(Δ) (n_phi·Σ m_b² floats: 0.13 MB for the F-16's size instead of the
     compiled problem's 29 MiB), sent to each worker once
-    (:func:`robustlmi.parallel.map_shared`).  Drawing here keeps the numbers of a serial
+    (`robustlmi.parallel.map_shared`).  Drawing here keeps the numbers of a serial
     run, and the meaning of ``seed``, the same as before parallel runs existed, and lets a
     given ``samples`` array take the same path; a task costs 8·p bytes per sample to send
     (0.5 MB per default chunk for p = 1), small against testing it.  With ``chunk_size`` a
     multiple of 4,096 (the default is) the count equals one unchunked
-    :meth:`~robustlmi.AffineLMI.feasible` call on all samples exactly.
+    `feasible` call on all samples exactly.
 
     Raises
     ------
     InputError
         For a bad argument (samples outside the support included).
     TooLargeError
-        If the samples would exceed :mod:`robustlmi.limits` (memory here, or time at
+        If the samples would exceed `robustlmi.limits` (memory here, or time at
         ``limits.SAMPLE_SECONDS_PER_BLOCK`` per sample and block, shared by the
         executor's workers).
     """

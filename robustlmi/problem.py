@@ -1,6 +1,6 @@
 """Robust LMIs stated symbolically in CVXPY, and their deterministic SDP baselines.
 
-A :class:`RobustLMI` is a list of CVXPY PSD constraints (``expr << 0``,
+A `RobustLMI` is a list of CVXPY PSD constraints (``expr << 0``,
 ``expr >> 0``, ``A << B``) that are affine in the decision variables and affine
 in uncertain ``cvxpy.Parameter``s carrying distributions.  Each block is
 normalised to "F ≺ 0".  A parameter that appears in the blocks without a
@@ -75,7 +75,7 @@ class SDPResult:
         CVXPY's status word (``optimal``, ``optimal_inaccurate``, ``infeasible``,
         ``unbounded``, ...) or ``"solver_error"``.
     success : bool
-        :func:`robustlmi.status.is_success` of ``status``: True for ``optimal`` and
+        `robustlmi.status.is_success` of ``status``: True for ``optimal`` and
         ``optimal_inaccurate``.
     message : str
         What happened, and what to try where the solver failed.
@@ -84,7 +84,7 @@ class SDPResult:
     variables : dict
         ``{Variable: ndarray}`` at the solution (empty when not solved).
     x : ndarray or None
-        The packed decision vector (see :meth:`AffineLMI.pack`).
+        The packed decision vector (see `AffineLMI.pack`).
     n_scenarios : int
         Number of Δ values imposed.
     n_blocks : int
@@ -97,7 +97,7 @@ class SDPResult:
         Seed of the scenario sample.
     coverage : str or None
         For the vertex and grid methods, what the imposed points cover
-        (:data:`robustlmi.status.COVERAGE`): ``"exact"`` (no derived parameters),
+        (`robustlmi.status.COVERAGE`): ``"exact"`` (no derived parameters),
         ``"over-bound"`` (derived parameters treated as independent within their bounds),
         ``"sampled only"`` (derived parameters without bounds: not a certificate).
     """
@@ -247,7 +247,7 @@ class RobustLMI(PackedVariables):
 
     # ---------------------------------------------------------------- compile
     def compile(self) -> AffineLMI:
-        """Compile to NumPy affine data (see :mod:`robustlmi.affine`).
+        """Compile to NumPy affine data (see `robustlmi.affine`).
 
         The coefficients are read off CVXPY's own evaluation of each block at
         unit values of x and of the parameters (every block is affine in each,
@@ -345,7 +345,7 @@ class RobustLMI(PackedVariables):
 
     # ---------------------------------------------------------- deterministic
     def solve_nominal(self, objective=None, **options) -> SDPResult:
-        """Solve at the nominal Δ with Clarabel (options: see :meth:`solve_at`)."""
+        """Solve at the nominal Δ with Clarabel (options: see `solve_at`)."""
         deltas = self.uncertainty.nominal().reshape(1, -1)
         return self.solve_at(deltas, objective, method="nominal", **options)
 
@@ -367,7 +367,7 @@ class RobustLMI(PackedVariables):
         """Impose every block on a grid of ``k`` points per uncertain entry (k^p points).
 
         Bounded derived parameters get k points between their bounds too; see
-        :meth:`solve_vertices` and ``result.coverage``.
+        `solve_vertices` and ``result.coverage``.
         """
         k, p = positive_int("k", k), self.uncertainty.p
         self.check_sdp_size(f"solve_grid(k={k}): {k}^{p} points", power(k, p))
@@ -379,7 +379,7 @@ class RobustLMI(PackedVariables):
     def solve_scenario(self, n_samples: int, objective=None, rng=None, **options) -> SDPResult:
         """Impose every block at ``n_samples`` random Δ (scenario approach).
 
-        See :func:`robustlmi.scenario_sample_size` for the N that gives a
+        See `robustlmi.scenario_sample_size` for the N that gives a
         Campi-Garatti guarantee.
         """
         n_samples = positive_int("n_samples", n_samples)
@@ -394,7 +394,7 @@ class RobustLMI(PackedVariables):
         """Refuse an SDP imposing every block at ``n_points`` Δ that would not fit.
 
         The memory and time are predicted from the compiled blocks' nonzero
-        coefficients with the cost models of :mod:`robustlmi.limits`.
+        coefficients with the cost models of `robustlmi.limits`.
 
         Raises
         ------
@@ -436,7 +436,7 @@ class RobustLMI(PackedVariables):
             Feasibility radius: ``‖x‖₂ ≤ radius``.
         solver_options : mapping, optional
             Clarabel settings (e.g. ``tol_gap_rel``, ``tol_feas``, ``max_iter``;
-            the names in :data:`CLARABEL_SETTINGS`).
+            the names in `CLARABEL_SETTINGS`).
         phis : ndarray, shape (S, n_phi), optional
             The rows φ = (1, Δ, derived values) to impose directly (the vertex and grid
             methods pass them with derived parameters treated as independent).
@@ -446,7 +446,7 @@ class RobustLMI(PackedVariables):
         InputError
             For a bad argument.
         TooLargeError
-            If the SDP would exceed :mod:`robustlmi.limits`.
+            If the SDP would exceed `robustlmi.limits`.
         """
         t0 = time.perf_counter()
         if phis is None:
@@ -582,7 +582,7 @@ def _solver_options(options) -> dict:
 
 
 def as_affine(problem) -> AffineLMI:
-    """Return the :class:`AffineLMI` of a RobustLMI (compiling it) or the AffineLMI itself."""
+    """Return the `AffineLMI` of a RobustLMI (compiling it) or the AffineLMI itself."""
     if isinstance(problem, AffineLMI):
         return problem
     if isinstance(problem, RobustLMI):

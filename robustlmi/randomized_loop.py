@@ -1,12 +1,12 @@
 """The Python side of the compiled sample-by-sample methods (ellipsoid, stochastic subgradient).
 
-:func:`drive` feeds a kernel of :mod:`robustlmi.kernels` batches of φ(Δ), keeps the histories,
+`drive` feeds a kernel of `robustlmi.kernels` batches of φ(Δ), keeps the histories,
 shows progress, calls the user's callback, turns Ctrl-C into a clean stop and writes
-checkpoints.  The methods share one state layout (:class:`RunState`) and one stopping
+checkpoints.  The methods share one state layout (`RunState`) and one stopping
 structure (case 1: a run of κ(l) feasible samples; case 2: l reaches l̄), so one progress
-display (:class:`Progress`) fits both.
+display (`Progress`) fits both.
 
-Δ is drawn from the generator :data:`BATCH` samples at a time; iteration k uses row k mod BATCH
+Δ is drawn from the generator `BATCH` samples at a time; iteration k uses row k mod BATCH
 of batch k // BATCH.  A checkpoint therefore only needs the generator's state before the
 current batch: on resume the batch is drawn again and its first k mod BATCH rows skipped, so a
 resumed run sees exactly the samples of an uninterrupted one.
@@ -119,7 +119,7 @@ class RunState:
         npzfile.write(path, kind, meta, arrays)
 
     def restore(self, meta: dict, arrays: dict) -> None:
-        """Continue from a checkpoint read by :func:`load_checkpoint`."""
+        """Continue from a checkpoint read by `load_checkpoint`."""
         self.xt[1:] = arrays["x"]
         if self.Q is not None:
             self.Q[...] = arrays["Q"]
@@ -135,7 +135,7 @@ class RunState:
 
 
 def jsonable(obj):
-    """A generator state or seed as JSON (arrays tagged, so :func:`unjson` restores them)."""
+    """A generator state or seed as JSON (arrays tagged, so `unjson` restores them)."""
     if isinstance(obj, dict):
         return {k: jsonable(v) for k, v in obj.items()}
     if isinstance(obj, np.ndarray):
@@ -146,7 +146,7 @@ def jsonable(obj):
 
 
 def unjson(obj):
-    """Inverse of :func:`jsonable`."""
+    """Inverse of `jsonable`."""
     if isinstance(obj, dict):
         if "__array__" in obj:
             return np.array(obj["__array__"], dtype=obj["dtype"])
@@ -222,7 +222,7 @@ class Progress:
 
 
 class Checkpointer:
-    """Where and how often :func:`drive` saves a :class:`RunState`."""
+    """Where and how often `drive` saves a `RunState`."""
 
     def __init__(self, path: Path, kind: str, settings: str, seed, every: float) -> None:
         self.path, self.kind, self.settings, self.seed, self.every = (

@@ -14,8 +14,8 @@ number of iterations:
 * validation size: M_k = ⌈ln(1/δ_k)/ln(1/ε)⌉ fresh samples, k < k_t.
 
 Iteration k solves the scenario SDP (every block at N_k samples, F ≼ −margin·I, through
-:meth:`RobustLMI.solve_at`) for the candidate x_k, then tests x_k on M_k samples: if all
-satisfy F ≺ −margin·I (the same margin, :meth:`robustlmi.AffineLMI.with_margin`), x_k is
+`RobustLMI.solve_at`) for the candidate x_k, then tests x_k on M_k samples: if all
+satisfy F ≺ −margin·I (the same margin, `robustlmi.AffineLMI.with_margin`), x_k is
 returned ("feasible", validated).  At k = k_t the scenario solution is
 returned without a test ("feasible", scenario guarantee).
 
@@ -54,7 +54,7 @@ from .problem import DEFAULT_MARGIN, InaccurateSolutionWarning, RobustLMI
 
 @dataclass(frozen=True)
 class SequentialSchedule:
-    """The sample sizes of :func:`sequential` (module docstring).
+    """The sample sizes of `sequential` (module docstring).
 
     Attributes
     ----------
@@ -72,7 +72,7 @@ class SequentialSchedule:
 
 
 def sequential_schedule(eps: float, delta: float, d: int, iterations: int) -> SequentialSchedule:
-    """N_k, M_k and δ_k of :func:`sequential` for ε, δ, d decision variables and k_t iterations."""
+    """N_k, M_k and δ_k of `sequential` for ε, δ, d decision variables and k_t iterations."""
     eps = open_unit_interval("eps", eps)
     delta = open_unit_interval("delta", delta)
     d = positive_int("d", d)
@@ -89,7 +89,7 @@ def sequential_schedule(eps: float, delta: float, d: int, iterations: int) -> Se
 
 @dataclass
 class SequentialResult:
-    """Outcome of :func:`sequential`.
+    """Outcome of `sequential`.
 
     Attributes
     ----------
@@ -99,7 +99,7 @@ class SequentialResult:
         ``"feasible"``, ``"no_solution"`` (a scenario SDP is infeasible), ``"stopped"``
         (callback or Ctrl-C) or the failed SDP's status (e.g. ``"solver_error"``).
     success : bool
-        :func:`robustlmi.status.is_success` of ``status``.
+        `robustlmi.status.is_success` of ``status``.
     message : str
         Account of the stop, including which guarantee the answer carries.
     guarantee : str
@@ -170,7 +170,7 @@ def sequential(
     Parameters
     ----------
     problem : RobustLMI
-        The robust LMI (the scenario SDPs go through :meth:`RobustLMI.solve_at`).
+        The robust LMI (the scenario SDPs go through `RobustLMI.solve_at`).
     eps, delta : float
         Required probability of feasibility ε and confidence δ, in (0, 1).
     x0 : array_like, mapping or None
@@ -183,11 +183,11 @@ def sequential(
     rng : numpy.random.Generator, int or None
         Source of the design and validation samples.
     margin : float
-        τ ≥ 0: the scenario SDPs impose F ≼ −τI (:meth:`RobustLMI.solve_at`) and the
+        τ ≥ 0: the scenario SDPs impose F ≼ −τI (`RobustLMI.solve_at`) and the
         validation samples must satisfy F ≺ −τI, so the answer's guarantee is about
         F(x, Δ) ≺ −τI.
     radius, solver_options
-        As in :meth:`RobustLMI.solve_at`.
+        As in `RobustLMI.solve_at`.
     progress : bool
         A tqdm bar over the k_t iterations.
     callback : callable, optional

@@ -8,7 +8,7 @@ deterministic solvers are CVXPY's own constants.
 ``success`` means: the result carries an answer of the kind its method promises
 (an optimum, possibly to reduced accuracy, or a feasible / probabilistic
 solution) and every check the method ran on it passed. A failed independent
-check is a status of its own (:data:`VERIFICATION_FAILED`), not a success.
+check is a status of its own (`VERIFICATION_FAILED`), not a success.
 """
 
 from __future__ import annotations
@@ -81,5 +81,5 @@ CLEAN_ANSWERS: frozenset[str] = frozenset({OPTIMAL, INFEASIBLE, FEASIBLE, NO_SOL
 
 
 def is_success(status: str) -> bool:
-    """The one rule: ``True`` iff ``status`` is in :data:`SUCCESS`."""
+    """The one rule: ``True`` iff ``status`` is in `SUCCESS`."""
     return status in SUCCESS

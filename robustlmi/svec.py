@@ -41,7 +41,7 @@ def svec(M) -> np.ndarray:
 
 
 def smat(v) -> np.ndarray:
-    """Inverse of :func:`svec`: the symmetric matrix whose upper triangle is ``v``.
+    """Inverse of `svec`: the symmetric matrix whose upper triangle is ``v``.
 
     Parameters
     ----------

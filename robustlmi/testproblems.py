@@ -1,20 +1,20 @@
 """Synthetic robust LMIs with known structure for benchmarks, notebooks and tests.
 
 Two families, both built from random but reproducible plant data (every builder
-takes an ``rng``: a :class:`numpy.random.Generator`, a non-negative int seed or
+takes an ``rng``: a `numpy.random.Generator`, a non-negative int seed or
 None):
 
-* :func:`f16_sized` has the shape of the paper's section III: two symmetric
+* `f16_sized` has the shape of the paper's section III: two symmetric
   ``nx × nx`` variables R and S (n = nx(nx + 1), 110 for the default nx = 10),
   ``n_grid`` "grid points" each giving one bounded-real LMI in R and one in S
   (``nx + 10`` rows: 20 by default), and the coupling LMI
   [[R, I], [I, S]] ≻ 0: ``2·n_grid + 1`` blocks (21 by default).  They are the
-  LMIs (13)-(15) of :func:`robustlmi.lpv.robust_hinf_problem` for plants without
+  LMIs (13)-(15) of `robustlmi.lpv.robust_hinf_problem` for plants without
   a control input, where (13)-(14) reduce to the bounded-real LMIs.  One uncertain
   scalar Δ ~ U(-1, 1) moves one row of every A matrix, like Cmq in the F-16
   model.  γ is fixed a little above the nominal minimum, so the nominal solution
   is only partly robust.  ``benchmarks/bench_ellipsoid.py`` uses it.
-* :func:`lpv_bounded_real` is a robust bounded-real LMI with p uncertain
+* `lpv_bounded_real` is a robust bounded-real LMI with p uncertain
   parameters: P = Pᵀ ∈ R^{nx×nx}, grid points j with
   A_j(Δ) = A0_j + (1/p) Σ_k Δ_k A_jk (‖A_jk‖₂ = 0.6), Δ ~ U([-1, 1]^p), blocks
   [[A_jᵀP + PA_j + C_jᵀC_j, PB_j], [B_jᵀP, −γ²I]] ≺ 0 and P ≻ 0.  The 1/p
@@ -22,7 +22,7 @@ None):
   every draw: the vertex SDP, exact for an LMI affine in Δ, is the check).
   ``benchmarks/bench_scaling.py`` and ``examples/03_cost_growth.ipynb`` use it.
 
-Nothing here is exported from :mod:`robustlmi`; import the module itself::
+Nothing here is exported from `robustlmi`; import the module itself::
 
     from robustlmi import testproblems
     tp = testproblems.lpv_bounded_real(p=3, rng=0)
@@ -73,8 +73,8 @@ class SyntheticProblem:
         The fixed performance level used in the blocks.
     gamma_min : float
         The reference minimum γ that ``gamma`` was derived from (the nominal
-        minimum for :func:`f16_sized`, the p = 1 robust minimum for
-        :func:`lpv_bounded_real`).
+        minimum for `f16_sized`, the p = 1 robust minimum for
+        `lpv_bounded_real`).
     objective : cvxpy.Minimize or None
         A natural objective for the deterministic SDPs (None: feasibility).
     description : str
@@ -100,7 +100,7 @@ def f16_sized_plants(
     """Random LPV-like plants that share a quadratic Lyapunov matrix.
 
     Each grid point j is a plant ``ẋ = A_j(Δ) x + B_j w``, ``z = C_j x + D_j w``
-    with no control input (so the LMIs (13)-(14) of :mod:`robustlmi.lpv` are the
+    with no control input (so the LMIs (13)-(14) of `robustlmi.lpv` are the
     plain bounded-real LMIs in R and in S).  ``A_j(Δ) = A0_j + Δ·A1_j`` with
     A0 = −I + K/2 + 0.05·N and one skew-symmetric K for all points (so the points
     resemble each other, as trim points of one aircraft do); Δ moves row 3 of A
@@ -163,7 +163,7 @@ def f16_sized_nominal_gamma(plants: GriddedPlant, margin: float = DEFAULT_MARGIN
     Parameters
     ----------
     plants : robustlmi.lpv.GriddedPlant
-        The grid points (:func:`f16_sized_plants`).
+        The grid points (`f16_sized_plants`).
     margin : float
         Strictness margin: every block is imposed as ``≼ −margin·I``.
 
@@ -205,13 +205,13 @@ def f16_sized(
 ) -> SyntheticProblem:
     """A robust LMI of the F-16 study's size and structure (n = 110, 21 blocks).
 
-    The LMIs are :func:`robustlmi.lpv.robust_hinf_problem` (13)-(15) of
-    :func:`f16_sized_plants`.
+    The LMIs are `robustlmi.lpv.robust_hinf_problem` (13)-(15) of
+    `f16_sized_plants`.
 
     Parameters
     ----------
     rng : numpy.random.Generator, int or None
-        Source of the plant data (:func:`f16_sized_plants`).
+        Source of the plant data (`f16_sized_plants`).
     gamma : float, optional
         Performance level.  By default ``gamma_factor`` × the nominal minimum,
         which costs one extra SDP (about 1 s at the default size).
@@ -251,7 +251,7 @@ def f16_sized(
 # ------------------------------------------------------------------------- LPV, p params
 @dataclass(frozen=True)
 class LPVData:
-    """Grid-point data of :func:`lpv_bounded_real`, for up to ``p_max`` parameters.
+    """Grid-point data of `lpv_bounded_real`, for up to ``p_max`` parameters.
 
     Attributes
     ----------
@@ -287,7 +287,7 @@ def lpv_data(
     nz: int = 2,
     n_grid: int = 3,
 ) -> LPVData:
-    """Random grid-point data for :func:`lpv_bounded_real`.
+    """Random grid-point data for `lpv_bounded_real`.
 
     A0_j = −I + (K_j − K_jᵀ)/2 + 0.1·N_j (stable, nearly normal), A_jk = 0.6·E/‖E‖₂,
     B_j ~ N(0, 1), C_j ~ 0.5·N(0, 1).  Problems with different p built from the
@@ -335,7 +335,7 @@ def _lpv_block(P, A, B, C, g2):
 
 
 def lpv_robust_gamma(data: LPVData, margin: float = DEFAULT_MARGIN) -> float:
-    """Minimum γ of the p = 1 vertex LMIs (Δ = ±1) of :func:`lpv_bounded_real`.
+    """Minimum γ of the p = 1 vertex LMIs (Δ = ±1) of `lpv_bounded_real`.
 
     With the 1/p scaling, p = 1 has the largest perturbation along one direction,
     so γ a little above this value is in practice robustly feasible for every p
@@ -392,19 +392,19 @@ def lpv_bounded_real(
     p : int
         Number of uncertain parameters, 1 ≤ p ≤ ``data.p_max``.
     rng : numpy.random.Generator, int or None
-        Source of the data when ``data`` is None (:func:`lpv_data` with
+        Source of the data when ``data`` is None (`lpv_data` with
         ``p_max``, ``nx``, ``nw``, ``nz``, ``n_grid``).
     data : LPVData, optional
         Reuse data (e.g. one draw for p = 1..8: pass ``lpv_data(...)``).
     gamma : float, optional
-        Performance level.  By default ``gamma_factor`` × :func:`lpv_robust_gamma`
+        Performance level.  By default ``gamma_factor`` × `lpv_robust_gamma`
         (one extra small SDP).  For the default data (``rng=0``) γ = 1.1 × the
         p = 1 robust minimum is robustly feasible for p = 1..8: the vertex SDP is
         ``optimal`` at each.
     gamma_factor : float
         Used when ``gamma`` is None.
     p_max, nx, nw, nz, n_grid : int
-        Passed to :func:`lpv_data` when ``data`` is None.  Keep ``p_max`` fixed
+        Passed to `lpv_data` when ``data`` is None.  Keep ``p_max`` fixed
         (default 8) to get the same data for every p.
 
     Returns

@@ -1,13 +1,13 @@
 """Distributions of uncertain parameters on boxes, and the set of them a problem uses.
 
 Each uncertain ``cvxpy.Parameter`` carries a distribution whose support is a box
-``low <= Δ <= high`` (entrywise for array parameters).  :class:`UncertaintySet`
+``low <= Δ <= high`` (entrywise for array parameters).  `UncertaintySet`
 flattens all uncertain entries into one vector Δ of length p and gives samples,
 the 2^p vertices of the box, a k^p grid and the nominal value, plus the vector
 φ(Δ) = (1, Δ, derived(Δ)) that multiplies the compiled coefficients.
 
 A quantity that is not affine in Δ (Δ², sin Δ, ...) is stated as its own
-parameter with a :class:`Derived` entry: the problem stays affine in the
+parameter with a `Derived` entry: the problem stays affine in the
 parameters, and the sampler computes the derived value from the base ones.
 """
 
@@ -234,10 +234,10 @@ def deterministic_rows(
     -------
     rows : ndarray, shape (R, n_phi)
     coverage : str
-        :data:`robustlmi.status.EXACT` without derived parameters,
-        :data:`~robustlmi.status.OVER_BOUND` when every derived parameter has bounds (the
+        `robustlmi.status.EXACT` without derived parameters,
+        `OVER_BOUND` when every derived parameter has bounds (the
         rows are the base points times the bounds' vertices or grid: (Δ, φ) as independent),
-        :data:`~robustlmi.status.SAMPLED_ONLY` otherwise (φ evaluated at the base points).
+        `SAMPLED_ONLY` otherwise (φ evaluated at the base points).
 
     Raises
     ------
@@ -307,8 +307,8 @@ class UncertaintySet:
     Parameters
     ----------
     mapping : mapping of cvxpy.Parameter to Distribution or Derived
-        Base parameters carry a :class:`Distribution`; derived ones a
-        :class:`Derived`.  Δ stacks the base parameters' entries (C order) in
+        Base parameters carry a `Distribution`; derived ones a
+        `Derived`.  Δ stacks the base parameters' entries (C order) in
         the mapping's order; φ(Δ) = (1, Δ, derived entries).
     """
 
@@ -404,7 +404,7 @@ class UncertaintySet:
         return f"{_param_name(param)}[{', '.join(str(int(k)) for k in index)}]"
 
     def sample_bytes(self, n: int) -> int:
-        """Predicted memory [bytes] of :meth:`sample` and of φ for ``n`` samples."""
+        """Predicted memory [bytes] of `sample` and of φ for ``n`` samples."""
         return 8 * n * (2 * self.p + self.n_phi) + 48 * n
 
     def sample(self, n: int, rng=None) -> np.ndarray:

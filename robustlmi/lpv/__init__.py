@@ -2,13 +2,13 @@
 
 LMIs (13)-(15) for nominal, gridded and uncertain plants (any D11, D12/D21 of any
 rank, D22 by loop shifting), the controller from (R, S) (the paper's (16)-(18) or the
-closed-loop LMI), the check (20), and :func:`hinfsyn`, the one call from a plant
+closed-loop LMI), the check (20), and `hinfsyn`, the one call from a plant
 (also a ``control.StateSpace``) to a verified controller.
 
 Modules, in import order (none imports a later one): ``plant`` → ``lyapunov`` (basis
 functions and rate bounds) → ``conditioning`` → ``synthesis`` → ``reconstruction`` →
-``controller`` → ``closedloop`` → ``analysis`` (:func:`lpvnorm`) → ``design``
-(:func:`hinfsyn`); ``norms`` (the independent H∞ norm) and ``example_plants``
+``controller`` → ``closedloop`` → ``analysis`` (`lpvnorm`) → ``design``
+(`hinfsyn`); ``norms`` (the independent H∞ norm) and ``example_plants``
 (published test plants) depend on ``plant`` only.
 """
 

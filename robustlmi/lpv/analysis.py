@@ -8,12 +8,12 @@ function ``V = xᵀ P(ρ) x`` with ``P(ρ) = Σ_k f_k(ρ) P_k ≻ 0`` and
 at every grid point and every vertex of the rate box proves ``‖e‖₂ ≤ γ ‖d‖₂`` for every
 trajectory of ρ that stays on the grid's hull with its rates within the bounds (the
 bounded-real lemma with ``dV/dt = xᵀ(Aᵀ P + P A + Ṗ) x``). With ``basis=None`` P is
-constant and ρ may vary arbitrarily fast. :func:`lpvnorm` minimises γ.
+constant and ρ may vary arbitrarily fast. `lpvnorm` minimises γ.
 
 The loop may depend affinely on ρ̇ (a rate-bounded controller's A_k does, see
-:class:`robustlmi.lpv.LPVController`): give each grid point's loop as a function of ρ̇;
+`robustlmi.lpv.LPVController`): give each grid point's loop as a function of ρ̇;
 the LMI is then affine in ρ̇ and the rate vertices cover the whole box.
-:func:`gridded_closed_loops` builds those functions from a plant and a controller.
+`gridded_closed_loops` builds those functions from a plant and a controller.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ _MARGINS = (1e-9, 1e-7, 1e-5)  # strictness margins tried until the NumPy check 
 
 @dataclass
 class LPVNormResult:
-    """Result of :func:`lpvnorm`.
+    """Result of `lpvnorm`.
 
     Attributes
     ----------
@@ -51,7 +51,7 @@ class LPVNormResult:
         CVXPY's word for the SDP (``optimal``, ``optimal_inaccurate``, ``infeasible`` ...)
         or ``"verification_failed"`` when the solver's P fails the NumPy check at γ.
     success : bool
-        :func:`robustlmi.status.is_success` of ``status``.
+        `robustlmi.status.is_success` of ``status``.
     message : str
         What happened.
     P : ndarray or None, shape (K, n, n)
@@ -60,7 +60,7 @@ class LPVNormResult:
         λ_max of every LMI (one per grid point and rate vertex), then ``-λ_min P(ρ_j)``
         for every grid point; all negative when the certificate holds.
     frozen_norms : ndarray, shape (m,)
-        H∞ norm of each grid point's loop at ρ̇ = 0 (:func:`robustlmi.lpv.hinf_norm`), a
+        H∞ norm of each grid point's loop at ρ̇ = 0 (`robustlmi.lpv.hinf_norm`), a
         lower bound of the induced-L2 gain: ``max(frozen_norms) <= gamma``.
     """
 
@@ -107,7 +107,7 @@ def _matrices(item, j: int, rate: np.ndarray) -> tuple[np.ndarray, ...]:
 def gridded_closed_loops(
     plants, controller: LPVController, *, state_transform=None
 ) -> list[Callable]:
-    """The loop of every grid point as a function of ρ̇ (for :func:`lpvnorm`), Δ = 0.
+    """The loop of every grid point as a function of ρ̇ (for `lpvnorm`), Δ = 0.
 
     Parameters
     ----------
@@ -118,8 +118,8 @@ def gridded_closed_loops(
     state_transform : array_like, shape (n_x, n_x), optional
         Express the plant's states as ``x = T x̃`` in the loops (the controller's states
         are kept). The induced-L2 gain does not depend on the coordinates, but the
-        bounded-real SDP of :func:`lpvnorm` may be far better conditioned in those
-        :func:`robustlmi.lpv.hinfsyn` built the controller in
+        bounded-real SDP of `lpvnorm` may be far better conditioned in those
+        `robustlmi.lpv.hinfsyn` built the controller in
         (``result.conditioning.T``) than in the plant's own, for a plant whose poles
         span decades.
 
@@ -185,18 +185,18 @@ def lpvnorm(
     ----------
     closed_loops : sequence of ClosedLoop, control.StateSpace, (A, B, C, D) or callable
         The loop at every grid point; a callable ``loop(rate: (s,))`` returns it at ρ̇ =
-        rate and must be affine in ρ̇ (see :func:`gridded_closed_loops`).
+        rate and must be affine in ρ̇ (see `gridded_closed_loops`).
     points : array_like, shape (m, s), optional
         The grid (needed with ``basis`` or ``rate_bounds``; default ``0, 1, ..., m-1``).
     basis : None or sequence of (value_fn, gradient_fn)
-        ``P(ρ) = Σ_k f_k(ρ) P_k`` as in :func:`robustlmi.lpv.hinfsyn`; None: constant P.
+        ``P(ρ) = Σ_k f_k(ρ) P_k`` as in `robustlmi.lpv.hinfsyn`; None: constant P.
     rate_bounds : None or array_like, shape (s, 2)
         One ``(low, high)`` per scheduling variable [units of ρ per second], low ≤ 0 ≤
         high. Needed with a varying basis or rate-dependent loops.
     names : sequence of str, optional
         Names of the scheduling variables (for messages).
     solver_options : mapping, optional
-        Clarabel settings, merged over :data:`robustlmi.lpv.DEFAULT_SOLVER_OPTIONS`.
+        Clarabel settings, merged over `robustlmi.lpv.DEFAULT_SOLVER_OPTIONS`.
 
     Returns
     -------

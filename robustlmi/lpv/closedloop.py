@@ -8,9 +8,9 @@ With ``u = C_k x_k + D_k y`` and ``F = (I - D22 D_k)⁻¹`` the closed loop in t
     C_cl = [C1 + D12 D_k F C2, D12 (I + D_k F D22) C_k],   D_cl = D11 + D12 D_k F D21,
 
 (for D_k = 0: ``[[A, B2 C_k], [B_k C2, A_k + B_k D22 C_k]]``, ``[B1; B_k D21]``,
-``[C1, D12 C_k]``, ``D11``). :func:`closed_loop` returns it as a ``control.StateSpace``
-from d to e, for an :class:`~robustlmi.lpv.LPVController` frozen at ρ or any
-``control.StateSpace`` controller; :func:`verify_controller` checks every grid point's
+``[C1, D12 C_k]``, ``D11``). `closed_loop` returns it as a ``control.StateSpace``
+from d to e, for an `LPVController` frozen at ρ or any
+``control.StateSpace`` controller; `verify_controller` checks every grid point's
 loop by an independent H∞ norm.
 
 (20) is ``[[A_clᵀP + P A_cl, P B_cl, C_clᵀ], [B_clᵀP, -γI, D_clᵀ], [C_cl, D_cl, -γI]] ≺ 0``
@@ -18,7 +18,7 @@ with ``P = [[S, N], [Nᵀ, -Nᵀ R M⁻ᵀ]]`` built from the same M, N as the c
 (for M = R, N = R⁻¹ - S this is the paper's P). For a fixed controller and P, (20) is
 affine in the plant matrices that carry Δ (as long as no product of two uncertain
 matrices appears), and its probability over Δ is evaluated by
-:func:`robustlmi.probability_of_feasibility` on a :class:`RobustLMI` without decision
+`robustlmi.probability_of_feasibility` on a `RobustLMI` without decision
 variables.
 """
 
@@ -199,7 +199,7 @@ class ControllerCheck:
     Attributes
     ----------
     norms : ndarray, shape (m,)
-        H∞ norm from d to e of each frozen closed loop (:func:`hinf_norm`); inf where
+        H∞ norm from d to e of each frozen closed loop (`hinf_norm`); inf where
         the loop is unstable.
     gamma : float
         The level checked against.
@@ -491,7 +491,7 @@ def lmi20_problem(
     *,
     basis: LyapunovBasis | None = None,
 ) -> RobustLMI:
-    """(20) at every grid point as a :class:`RobustLMI` with no decision variables.
+    """(20) at every grid point as a `RobustLMI` with no decision variables.
 
     Its blocks are constant matrices plus Δ-multiples, so that
     ``rl.probability_of_feasibility(problem, np.empty(0), n)`` estimates the
@@ -500,9 +500,9 @@ def lmi20_problem(
     With ``basis`` (a parameter-dependent pair: R, S the coefficients, shape (K, n_x, n_x))
     the closed-loop Lyapunov matrix is the design's own ``P(ρ_j) = [[S, N], [Nᵀ, -Nᵀ R
     M⁻ᵀ]]`` with M constant and ``N(ρ_j) = (M⁻¹ (I - R S))ᵀ``
-    (:func:`robustlmi.lpv.reconstruction.rate_factors`), and (20) is imposed at every grid
+    (`robustlmi.lpv.reconstruction.rate_factors`), and (20) is imposed at every grid
     point and every vertex ρ̇ of the rate box with ``A_clᵀP + P A_cl + Ṗ`` in its upper
-    left block (:func:`robustlmi.lpv.reconstruction.lyapunov_rate`) and the controller's
+    left block (`robustlmi.lpv.reconstruction.lyapunov_rate`) and the controller's
     ``A_k(ρ, ρ̇)`` (its ``rate_A`` terms). (20) is affine in ρ̇, so the vertices cover the box.
     """
     gp = as_gridded(plants)
@@ -554,7 +554,7 @@ def probability_lmi20(
     Parameters
     ----------
     plants, controller, R, S, gamma
-        As in :func:`check_lmi20`.
+        As in `check_lmi20`.
     uncertainty : Distribution
         Distribution of Δ (shape (p,), e.g. ``rl.Uniform(-1, 1)``).
     n_samples : int
@@ -565,10 +565,10 @@ def probability_lmi20(
         Use these Δ instead of drawing.
     executor : None, concurrent.futures.Executor or Dask Client
         Where the samples are tested, in fixed chunks (see
-        :func:`robustlmi.probability_of_feasibility`); the result does not depend on it.
+        `robustlmi.probability_of_feasibility`); the result does not depend on it.
     basis : LyapunovBasis, optional
         A parameter-dependent pair (R, S the coefficients): (20) with the design's own P(ρ)
-        at every grid point and rate vertex (see :func:`lmi20_problem`).
+        at every grid point and rate vertex (see `lmi20_problem`).
 
     Returns
     -------

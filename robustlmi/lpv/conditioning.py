@@ -6,8 +6,8 @@ of the optimum or fails. None of the changes below alters the problem:
 
 * **State coordinates** ``x = T x̃``: the plant becomes ``(T⁻¹AT, T⁻¹B, CT)`` and the
   Lyapunov pair ``R = T R̃ Tᵀ``, ``S = T⁻ᵀ S̃ T⁻¹`` (LMIs (13)-(15) are congruences of each
-  other). :func:`state_scaling` balances the plant data (diagonal T, Osborne's
-  iteration); :func:`balancing_transform` makes a known pair (R, S) equal and diagonal,
+  other). `state_scaling` balances the plant data (diagonal T, Osborne's
+  iteration); `balancing_transform` makes a known pair (R, S) equal and diagonal,
   ``R̃ = S̃ = Σ`` (as in balanced truncation), which keeps near-optimal pairs of singular
   problems, where R → 0 or S → ∞ along some directions, within a solver's range.
 * **Controls and measurements** ``u = S_u ũ``, ``y = S_y ỹ`` (diagonal): the null spaces
@@ -16,7 +16,7 @@ of the optimum or fails. None of the changes below alters the problem:
 * **Performance channel** ``d = s_d d̃``, ``e = s_e ẽ`` with ``s_d s_e = 1`` so that the
   pair (R, S) is unchanged while ``γ̃ = γ s_d / s_e``: the level is brought to about 1.
 
-:class:`Conditioning` holds the three and maps plants, pairs, levels and controllers.
+`Conditioning` holds the three and maps plants, pairs, levels and controllers.
 """
 
 from __future__ import annotations

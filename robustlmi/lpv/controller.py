@@ -1,11 +1,11 @@
 """The gain-scheduled LPV controller: matrices at grid points, interpolated in between.
 
-:func:`synthesize_controller` builds one controller per grid point from a Lyapunov pair
-(R, S) (:mod:`robustlmi.lpv.reconstruction`: the paper's formulas (16)-(18) for regular
-plants with D11 = 0, the closed-loop LMI otherwise); :class:`LPVController` holds them,
+`synthesize_controller` builds one controller per grid point from a Lyapunov pair
+(R, S) (`robustlmi.lpv.reconstruction`: the paper's formulas (16)-(18) for regular
+plants with D11 = 0, the closed-loop LMI otherwise); `LPVController` holds them,
 interpolates them, and converts to python-control: a frozen ``control.StateSpace`` at
-any ρ (:meth:`LPVController.statespace`) or a scheduled nonlinear I/O system whose extra
-inputs are ρ (:meth:`LPVController.iosystem`), for ``control.input_output_response``.
+any ρ (`LPVController.statespace`) or a scheduled nonlinear I/O system whose extra
+inputs are ρ (`LPVController.iosystem`), for ``control.input_output_response``.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from .reconstruction import (
 )
 
 METHODS = ("auto", "formulas", "lmi", "explicit")
-"""Controller reconstructions accepted by :func:`synthesize_controller`."""
+"""Controller reconstructions accepted by `synthesize_controller`."""
 
 
 @dataclass(eq=False)
@@ -67,7 +67,7 @@ class LPVController:
         depends on ρ̇; B_k, C_k, D_k do not. None: the controller does not use ρ̇.
     index_grid : bool, optional (keyword)
         True when the points are only the index 0, ..., m-1 of a plain list of plants
-        (set by :func:`robustlmi.lpv.hinfsyn`): ρ is then not a scheduling value.
+        (set by `robustlmi.lpv.hinfsyn`): ρ is then not a scheduling value.
 
     Notes
     -----
@@ -185,7 +185,7 @@ class LPVController:
         The distance is Euclidean in the range-normalised axes ``(ρ − low) / span`` (an axis
         on which all grid points agree counts with span 1). On a rectangular grid the hull is
         the box and the projection is the clamp; for scattered points it is the exact
-        projection onto the polytope (see :mod:`robustlmi.lpv.interpolation`).
+        projection onto the polytope (see `robustlmi.lpv.interpolation`).
 
         Parameters
         ----------
@@ -197,7 +197,7 @@ class LPVController:
         rho_on_hull : ndarray, shape (Q, s)
             ``rho`` where it is not outside; the nearest hull point where it is.
         outside : ndarray (Q,) of bool
-            Farther than :data:`robustlmi.lpv.interpolation.HULL_TOLERANCE` (10⁻⁹ of the
+            Farther than `robustlmi.lpv.interpolation.HULL_TOLERANCE` (10⁻⁹ of the
             grid's range) from the hull.
         """
         return self._interp.project(self._rho(rho))
@@ -208,17 +208,17 @@ class LPVController:
         """Grid points and weights of the interpolation at many scheduling points.
 
         Every interpolated matrix is ``M(ρ_q) = Σ_c weights[q, c] · M[indices[q, c]]``
-        (the grid point data combined by :meth:`evaluate_batch`).
+        (the grid point data combined by `evaluate_batch`).
 
         Parameters
         ----------
         rho : array_like, shape (Q, s)
             Scheduling points (the plant's units); for s = 1 also shape (Q,).
         clip : bool
-            As in :meth:`evaluate_batch`: raise for a point outside the hull, or use its
-            projection (:meth:`project`).
+            As in `evaluate_batch`: raise for a point outside the hull, or use its
+            projection (`project`).
         return_outside : bool
-            Also return the outside flags of :meth:`project` (before the projection).
+            Also return the outside flags of `project` (before the projection).
 
         Returns
         -------
@@ -272,7 +272,7 @@ class LPVController:
             Scheduling points (the plant's units); for s = 1 also shape (Q,).
         clip : bool
             False: a point outside the hull of the grid raises. True: it is
-            replaced by its projection onto the hull (:meth:`project`) first, for
+            replaced by its projection onto the hull (`project`) first, for
             simulations that stray out of the envelope.
         feedthrough : bool
             Also return D_k (shape (Q, n_u, n_y)).
@@ -318,7 +318,7 @@ class LPVController:
         return r
 
     def evaluate(self, rho=None, *, clip: bool = False, feedthrough: bool = False, rate=None):
-        """Interpolated (A_k, B_k, C_k[, D_k]) at one point (see :meth:`evaluate_batch`)."""
+        """Interpolated (A_k, B_k, C_k[, D_k]) at one point (see `evaluate_batch`)."""
         arr = self._rho(rho)
         if arr.shape[0] != 1:
             raise InputError(f"rho must be one point; got {arr.shape[0]} (use evaluate_batch)")
@@ -364,10 +364,10 @@ class LPVController:
     def iosystem(self, *, name: str = "K", clip: bool = True):
         """The scheduled controller as a python-control nonlinear I/O system.
 
-        Inputs: the measurements (:attr:`input_names`) followed by the scheduling
-        variables (:attr:`names`) and, for a rate-bounded design (:attr:`has_rate_terms`),
+        Inputs: the measurements (`input_names`) followed by the scheduling
+        variables (`names`) and, for a rate-bounded design (`has_rate_terms`),
         their rates ``<name>_dot`` (measured, estimated or zero: see the class notes);
-        outputs: the controls (:attr:`output_names`); state: x_k. At every instant the
+        outputs: the controls (`output_names`); state: x_k. At every instant the
         matrices are interpolated at the current ρ (projected onto the hull of the grid
         when ``clip``), so that ``control.input_output_response`` simulates the
         gain-scheduled loop with any scheduling signal.
@@ -430,7 +430,7 @@ def synthesize_controller(
     Parameters
     ----------
     plants : GriddedPlant, GeneralizedPlant, UncertainPlant or sequence of them
-        The gridded plant (see :func:`robustlmi.lpv.as_gridded`).
+        The gridded plant (see `robustlmi.lpv.as_gridded`).
     R, S : array_like, shape (n_x, n_x)
         Lyapunov pair satisfying (13)-(15) at level ``gamma`` (plant coordinates).
     gamma : float
@@ -452,7 +452,7 @@ def synthesize_controller(
         and ``N(ρ) = (M⁻¹ (I - R S))ᵀ``: the closed-loop LMI at every rate vertex ("lmi",
         also "auto"), or the formulas (16)-(18) at every point ("formulas");
         its A_k depends on ρ̇ (``rate_A``, see
-        :func:`robustlmi.lpv.reconstruction.rate_term`).
+        `robustlmi.lpv.reconstruction.rate_term`).
 
     Returns
     -------
@@ -509,7 +509,7 @@ def _assemble(gp: GriddedPlant, mats, gamma: float, **extra) -> LPVController:
 
 def _rate_controller(gp, R, S, gamma, method, solver_options, basis) -> LPVController:
     """Controller of a parameter-dependent pair, ``M`` constant and ``N(ρ_j)``
-    (:func:`robustlmi.lpv.reconstruction.rate_factors`), plus the rate term of A_k.
+    (`robustlmi.lpv.reconstruction.rate_factors`), plus the rate term of A_k.
 
     ``"formulas"``: (16)-(18) at every point with ``R(ρ_j), S(ρ_j)`` and those factors. The
     congruence of ``Ṗ`` adds ``-Ṙ`` and ``+Ṡ`` to the diagonal blocks of the congruent
@@ -519,7 +519,7 @@ def _rate_controller(gp, R, S, gamma, method, solver_options, basis) -> LPVContr
     here. In closed form at any point: the controller of a design can be built on a finer
     grid than the design's (the same R, S, basis functions and rate bounds on the new
     points; its frozen loops there need (13)-(15) to hold there, which
-    :func:`robustlmi.lpv.lmi_max_eigenvalues` checks). ``"lmi"``: per point, one solution G
+    `robustlmi.lpv.lmi_max_eigenvalues` checks). ``"lmi"``: per point, one solution G
     of the closed-loop LMI at every rate vertex (any plant; one SDP per point)."""
     if method not in ("auto", "lmi", "formulas"):
         raise InputError(

@@ -1,7 +1,7 @@
 """``hinfsyn``: the one call from a plant to a verified induced-L2 (H∞) controller.
 
 Two paths. For one regular plant (D12 of full column rank, D21 of full row rank; no grid,
-basis, uncertainty or radius) the **Riccati path** comes first (:mod:`robustlmi.lpv.riccati`):
+basis, uncertainty or radius) the **Riccati path** comes first (`robustlmi.lpv.riccati`):
 γ_min by bisection on SLICOT's SB10AD to relative 1e-6, cross-checked by the independent
 norm its controller achieves, and the controller at ``backoff · γ_min`` verified the same
 way; O(n³) per level, so 100 states take seconds. Where it does not apply, or its answer
@@ -9,9 +9,9 @@ fails a check, the **LMI path** runs (``result.path`` says which answered).
 
 The LMI path, for a single plant or a gridded LPV plant (one Lyapunov pair (R, S)):
 
-1. **min γ** subject to (13)-(15) (:func:`robustlmi.lpv.nominal_hinf`, states balanced),
+1. **min γ** subject to (13)-(15) (`robustlmi.lpv.nominal_hinf`, states balanced),
    then again in *balanced coordinates* of that first pair (``R̃ = S̃ = Σ``,
-   :func:`robustlmi.lpv.balancing_transform`) with the level brought to about 1. Singular
+   `robustlmi.lpv.balancing_transform`) with the level brought to about 1. Singular
    problems, whose infimum is approached as R → 0 or S → ∞ along some directions,
    reach the optimum only in such coordinates. ``gamma_min`` is the smallest level
    whose pair passes the NumPy check of (13)-(15) in the plant's coordinates.
@@ -20,20 +20,20 @@ The LMI path, for a single plant or a gridded LPV plant (one Lyapunov pair (R, S
    check or are stiff, an interior pair is found (largest common margin of (13)-(15)
    with R̃, S̃ bounded), far from the coupling boundary where ``I - RS`` is singular and
    the controller stiff.
-3. **controller** at every grid point (:func:`robustlmi.lpv.synthesize_controller`):
+3. **controller** at every grid point (`robustlmi.lpv.synthesize_controller`):
    the paper's (16)-(18) for regular plants with D11 = 0, else the closed-loop LMI (20)
    with P fixed (any D11, D12/D21 of any rank, nonzero D_k); controls and measurements
    are normalised first and the controller mapped back; D22 ≠ 0 by loop shifting.
 4. **verification** in the plant's own coordinates: every frozen closed loop is stable
    with an independently computed H∞ norm ≤ γ (1 + verify_rtol)
-   (:func:`robustlmi.lpv.verify_controller`).
+   (`robustlmi.lpv.verify_controller`).
 
 With a parameter-dependent Lyapunov function ``R(ρ) = Σ f_k(ρ) R_k`` and rate bounds
 (the ``basis`` and ``rate_bounds`` arguments) the same steps run on the coefficients
 ``R_k, S_k``: the LMIs hold at each grid point and rate vertex
-(:func:`robustlmi.lpv.hinf_lmis`), balancing uses the grid average of the pair, and the
+(`robustlmi.lpv.hinf_lmis`), balancing uses the grid average of the pair, and the
 controller at each point solves the closed-loop LMI at every rate vertex, its A_k
-depending on ρ̇ (:class:`robustlmi.lpv.LPVController`).
+depending on ρ̇ (`robustlmi.lpv.LPVController`).
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ from .synthesis import (
 
 @dataclass
 class HinfsynResult:
-    """Result of :func:`hinfsyn`.
+    """Result of `hinfsyn`.
 
     Attributes
     ----------
@@ -94,22 +94,22 @@ class HinfsynResult:
         or exceeds γ (1 + verify_rtol)), or the solver's failure word
         (``"infeasible"`` ...: the message says why, e.g. an unstabilizable mode).
     success : bool
-        :func:`robustlmi.status.is_success` of ``status``. ``"optimal_inaccurate"`` counts
+        `robustlmi.status.is_success` of ``status``. ``"optimal_inaccurate"`` counts
         as success: the optimum is then known only to Clarabel's reduced tolerances, but
         the pair behind ``gamma_min`` passed the NumPy check of (13)-(15) in the plant's
         coordinates (so ``gamma_min`` is a certified achievable level, at most slightly
         above the optimum) and the controller passed the independent closed-loop check.
         What a user needs — a controller whose loop provably meets ``gamma`` — holds; a
-        :class:`robustlmi.problem.InaccurateSolutionWarning` says how to tighten γ_min.
+        `robustlmi.problem.InaccurateSolutionWarning` says how to tighten γ_min.
     message : str
         What happened, step by step.
     path : str or None
-        ``"riccati"`` (bisection on SLICOT's SB10AD, :mod:`robustlmi.lpv.riccati`) or
+        ``"riccati"`` (bisection on SLICOT's SB10AD, `robustlmi.lpv.riccati`) or
         ``"lmi"`` (LMIs (13)-(15)): the path that produced the answer. On the Riccati path
         R, S, R_min, S_min, passes and conditioning are not computed (None / empty).
     index_grid : bool
         True when a plain list of plants was given without ``grid=``: the controller is
-        scheduled on the index 0, ..., m-1 (an :class:`IndexGridWarning` was issued).
+        scheduled on the index 0, ..., m-1 (an `IndexGridWarning` was issued).
     controller : LPVController or None
         The controller (``.statespace(rho)`` gives a ``control.StateSpace``,
         ``.iosystem()`` a scheduled python-control system).
@@ -284,7 +284,7 @@ def _certify(
 def _certify_loose(gp, results: list, opts, basis=None) -> None:
     """Certify the uncertified passes below every certified one, lowest γ first.
 
-    The first that :func:`_certify` turns into a certified pair is appended to
+    The first that `_certify` turns into a certified pair is appended to
     ``results``. On COMPleib HE1 (D21 = 0) pass 1 stops at 0.0757, 2.8 % above the
     optimum, with a pair that fails the check; the balanced passes reach 0.07363, and
     where they too fail the check (the solver's accuracy differs between machines) the
@@ -306,7 +306,7 @@ def _min_gamma(gp: GriddedPlant, radius, opts, basis=None) -> tuple[list, int | 
     Pass 1 in the plant's coordinates (states balanced); then (only without a radius) up
     to three passes, each in balanced coordinates of the previous pair, while they lower
     γ by more than 1e-4. The best uncertified point, when lower than every certified one,
-    is certified at a slightly higher level (:func:`_certify`).
+    is certified at a slightly higher level (`_certify`).
     """
     notes: list[str] = []
     ref = gp.plants[0].nominal
@@ -441,8 +441,8 @@ def _interior_pair(gp_c: GriddedPlant, gamma_c: float, bound: float, opts, basis
 def _design_pair(gp, cond, gamma, bound, opts, fallback, basis=None):
     """The pair the controller is built from, and a note on how it was found.
 
-    An interior pair in the coordinates ``cond`` (:func:`_interior_pair`); if that fails,
-    one in balanced coordinates of a feasible pair at γ (:func:`_feasible_pair`), or that
+    An interior pair in the coordinates ``cond`` (`_interior_pair`); if that fails,
+    one in balanced coordinates of a feasible pair at γ (`_feasible_pair`), or that
     feasible pair itself; the optimum pair ``fallback`` only as the last resort.
     """
     try:
@@ -512,7 +512,7 @@ PATHS = ("auto", "riccati", "lmi")
 
 @dataclass(frozen=True)
 class _Settings:
-    """The checked options of one :func:`hinfsyn` call."""
+    """The checked options of one `hinfsyn` call."""
 
     backoff: float
     gamma: float | None
@@ -571,7 +571,7 @@ def design_plant(plants: PlantsLike, *, nmeas=None, ncon=None, grid=None):
 
 
 def _guard_size(gp: GriddedPlant, lyap: LyapunovBasis | None) -> None:
-    """Refuse a min-γ SDP that :mod:`robustlmi.limits` predicts too large, before any work."""
+    """Refuse a min-γ SDP that `robustlmi.limits` predicts too large, before any work."""
     nom = gp.plants[0].nominal
     n = nom.n_x
     K = 1 if lyap is None else lyap.K
@@ -811,7 +811,7 @@ def _scaled_pair_controllers(gp, cfg: _Settings, lyap, opt, gamma: float, result
     (13) at ``(R, γ)`` plus ``-(c² - 1) γ I`` in its d-block, (14) alike, and
     ``[[cR, I], [I, cS]] ≻ 0`` since ``c² R S ⪰ c² I``. This saves the interior-pair SDPs
     where the controllers built from it verify and are not stiff (fastest pole below
-    :data:`_STIFF` times the plant's); otherwise ``[]`` and the interior pair is computed.
+    `_STIFF` times the plant's); otherwise ``[]`` and the interior pair is computed.
     """
     c = gamma / opt.gamma
     if not 1.0 < c <= _FAR_ABOVE:
@@ -912,7 +912,7 @@ def hinfsyn(
         plant, one plant per grid point, and the controller is *scheduled* on that grid
         (one controller per point, one Lyapunov pair for all): give its scheduling values
         with ``grid=``. Without ``grid=`` the points are the index 0, 1, ..., m-1, an
-        :class:`IndexGridWarning` is issued and ``controller.index_grid`` is True. It is
+        `IndexGridWarning` is issued and ``controller.index_grid`` is True. It is
         not a multi-model set with one common controller.
     backoff : float
         The controller is built for ``γ = backoff · gamma_min`` (≥ 1; at 1 the
@@ -924,7 +924,7 @@ def hinfsyn(
         checked against finite differences at every grid point). (13) and (14) are then
         imposed at every grid point and every vertex of the rate box, with ``-Ṙ`` in (13)
         and ``+Ṡ`` in (14) (``Ṙ = Σ_i ρ̇_i ∂R/∂ρ_i``), and (15) at every grid point; the
-        controller's A_k depends on ρ̇ (see :class:`LPVController`). Include the constant
+        controller's A_k depends on ρ̇ (see `LPVController`). Include the constant
         function: ``(lambda r: 1.0, lambda r: np.zeros(s))``.
     rate_bounds : None or array_like, shape (s, 2)
         One ``(low, high)`` per scheduling variable [units of ρ_i per second], with
@@ -938,14 +938,14 @@ def hinfsyn(
         and not attained (see Notes).
     radius : float or None
         Feasibility radius of the min-γ SDP in the plant's coordinates (as in
-        :func:`nominal_hinf`); None (default) = unbounded, with the balanced second pass.
+        `nominal_hinf`); None (default) = unbounded, with the balanced second pass.
     method : {"auto", "formulas", "lmi", "explicit"}
-        Controller reconstruction (see :func:`synthesize_controller`). "auto" builds
+        Controller reconstruction (see `synthesize_controller`). "auto" builds
         every one that applies (the formulas only for regular plants with D11 = 0),
         checks each, and keeps the verified controller with the slowest fastest pole; with
         a parameter-dependent basis "auto" builds the closed-loop LMI one ("lmi"), and
         ``method="formulas"`` the closed-form one (regular plants, D11 = 0), which can be
-        rebuilt on a finer grid without an SDP (see :func:`synthesize_controller`). Which
+        rebuilt on a finer grid without an SDP (see `synthesize_controller`). Which
         behaves better between grid points depends on the plant: on LPVTools' rotation
         example the formulas on 37 points keep the loop where the interpolated LMI
         controllers lose it; on the F-16 the formulas controller departs in flight.
@@ -953,11 +953,11 @@ def hinfsyn(
         Slack of the closed-loop check ``norm ≤ γ (1 + verify_rtol)``.
     solver_options : mapping, optional
         Clarabel settings of the min-γ SDPs, merged over
-        :data:`robustlmi.lpv.DEFAULT_SOLVER_OPTIONS`.
+        `robustlmi.lpv.DEFAULT_SOLVER_OPTIONS`.
     grid : array_like, shape (m, s) or (m,), optional
         The scheduling values of a plain sequence of m plants (see ``plants``).
     path : {"auto", "riccati", "lmi"}
-        ``"auto"``: the exact Riccati path (:mod:`robustlmi.lpv.riccati`: bisection on
+        ``"auto"``: the exact Riccati path (`robustlmi.lpv.riccati`: bisection on
         SLICOT's SB10AD, cross-checked by independent closed-loop norms) where it applies
         — one regular plant (D12 full column rank, D21 full row rank), no grid, basis,
         uncertainty, radius or explicit ``method`` — and the LMI path (13)-(15) otherwise
@@ -982,7 +982,7 @@ def hinfsyn(
         ``ncon=0`` (no feedback), a plant without states, or ``path="riccati"`` where the
         Riccati path does not apply.
     TooLargeError
-        When :mod:`robustlmi.limits` predicts the min-γ SDP beyond its memory or time
+        When `robustlmi.limits` predicts the min-γ SDP beyond its memory or time
         budget (before any work).
 
     Notes

@@ -15,7 +15,7 @@ value must match it exactly).
   projections onto those simplices' affine hulls that fall inside their simplex.
 
 A point counts as *outside* when its distance to the hull (normalised axes) exceeds
-:data:`HULL_TOLERANCE`. The compiled kernels (numba, cached on disk) visit every simplex and
+`HULL_TOLERANCE`. The compiled kernels (numba, cached on disk) visit every simplex and
 every boundary face per point: O(number of simplices) per point, which is what LPV grids of a
 few dozen points need.
 """
@@ -261,7 +261,7 @@ class Interpolator:
             Non-negative, summing to one: at the point, or at its projection onto the hull
             when ``clip`` and it is outside.
         outside : ndarray (Q,) of bool
-            Farther than :data:`HULL_TOLERANCE` from the hull.
+            Farther than `HULL_TOLERANCE` from the hull.
         """
         if self.rectangular:
             outside = self._box_distance(rho) > HULL_TOLERANCE

@@ -6,7 +6,7 @@ paper's (13)-(15) (Wu, Yang, Packard & Becker 1996; Apkarian & Adams 1998). Alon
 trajectory ``Ṙ = Σ_i ρ̇_i ∂R/∂ρ_i``; the LMIs are affine in ρ̇, so that imposing them at
 every vertex of the rate box imposes them for every admissible rate.
 
-:class:`LyapunovBasis` holds the basis evaluated at the grid points (values and gradients,
+`LyapunovBasis` holds the basis evaluated at the grid points (values and gradients,
 checked against finite differences of the values), the rate bounds and their vertices,
 and combines coefficient matrices ``R_k`` (NumPy arrays or CVXPY expressions) into
 ``R(ρ_j)`` and ``Σ_i ρ̇_i ∂R/∂ρ_i (ρ_j)``. It depends on nothing else in ``robustlmi.lpv``.
@@ -199,7 +199,7 @@ def _check_gradient(k: int, pair, rho: np.ndarray, grad: np.ndarray, span: np.nd
 
 
 def lyapunov_basis(basis, rate_bounds, points, names: Sequence[str] = ()) -> LyapunovBasis:
-    """Validate ``basis`` and ``rate_bounds`` (as :func:`robustlmi.lpv.hinfsyn` takes them).
+    """Validate ``basis`` and ``rate_bounds`` (as `robustlmi.lpv.hinfsyn` takes them).
 
     Parameters
     ----------

@@ -42,7 +42,7 @@ def _sigma_max(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, w) ->
 
 def _sigma_max_log(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray):
     """``u ↦ σ_max(G(j e^u))`` for one frequency at a time: the computation of
-    :func:`_sigma_max` (the same LAPACK solve and SVD) without its batch set-up, for the
+    `_sigma_max` (the same LAPACK solve and SVD) without its batch set-up, for the
     local searches that evaluate one point per call."""
     neg_a = (-A).astype(complex)
     diag = np.arange(A.shape[0])

@@ -1,6 +1,6 @@
 """Generalized plants for induced-L2 (H-infinity) synthesis, eq. (11) of the paper.
 
-A :class:`GeneralizedPlant` holds the nine matrices of
+A `GeneralizedPlant` holds the nine matrices of
 
     x' = A x  + B1 d  + B2 u
     e  = C1 x + D11 d + D12 u
@@ -11,7 +11,7 @@ with ``x`` the state (n_x), ``d`` the disturbance (n_d), ``u`` the control (n_u)
 
 Plants also come as ``control.StateSpace`` objects partitioned like python-control's
 ``hinfsyn``: the last ``ncon`` inputs are the controls u and the last ``nmeas`` outputs the
-measurements y. :func:`as_plant` and :func:`as_gridded` turn every accepted form into the
+measurements y. `as_plant` and `as_gridded` turn every accepted form into the
 classes here; the signal names of a StateSpace are kept.
 """
 
@@ -263,7 +263,7 @@ class GeneralizedPlant:
     def to_statespace(self, name: str = "P"):
         """Return the plant as a ``control.StateSpace`` with inputs [d; u], outputs [e; y].
 
-        The signal names are the plant's (:attr:`input_names`, :attr:`output_names`);
+        The signal names are the plant's (`input_names`, `output_names`);
         ``control.hinfsyn(P, plant.n_y, plant.n_u)`` accepts the result.
         """
         import control  # python-control costs ~1 s to import; only loaded when used
@@ -356,7 +356,7 @@ class UncertainPlant:
     """A generalized plant whose matrices depend on uncertain scalars Δ_1..Δ_p.
 
     ``M(Δ) = M_0 + Σ_k Δ_k M_k + Σ_j φ_j(Δ) N_j`` for every matrix name M in (A, B1, ..., D22):
-    affine terms M_k and non-affine terms φ_j(Δ) N_j (:class:`NonAffineTerm`).
+    affine terms M_k and non-affine terms φ_j(Δ) N_j (`NonAffineTerm`).
 
     Parameters
     ----------
@@ -519,10 +519,10 @@ class GriddedPlant:
 def check_distinct_points(points: np.ndarray) -> None:
     """Refuse a grid with a repeated point where a controller is scheduled on it.
 
-    A :class:`GriddedPlant` may repeat a point: the LMIs (13)-(15) do not see the points,
+    A `GriddedPlant` may repeat a point: the LMIs (13)-(15) do not see the points,
     and a repeated point is how a multi-model set (e.g. one plant per Δ vertex at each
     grid point) is imposed with one Lyapunov pair. A controller scheduled on the grid
-    cannot have two plants at one ρ, so :func:`robustlmi.lpv.hinfsyn` calls this first.
+    cannot have two plants at one ρ, so `robustlmi.lpv.hinfsyn` calls this first.
 
     Raises
     ------
@@ -592,13 +592,13 @@ def check_regular(plant: GeneralizedPlant, *, where: str = "plant", rtol: float 
 
 
 PlantsLike = GriddedPlant | GeneralizedPlant | UncertainPlant | Sequence
-"""What the synthesis functions accept as ``plants`` (see :func:`as_gridded`)."""
+"""What the synthesis functions accept as ``plants`` (see `as_gridded`)."""
 
 
 def as_plant(
     plant, *, nmeas: int | None = None, ncon: int | None = None, where: str = "plant"
 ) -> GeneralizedPlant | UncertainPlant:
-    """Return one plant as a :class:`GeneralizedPlant` (or the :class:`UncertainPlant` given).
+    """Return one plant as a `GeneralizedPlant` (or the `UncertainPlant` given).
 
     Parameters
     ----------
@@ -643,7 +643,7 @@ def plant_dims(plant: GeneralizedPlant | UncertainPlant) -> tuple[int, int]:
 def as_gridded(
     plants: PlantsLike, *, nmeas: int | None = None, ncon: int | None = None, grid=None
 ) -> GriddedPlant:
-    """Return ``plants`` as a :class:`GriddedPlant`.
+    """Return ``plants`` as a `GriddedPlant`.
 
     Parameters
     ----------

@@ -1,8 +1,8 @@
 """Controller matrices at one grid point from a Lyapunov pair (R, S) satisfying (13)-(15).
 
-Two constructions, both from ``M Nᵀ = I - R S`` (an SVD, :func:`coupling_factors`):
+Two constructions, both from ``M Nᵀ = I - R S`` (an SVD, `coupling_factors`):
 
-* **The paper's formulas (16)-(18)** (:func:`controller_matrices`), for regular plants
+* **The paper's formulas (16)-(18)** (`controller_matrices`), for regular plants
   (D12 of full column rank, D21 of full row rank) with D11 = 0:
 
       K = -(D12ᵀD12)⁻¹ (γ B2ᵀ R⁻¹ + D12ᵀ C1)
@@ -16,14 +16,14 @@ Two constructions, both from ``M Nᵀ = I - R S`` (an SVD, :func:`coupling_facto
   1994). It is stated after the congruence of Scherer, Gahinet & Chilali (1997), in which
   it reads ``Θ(R, S) + Γ G Λ + (Γ G Λ)ᵀ ≺ 0`` with ``G = [[Â, B̂], [Ĉ, D̂]]`` and no
   product with P (much better conditioned); the controller follows from G, M, N by
-  explicit formulas (:func:`controller_from_hats`). G comes either from two small SDPs
-  (:func:`controller_matrices_lmi`: the largest margin t*, then the smallest ‖G‖_F with
+  explicit formulas (`controller_from_hats`). G comes either from two small SDPs
+  (`controller_matrices_lmi`: the largest margin t*, then the smallest ‖G‖_F with
   margin t*/2) or from the explicit central solution of Iwasaki & Skelton (1994)
-  (:func:`controller_matrices_explicit`: no solver, larger gains).
+  (`controller_matrices_explicit`: no solver, larger gains).
 
-Both design for D22 = 0; :func:`loop_shift` gives the controller for the plant's own
+Both design for D22 = 0; `loop_shift` gives the controller for the plant's own
 D22 (the loop is unchanged). The Lyapunov matrix P of the closed loop is
-:func:`lyapunov_matrix`.
+`lyapunov_matrix`.
 """
 
 from __future__ import annotations
@@ -166,8 +166,8 @@ def rate_factors(R, S, basis) -> tuple[np.ndarray, list[CouplingFactors]]:
 
     ``M`` is constant (the SVD factor of ``I - R̄ S̄`` for the grid averages R̄, S̄, so that
     Ṁ = 0) and ``N(ρ_j) = (M⁻¹ (I - R(ρ_j) S(ρ_j)))ᵀ``: the factors of the rate-bounded
-    controller (:func:`robustlmi.lpv.synthesize_controller` with a basis) and of its
-    closed-loop Lyapunov matrix ``P(ρ)`` (:func:`lyapunov_matrix`, :func:`lyapunov_rate`).
+    controller (`robustlmi.lpv.synthesize_controller` with a basis) and of its
+    closed-loop Lyapunov matrix ``P(ρ)`` (`lyapunov_matrix`, `lyapunov_rate`).
 
     Parameters
     ----------
@@ -201,13 +201,13 @@ def lyapunov_rate(R, S, dR, dS, factors: CouplingFactors) -> np.ndarray:
     dR, dS : ndarray, shape (n_x, n_x)
         ``Ṙ = Σ_i ρ̇_i ∂R/∂ρ_i`` and ``Ṡ`` at the point, for one ρ̇.
     factors : CouplingFactors
-        ``M`` and ``N`` at the point (:func:`rate_factors`).
+        ``M`` and ``N`` at the point (`rate_factors`).
 
     Returns
     -------
     ndarray, shape (2 n_x, 2 n_x)
         ``[[Ṡ, Ṅ], [Ṅᵀ, sym(-(Ṅᵀ R + Nᵀ Ṙ) M⁻ᵀ)]]`` with ``Ṅᵀ = -M⁻¹ (Ṙ S + R Ṡ)``
-        (P's lower-right block is symmetrised as in :func:`lyapunov_matrix`).
+        (P's lower-right block is symmetrised as in `lyapunov_matrix`).
     """
     Nt_dot = -np.linalg.solve(factors.M, dR @ S + R @ dS)
     X = -(Nt_dot @ R + factors.N.T @ dR) @ factors.M_inv_T
@@ -252,12 +252,12 @@ def controller_matrices(
     -------
     A_k, B_k, C_k : ndarray
         Shapes (n_x, n_x), (n_x, n_y), (n_u, n_x); D_k = 0. With D22 ≠ 0 the
-        loop-shifted ``A_k - B_k D22 C_k`` is returned (:func:`loop_shift`).
+        loop-shifted ``A_k - B_k D22 C_k`` is returned (`loop_shift`).
 
     Raises
     ------
     InputError
-        If D11 ≠ 0 or D12, D21 are rank deficient (use :func:`controller_matrices_lmi`).
+        If D11 ≠ 0 or D12, D21 are rank deficient (use `controller_matrices_lmi`).
     """
     R, S, gamma = _checked(plant, R, S, gamma)
     if np.any(plant.D11):
@@ -361,13 +361,13 @@ def controller_matrices_lmi(
     rate box; the congruence of ``A_clᵀP + P A_cl + Ṗ`` adds ``diag(-Ṙ, Ṡ, 0, 0)`` to Θ and
     ``-(S Ṙ + N Ṁᵀ)`` to the block of Â, and one G is sought for every vertex at once.
     The returned A_k is the one for ρ̇ = 0; the rate term ``N⁻¹ (S Ṙ + N Ṁᵀ) M⁻ᵀ`` is
-    added by the caller (:func:`rate_term`).
+    added by the caller (`rate_term`).
 
     Parameters
     ----------
     plant : GeneralizedPlant
         The plant at the point (any D11; D12, D21 of any rank; D22 is handled by
-        :func:`loop_shift` on the result).
+        `loop_shift` on the result).
     R, S : array_like, shape (n_x, n_x)
         Lyapunov pair satisfying (13)-(15) strictly at ``gamma``.
     gamma : float
@@ -513,7 +513,7 @@ def quiet_solve(problem: cp.Problem, opts: dict, what: str) -> None:
     """Solve with CVXPY, its status left to the caller: no raw "Solution may be inaccurate".
 
     CVXPY's generic warning is dropped because every caller reads ``problem.status``
-    (``optimal_inaccurate`` included) and checks the point it uses; :func:`hinfsyn`
+    (``optimal_inaccurate`` included) and checks the point it uses; `hinfsyn`
     reports an inaccurate optimum with its own warning and advice.
 
     Raises

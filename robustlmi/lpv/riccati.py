@@ -1,4 +1,4 @@
-"""The exact Riccati path of :func:`robustlmi.lpv.hinfsyn` for one regular plant.
+"""The exact Riccati path of `robustlmi.lpv.hinfsyn` for one regular plant.
 
 For a single plant with D12 of full column rank and D21 of full row rank, the optimal
 level and a γ-suboptimal controller follow from two Riccati equations (Doyle, Glover,
@@ -6,14 +6,14 @@ Khargonekar & Francis 1989; Glover & Doyle 1988), in O(n³) per level instead of
 O(n⁵)-O(n⁶) of an interior-point SDP. SLICOT's SB10AD (through slycot, as used by
 ``control.hinfsyn``) computes the controller at a given level (its ``job=4``); the level
 is found here by bisection on "SB10AD returns a controller whose closed loop is stable",
-to the relative tolerance :data:`RICCATI_RTOL`.
+to the relative tolerance `RICCATI_RTOL`.
 
 SB10AD is sometimes wrong (a γ it accepts gives an unstable or too large loop), so every
 answer is checked by an independent closed-loop H∞ norm
-(:func:`robustlmi.lpv.verify_controller`) and, for the optimum, by the norm that the
+(`robustlmi.lpv.verify_controller`) and, for the optimum, by the norm that the
 controller at the upper end of the bisection achieves: no controller can beat the
 optimum, and the one built at ``γ_min (1 + RICCATI_RTOL)`` must reach it within
-:data:`OPTIMUM_RTOL`. When either check fails, :func:`robustlmi.lpv.hinfsyn` takes the
+`OPTIMUM_RTOL`. When either check fails, `robustlmi.lpv.hinfsyn` takes the
 LMI path instead and says so.
 
 BLAS and LAPACK run single-threaded here (threadpoolctl): on a machine shared with other

@@ -13,7 +13,7 @@ These are the LMIs of Gahinet & Apkarian (1994) in their general form: D11 enter
 them, and they need no rank condition on D12 or D21 — the null-space bases take
 care of singular problems (noise-free measurements, unweighted controls). They do
 not involve D22: a plant with D22 ≠ 0 has the same LMIs, and the controller is
-loop-shifted afterwards (:mod:`robustlmi.lpv.reconstruction`).
+loop-shifted afterwards (`robustlmi.lpv.reconstruction`).
 
 The matrices may be affine in uncertain scalars Δ_k, ``A_j(Δ) = A_j0 + Σ_k Δ_k A_jk``;
 the LMIs are then affine in Δ for fixed (R, S, γ) and are stated with one
@@ -219,7 +219,7 @@ def hinf_lmis(
     Parameters
     ----------
     plants : GriddedPlant, GeneralizedPlant, UncertainPlant or sequence of them
-        The gridded plant (see :func:`as_gridded`).
+        The gridded plant (see `as_gridded`).
     gamma : float, cvxpy.Variable, cvxpy.Parameter or None
         Performance level (induced L2 gain bound, units of e over d). None makes a
         new scalar Variable (for min γ); a float makes a Parameter holding it.
@@ -227,9 +227,9 @@ def hinf_lmis(
         True: the Δ-dependence of the plants is kept through a Parameter ``delta``.
         False: the LMIs are stated at Δ = 0 only.
     scaling : array_like, shape (n_x,), optional
-        Diagonal state scaling t (see :func:`state_scaling`); None = no scaling.
+        Diagonal state scaling t (see `state_scaling`); None = no scaling.
     basis : LyapunovBasis, optional
-        From :func:`robustlmi.lpv.lyapunov_basis`; None = constant R, S (one (15)).
+        From `robustlmi.lpv.lyapunov_basis`; None = constant R, S (one (15)).
 
     Returns
     -------
@@ -414,7 +414,7 @@ def lmi_max_eigenvalues(
 
     The independent (NumPy) check of a solution: every entry negative means that the
     pair satisfies the strict LMIs at level γ. The blocks come in the order of
-    :func:`hinf_lmis`: (13) and (14) at each grid point (and rate vertex), then (15),
+    `hinf_lmis`: (13) and (14) at each grid point (and rate vertex), then (15),
     whose entries are ``-λ_min([[R, I], [I, S]])``.
 
     Parameters
@@ -428,7 +428,7 @@ def lmi_max_eigenvalues(
     delta : array_like, shape (p,), optional
         Uncertainty value; None = Δ = 0.
     basis : LyapunovBasis, optional
-        The basis of a parameter-dependent pair (see :func:`hinf_lmis`).
+        The basis of a parameter-dependent pair (see `hinf_lmis`).
 
     Returns
     -------
@@ -523,7 +523,7 @@ def diagnose_infeasible(plants: PlantsLike) -> str:
 
 @dataclass
 class NominalHinfResult:
-    """Result of :func:`nominal_hinf`.
+    """Result of `nominal_hinf`.
 
     Attributes
     ----------
@@ -539,12 +539,12 @@ class NominalHinfResult:
         LMIs in the plant's coordinates even after raising the margin; or CVXPY's
         failure word (``infeasible``, ``unbounded``, ``solver_error``...).
     success : bool
-        :func:`robustlmi.status.is_success` of ``status``.
+        `robustlmi.status.is_success` of ``status``.
     message : str
         What happened, including the self-check.
     verified : bool or None
         True if every block of (13)-(15) holds strictly at (R, S, γ), evaluated with
-        NumPy in the plant's coordinates (:func:`lmi_max_eigenvalues`): the pair then
+        NumPy in the plant's coordinates (`lmi_max_eigenvalues`): the pair then
         passes its own robust-LMI test at Δ = 0. None when not checked.
     lmi_max_eigenvalues : ndarray or None
         The numbers of that check (all negative when it passes).
@@ -561,7 +561,7 @@ class NominalHinfResult:
         Smallest eigenvalue of [[R, I], [I, S]] (distance from the coupling boundary),
         in the scaled coordinates.
     sdp : SDPResult or None
-        The raw result of :meth:`RobustLMI.solve_nominal`.
+        The raw result of `RobustLMI.solve_nominal`.
     """
 
     gamma: float | None
@@ -588,7 +588,7 @@ between 1e-8 and 3e-8 with Clarabel 0.11.1)."""
 
 
 def _looser(opts: Mapping) -> dict | None:
-    """``opts`` with the next tolerance of :data:`_TOLERANCE_LADDER`, or None at its end."""
+    """``opts`` with the next tolerance of `_TOLERANCE_LADDER`, or None at its end."""
     now = max(float(opts[key]) for key in _TOLERANCES)
     nxt = [tol for tol in _TOLERANCE_LADDER if tol > now * (1 + 1e-9)]
     return {**opts, **dict.fromkeys(_TOLERANCES, nxt[0])} if nxt else None
@@ -626,12 +626,12 @@ def nominal_hinf(
 
     Any plant is accepted: D11 ≠ 0, D22 ≠ 0, D12 and D21 of any rank. For the
     controller, its closed-loop check and the conditioning a near-optimal design
-    needs, use :func:`robustlmi.lpv.hinfsyn`, which calls this function.
+    needs, use `robustlmi.lpv.hinfsyn`, which calls this function.
 
     Parameters
     ----------
     plants : GriddedPlant, GeneralizedPlant, UncertainPlant, control.StateSpace or sequence
-        The gridded plant (see :func:`robustlmi.lpv.as_gridded`); uncertain plants are
+        The gridded plant (see `robustlmi.lpv.as_gridded`); uncertain plants are
         taken at Δ = 0.
     radius : float or None
         Feasibility radius: ``‖(svec R, svec S, γ)‖₂ ≤ radius`` in the plant's
@@ -641,18 +641,18 @@ def nominal_hinf(
         (R, S, γ) fails the self-check (the solver's tolerance exceeded the margin),
         the SDP is solved again with the margin raised 100-fold, up to 1e-5.
     scale : bool
-        Balance the states first (:func:`robustlmi.lpv.state_scaling`); R, S are
+        Balance the states first (`robustlmi.lpv.state_scaling`); R, S are
         returned unscaled.
     solver_options : mapping, optional
-        Clarabel settings, merged over :data:`DEFAULT_SOLVER_OPTIONS`. Without explicit
+        Clarabel settings, merged over `DEFAULT_SOLVER_OPTIONS`. Without explicit
         tolerances, a solve that stalls short of them (``optimal_inaccurate``) is repeated
         with the tolerances loosened step by step (1e-8, 3e-8, 1e-7); the message says so.
     verify : bool
         Check every block of (13)-(15) at the returned (R, S, γ) with NumPy in the
-        plant's coordinates (:func:`lmi_max_eigenvalues`), raising the margin until it
+        plant's coordinates (`lmi_max_eigenvalues`), raising the margin until it
         passes. With the defaults the returned pair passes its own robust-LMI test at Δ = 0.
     basis : LyapunovBasis, optional
-        A parameter-dependent pair with rate bounds (:func:`robustlmi.lpv.lyapunov_basis`);
+        A parameter-dependent pair with rate bounds (`robustlmi.lpv.lyapunov_basis`);
         R and S are then returned as their coefficients, shape (K, n_x, n_x).
 
     Returns
@@ -815,7 +815,7 @@ class RobustHinfProblem:
         return self.problem.compile().n
 
     def x0(self, nominal: NominalHinfResult | tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-        """Pack a nominal solution (a :class:`NominalHinfResult` or ``(R, S)``) into x.
+        """Pack a nominal solution (a `NominalHinfResult` or ``(R, S)``) into x.
 
         With a basis, R and S are the coefficient stacks, shape (K, n_x, n_x).
         """
@@ -861,7 +861,7 @@ def robust_hinf_problem(
         Distribution of Δ (e.g. ``rl.Uniform(-1, 1)``, broadcast to shape (p,)),
         or a mapping ``{"delta": distribution}``. Required when the plant is uncertain.
     basis : None, sequence of (value_fn, gradient_fn) or LyapunovBasis
-        A parameter-dependent pair as in :func:`robustlmi.lpv.hinfsyn`: the blocks are
+        A parameter-dependent pair as in `robustlmi.lpv.hinfsyn`: the blocks are
         (13)/(14) at every grid point and rate vertex and (15) at every grid point, and
         the decision vector grows to K (n_x² + n_x).
     rate_bounds : None or array_like, shape (s, 2)

@@ -67,17 +67,17 @@ def make_with_feedthrough(controller: LPVController, D: np.ndarray) -> LPVContro
 
 @pytest.fixture(scope="session")
 def hand_controller():
-    """The factory :func:`make_hand_controller`."""
+    """The factory `make_hand_controller`."""
     return make_hand_controller
 
 
 @pytest.fixture(scope="session")
 def to_dense():
-    """The factory :func:`make_dense`."""
+    """The factory `make_dense`."""
     return make_dense
 
 
 @pytest.fixture(scope="session")
 def with_feedthrough():
-    """The factory :func:`make_with_feedthrough`."""
+    """The factory `make_with_feedthrough`."""
     return make_with_feedthrough

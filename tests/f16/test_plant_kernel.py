@@ -1,7 +1,7 @@
 """The compiled plant right-hand side (f16/plant_kernel.py) against f16.state_derivative.
 
-The campaigns integrate the plant through :func:`f16.plant_kernel.plant_rows`; the NumPy
-:func:`f16.state_derivative` is the public reference. They must agree on any state, input and
+The campaigns integrate the plant through `f16.plant_kernel.plant_rows`; the NumPy
+`f16.state_derivative` is the public reference. They must agree on any state, input and
 uncertainty factors of the envelope (both aerodynamic models, every factor, the elevator
 factor on and off, the extrapolated table cells, above 35,000 ft, both engine regimes), and a
 whole campaign through them matches the NumPy loop (tests/f16/test_simulate_reference.py).

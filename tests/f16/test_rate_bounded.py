@@ -87,7 +87,7 @@ def test_dropped_rate_term_against_its_closed_form():
 # ------------------------------------------------------------------------ end to end
 def test_between_grid_points_against_the_public_closed_loop(hand_controller):
     """Cell centres of the controller's grid; the norms and poles of each frozen loop equal
-    those of :func:`robustlmi.lpv.closed_loop` of the plant trimmed there (an independent
+    those of `robustlmi.lpv.closed_loop` of the plant trimmed there (an independent
     path: the controller interpolated by LPVController itself)."""
     from f16.interconnection import weighted_lpv_plant
     from f16.lpv_model import lpv_model

@@ -2,9 +2,9 @@
 
 This is the time loop of ``f16.simulate.simulate`` before the integrator, the closed loop and
 the compiled controller kernel were split out of it (commit e38e1f3): NumPy throughout —
-matrices from :meth:`LPVController.evaluate_batch` (clip=True), one batched
-:func:`numpy.linalg.solve` per implicit stage, ``tensordot`` stage sums — with only the hull
-projection taken from the public :meth:`LPVController.project` (the private copy it had is gone)
+matrices from `LPVController.evaluate_batch` (clip=True), one batched
+`numpy.linalg.solve` per implicit stage, ``tensordot`` stage sums — with only the hull
+projection taken from the public `LPVController.project` (the private copy it had is gone)
 and ``u = C x_k + D y`` when the controller has a feedthrough ``D``. It returns the recorded
 arrays of a run (states, inputs, elevator command, controller output, clipped, departed).
 
@@ -37,7 +37,7 @@ def reference_simulate(controller, cmq, *, doublet, op, dt=0.01, xcg=0.30, model
                        measured_rate=False) -> dict:
     """``delta``: factors (N, len(UNCERTAIN_COEFFICIENTS)) instead of the Cmq factors;
     ``measured_rate``: give a rate-dependent controller ρ̇ = (V̇, α̇ [deg/s]) from
-    :func:`f16.state_derivative` at the stage's state (else ρ̇ = 0)."""
+    `f16.state_derivative` at the stage's state (else ρ̇ = 0)."""
     AE, AI, b = ARK436L2SA.explicit, ARK436L2SA.implicit, ARK436L2SA.b
     g = 0.25
     D = getattr(controller, "D", None)
@@ -344,8 +344,8 @@ def _with_rate_terms(k: LPVController, seed: int = 3) -> LPVController:
 
 def test_measured_rate_matches_the_unoptimised_loop(hand_controller, op):
     """ρ̇ from the airframe at every stage, against the NumPy loop that evaluates
-    ``A_k(ρ, ρ̇)`` with :meth:`LPVController.evaluate_batch` and ρ̇ from
-    :func:`f16.state_derivative`; and the rate terms change the trajectories."""
+    ``A_k(ρ, ρ̇)`` with `LPVController.evaluate_batch` and ρ̇ from
+    `f16.state_derivative`; and the rate terms change the trajectories."""
     k = _with_rate_terms(hand_controller())
     cmq = [0.4, -0.7, 0.9]
     got = simulate(k, cmq=cmq, doublet=SMALL, trim_point=op)
@@ -384,7 +384,7 @@ def test_measured_rate_is_batch_independent(hand_controller, op):
 
 
 def test_rho_dot_is_the_airframe_derivative(hand_controller, op):
-    """:meth:`ClosedLoop.rho_dot` equals V̇ and α̇ of :func:`f16.state_derivative`, whatever
+    """`ClosedLoop.rho_dot` equals V̇ and α̇ of `f16.state_derivative`, whatever
     the throttle (it drives only the engine state)."""
     k = _with_rate_terms(hand_controller())
     g = np.random.default_rng(0)

@@ -46,11 +46,11 @@ def random_problem(rng: np.random.Generator, n_params: int = 2):
 
 @pytest.fixture
 def make_lyapunov():
-    """Factory of the robust Lyapunov problem (see :func:`lyapunov`)."""
+    """Factory of the robust Lyapunov problem (see `lyapunov`)."""
     return lyapunov
 
 
 @pytest.fixture
 def make_random_problem():
-    """Factory of random robust LMIs (see :func:`random_problem`)."""
+    """Factory of random robust LMIs (see `random_problem`)."""
     return random_problem

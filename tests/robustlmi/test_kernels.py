@@ -1,7 +1,7 @@
 """The compiled ellipsoid iteration against a plain NumPy reference of Algorithm 1.
 
 The reference below is the library's implementation before the kernel (full eigen-
-decomposition of every block through the public :class:`robustlmi.AffineLMI` methods, the
+decomposition of every block through the public `robustlmi.AffineLMI` methods, the
 updates (7)-(8) written out), kept here only as a reference.  The kernel must give the same
 λ(k), blocks and iterates, and its block search the same λ̄ as eigenvalues of every block.
 """

@@ -1,14 +1,14 @@
 """Independent H∞ references for the synthesis tests (no LMI, no robustlmi solver).
 
-* :func:`riccati_gamma` — bisection on the two-Riccati test of Doyle, Glover, Khargonekar &
+* `riccati_gamma` — bisection on the two-Riccati test of Doyle, Glover, Khargonekar &
   Francis (1989) in the form of Zhou, Doyle & Glover (1996, ch. 17) for regular plants with
   D11 = 0 and D22 = 0 (cross terms C1ᵀD12, B1D21ᵀ allowed): a γ-suboptimal controller exists
   iff the stabilising solutions X∞, Y∞ ≥ 0 exist and ρ(X∞Y∞) < γ². Riccati solutions come
   from the ordered Schur form of the Hamiltonian (SciPy), not from SLICOT.
-* :func:`regularised` — the plant with D12, D21 augmented by ε·I (new controlled outputs
+* `regularised` — the plant with D12, D21 augmented by ε·I (new controlled outputs
   ε x and ε u, new disturbances ε w in x and y): regular, with an infimum γ(ε) ≥ γ(0) that
   tends to the singular plant's as ε → 0.
-* :func:`slicot_achieved` — the closed-loop norm that python-control's ``hinfsyn`` (SLICOT
+* `slicot_achieved` — the closed-loop norm that python-control's ``hinfsyn`` (SLICOT
   SB10AD) controller for the ε-regularised plant achieves on the *original* plant (an
   upper bound on the original infimum; SB10AD's own γ is not always the norm its controller
   achieves, so it is not used).
@@ -69,7 +69,7 @@ def suboptimal(p: GeneralizedPlant, g: float) -> bool:
 
 
 def riccati_gamma(p: GeneralizedPlant, *, lo: float = 1e-8, hi: float = 1e6, rtol=1e-8):
-    """Optimal γ of a regular plant (D11 = 0, D22 = 0) by bisection on :func:`suboptimal`."""
+    """Optimal γ of a regular plant (D11 = 0, D22 = 0) by bisection on `suboptimal`."""
     if np.any(p.D11) or np.any(p.D22):
         raise ValueError("riccati_gamma needs D11 = 0 and D22 = 0")
     while not suboptimal(p, hi):

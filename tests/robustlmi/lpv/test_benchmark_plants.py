@@ -2,7 +2,7 @@
 
 The plants (COMPleib aircraft, helicopter, reactor, decentralised and distillation models,
 textbook plants with D11 ≠ 0 and D22 ≠ 0, the badly scaled Wu et al. LPV example) and
-their reference levels are in :mod:`robustlmi.lpv.example_plants`. The references are
+their reference levels are in `robustlmi.lpv.example_plants`. The references are
 recomputed here from scratch (Riccati γ-iteration, SLICOT), then ``hinfsyn(plant,
 backoff=1.05)`` must give a controller whose every closed loop verifies independently,
 with ``gamma_min`` within 1e-3 of the reference.

@@ -174,7 +174,7 @@ def closed_loop_P(lyap, R, S, M, rho):
 
 def rate_certificate(gp, ctrl, R, S, gamma, lyap, rates, h=1e-6) -> float:
     """Largest eigenvalue of A_clᵀP + P A_cl + Ṗ (bounded-real form (20)) over the grid points
-    and the rate vertices, P(ρ) from :func:`closed_loop_P` with the controller's constant M,
+    and the rate vertices, P(ρ) from `closed_loop_P` with the controller's constant M,
     Ṗ by central differences of the basis functions, A_k(ρ, ρ̇) at each vertex."""
     M = coupling_factors(lyap.mean(R), lyap.mean(S)).M
     worst = -np.inf
