@@ -28,6 +28,7 @@ from .parametric import ParametricPlant
 from .plant import GriddedPlant, PlantsLike, as_gridded
 from .reconstruction import (
     CouplingFactors,
+    check_pair,
     controller_matrices,
     controller_matrices_explicit,
     controller_matrices_lmi,
@@ -213,6 +214,9 @@ class LPVController:
         The design in closed form: then `evaluate_batch` (and everything built on
         it) rebuilds the controller at ρ from R(ρ), S(ρ) and the plant at ρ instead of
         interpolating (``interpolate=True`` still interpolates).
+    index_grid : bool, optional (keyword)
+        True when the points are only the index 0, ..., m-1 of a plain list of plants
+        (set by `robustlmi.lpv.hinfsyn`): ρ is then not a scheduling value.
 
     Attributes
     ----------
@@ -244,6 +248,7 @@ class LPVController:
     rate_bounds: np.ndarray | None = field(default=None, kw_only=True)
     formula: ControllerFormula | None = field(default=None, kw_only=True)
     rate_clips: int = field(default=0, init=False)
+    index_grid: bool = field(default=False, kw_only=True)
     _interp: Interpolator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -706,8 +711,7 @@ def synthesize_controller(
         if not basis.is_constant:
             return _rate_controller(gp, R, S, gamma, method, solver_options, basis)
         R, S = basis.combine(R, 0), basis.combine(S, 0)
-    R = as_matrix("R", R, (nx, nx))
-    S = as_matrix("S", S, (nx, nx))
+    R, S = check_pair(as_matrix("R", R, (nx, nx)), as_matrix("S", S, (nx, nx)))
     nominal = gp.nominal()
     if method == "auto":
         simple = all(is_regular(p) and not np.any(p.D11) for p in nominal)
