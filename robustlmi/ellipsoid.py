@@ -464,8 +464,8 @@ def ellipsoid(
     max_seconds : float, optional
         Budget [s] for the least work the stopping rule demands: κ(0) samples (or
         ``max_iter``, if smaller) at the cost per iteration of
-        `robustlmi.limits.ellipsoid_work`; default ``robustlmi.limits.MAX_SECONDS``
-        (one hour); ``math.inf`` lifts it.
+        `robustlmi.limits.ellipsoid_work`; default
+        ``robustlmi.limits.MAX_ELLIPSOID_SECONDS`` (ten minutes); ``math.inf`` lifts it.
 
     Returns
     -------

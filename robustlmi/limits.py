@@ -36,6 +36,11 @@ MAX_MEMORY_BYTES: int = _physical_memory() // 2
 MAX_SECONDS: float = 3600.0
 """Largest predicted run time [s] of one call: one hour."""
 
+MAX_ELLIPSOID_SECONDS: float = 600.0
+"""Largest predicted least work [s] of one `robustlmi.ellipsoid` run: ten minutes. The F-16
+runs of this project take seconds to a minute; ε = 1 − 1e-9 on a two-block problem asks for
+κ(0) = 2.8e9 samples per feasibility check (about 47 minutes at least) and is refused."""
+
 MAX_SAMPLE_SIZE: int = 10**12
 """Largest sample count a function returns or draws (`robustlmi.scenario_sample_size`,
 Monte Carlo ``n_samples``): beyond it no single machine evaluates the samples."""
@@ -118,14 +123,14 @@ def check_ellipsoid_work(rows: list[int], kappa0: int, kappa_last: int, l_bar: i
     max_iter : int or None
         The caller's cap on the iterations (None: no cap).
     max_seconds : float or None
-        The budget [s]; None: `MAX_SECONDS`.
+        The budget [s]; None: `MAX_ELLIPSOID_SECONDS`.
 
     Raises
     ------
     TooLargeError
         With κ(0), l̄, the predicted samples and time, and the budget.
     """
-    budget = MAX_SECONDS if max_seconds is None else max_seconds
+    budget = MAX_ELLIPSOID_SECONDS if max_seconds is None else max_seconds
     if (isinstance(budget, bool) or not isinstance(budget, int | float)
             or math.isnan(budget) or budget <= 0):
         raise InputError(f"max_seconds must be a positive number of seconds (math.inf for no "
@@ -137,5 +142,5 @@ def check_ellipsoid_work(rows: list[int], kappa0: int, kappa_last: int, l_bar: i
             f"{kappa0:.3g} consecutive feasible samples per feasibility check (up to "
             f"{worst:.3g} samples in all over l̄ = {l_bar} updates), at least {seconds:.3g} s "
             f"= {seconds / 3600:.3g} h, beyond the budget of {budget:.3g} s (max_seconds, "
-            "default robustlmi.limits.MAX_SECONDS). Ask for a smaller eps (κ grows as "
+            "default robustlmi.limits.MAX_ELLIPSOID_SECONDS). Ask for a smaller eps (κ grows as "
             "1/ln(1/eps)) or a larger delta, cap the run with max_iter, or raise max_seconds.")

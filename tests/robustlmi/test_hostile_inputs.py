@@ -123,6 +123,16 @@ def test_eps_next_to_one_is_refused_with_the_prediction():
     assert time.perf_counter() - start < 30  # refused before any iteration, not after hours
 
 
+def test_the_issues_own_case_is_refused():
+    """Issue 24's exact call, ε = 1 − 1e-9 (κ(0) = 2.8e9, at least about 47 minutes on this
+    two-block problem): beyond the ellipsoid's ten-minute budget, refused at once."""
+    problem, _, _ = _lyapunov()
+    start = time.perf_counter()
+    with pytest.raises(rl.TooLargeError, match=r"κ\(0\) = 2\.8e\+09 .*MAX_ELLIPSOID_SECONDS"):
+        rl.ellipsoid(problem, np.zeros(3), 10.0, eps=1 - 1e-9, delta=0.1, mu=1e-6, rng=0)
+    assert time.perf_counter() - start < 30
+
+
 def test_the_prediction_is_kappa0_at_the_cost_per_sample():
     samples, worst, seconds = rl.limits.ellipsoid_work([3, 3], 1000, 1200, 50, None)
     assert samples == 1000 and worst == 50 + 51 * 1200
