@@ -65,20 +65,31 @@ def test_report_is_strict_json_and_has_no_nan(quick_run):
 
 
 def test_default_conditioning_is_clean(quick_run):
+    """Every stage solves cleanly, with one measured exception: the vertex baseline's min-γ
+    SDP (radius 1e4 in plant coordinates, active there) sits at Clarabel's accuracy edge, so
+    whether Clarabel calls it optimal or optimal_inaccurate depends on the data's last bit
+    (the canonicalisation compile, equal to the evaluation compile to 2.2e-16 relative, gives
+    optimal_inaccurate at the same γ to 2e-6). It must then say so in one warning, and its
+    pair must pass the self-check."""
     _, report, err = quick_run
+    vertex = report["vertex_baseline"]
     for name, stage in report["stages"].items():
-        assert stage["warnings"] == [], name
+        if name == "vertex_baseline" and vertex["gamma_min_status"] == "optimal_inaccurate":
+            assert [w["category"] for w in stage["warnings"]] == ["InaccurateSolutionWarning"]
+        else:
+            assert stage["warnings"] == [], name
     assert "Warning" not in err
     assert report["nominal"]["status"] == "optimal"
-    assert report["vertex_baseline"]["gamma_min_status"] == "optimal"
-    assert report["vertex_baseline"]["gamma_min_verified"] is True
+    assert vertex["gamma_min_status"] in ("optimal", "optimal_inaccurate")
+    assert vertex["gamma_min_verified"] is True
 
 
 def test_stage_lines_without_bars(quick_run):
     err = quick_run[2]
     for name in STAGES:
         assert f"stage {name} ...\n" in err
-        assert re.search(rf"^stage {name}: done in \d+\.\d s$", err, flags=re.MULTILINE), name
+        assert re.search(rf"^stage {name}: done in \d+\.\d s( \([^)]*\))?$", err,
+                         flags=re.MULTILINE), name
     assert "%|" not in err and "it/s" not in err  # no tqdm bar was drawn
 
 
