@@ -422,9 +422,7 @@ class RobustLMI(PackedVariables):
         result.coverage = coverage
         return result
 
-    def solve_matrix_cube(self, objective=None, *, margin: float = DEFAULT_MARGIN,
-                          radius: float | None = None,
-                          solver_options: Mapping | None = None) -> SDPResult:
+    def solve_matrix_cube(self, objective=None, **options) -> SDPResult:
         """Ben-Tal & Nemirovski's matrix-cube relaxation over the uncertainty box.
 
         Per block, with the box rescaled to centre ± half-width (`robustlmi.cube`):
@@ -437,8 +435,11 @@ class RobustLMI(PackedVariables):
 
         Parameters
         ----------
-        objective, margin, radius, solver_options
+        objective
             As in `solve_at`.
+        **options
+            ``margin``, ``radius``, ``solver_options`` of `solve_at` (any other name is
+            refused with `InputError` before any work).
 
         Returns
         -------
@@ -456,7 +457,10 @@ class RobustLMI(PackedVariables):
             If the relaxation would exceed `robustlmi.limits`.
         """
         t0 = time.perf_counter()
-        margin = nonnegative_float("margin", margin)
+        _check_sdp_options("solve_matrix_cube", options)
+        margin = nonnegative_float("margin", options.get("margin", DEFAULT_MARGIN))
+        radius = options.get("radius")
+        solver_options = options.get("solver_options")
         if radius is not None:
             radius = positive_float("radius", radius)
         solver_options = _solver_options(solver_options)

@@ -472,6 +472,14 @@ class GriddedPlant:
             pts = pts.reshape(-1, 1)
         if pts.ndim != 2 or pts.shape[0] < 1 or not np.all(np.isfinite(pts)):
             raise InputError(f"points must be a finite (m, s) array; got shape {pts.shape}")
+        if isinstance(self.plants, GeneralizedPlant | UncertainPlant) or not isinstance(
+                self.plants, Sequence):
+            raise InputError("plants must be a sequence of GeneralizedPlant or UncertainPlant, "
+                             f"one per point; got {type(self.plants).__name__}")
+        for j, p in enumerate(self.plants):
+            if not isinstance(p, UncertainPlant | GeneralizedPlant):
+                raise InputError(f"plants[{j}] must be a GeneralizedPlant or UncertainPlant; "
+                                 f"got {type(p).__name__}")
         plants = tuple(
             p if isinstance(p, UncertainPlant) else UncertainPlant(p, ()) for p in self.plants
         )

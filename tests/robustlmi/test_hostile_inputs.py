@@ -665,6 +665,12 @@ HOSTILE = [
      lambda: rl.lpv.ParametricPlant(_no_plant, [[0, 1]], domain=3), rl.InputError, "domain"),
     ("verify_continuum of strings", lambda: rl.lpv.verify_continuum("d", None, 10),
      rl.InputError, "plant must be a ParametricPlant"),
+    ("solve_matrix_cube unknown option", lambda: _lmi().solve_matrix_cube(foo=1),
+     rl.InputError, "foo"),
+    ("GriddedPlant plants of numbers", lambda: rl.lpv.GriddedPlant([[0.0]], [3.0]),
+     rl.InputError, r"plants\[0\]"),
+    ("GriddedPlant plants not a sequence", lambda: rl.lpv.GriddedPlant([[0.0]], 3.0),
+     rl.InputError, "plants must be a sequence"),
 ]
 
 
@@ -688,24 +694,6 @@ def _bisect(low, high, **kw):
     problem = rl.RobustLMI([P - g * np.eye(2) << 0, P >> np.eye(2)])
     kw.setdefault("parameter", g)
     return rl.bisect(problem, low, high, **kw)
-
-
-# Leaks found in files other helpers own this round (lpv/plant.py: hinf): kept as strict
-# xfails, so that the fix turns them into failures to move into HOSTILE.
-OWNED_ELSEWHERE = [
-    ("solve_matrix_cube unknown option: raw TypeError (problem.py)",
-     lambda: _lmi().solve_matrix_cube(foo=1), rl.InputError, "foo"),
-    ("GriddedPlant plants of numbers names 'nominal' (plant.py)",
-     lambda: rl.lpv.GriddedPlant([[0.0]], [3.0]), rl.InputError, "plants"),
-]
-
-
-@pytest.mark.xfail(strict=True, reason="a leak in a file another helper owns this round")
-@pytest.mark.parametrize(("call", "error", "match"), [c[1:] for c in OWNED_ELSEWHERE],
-                         ids=[c[0] for c in OWNED_ELSEWHERE])
-def test_leaks_left_to_their_owners(call, error, match):
-    with pytest.raises(error, match=match):
-        call()
 
 
 def test_one_constraint_instead_of_a_list_is_one_block():
