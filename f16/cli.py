@@ -23,7 +23,7 @@ import tempfile
 from importlib import metadata
 from pathlib import Path
 
-from robustlmi._checks import nonnegative_int, positive_int
+from robustlmi.checks import nonnegative_int, positive_int
 from robustlmi.errors import InputError, RobustLMIError
 from robustlmi.parallel import executor_spec
 

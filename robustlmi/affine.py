@@ -25,7 +25,7 @@ import scipy.sparse as sp
 from cvxpy.cvxcore.python import canonInterface
 from cvxpy.lin_ops.lin_op import CONSTANT_ID
 
-from ._checks import as_real_array
+from .checks import as_real_array
 from .definiteness import negative_definite
 from .errors import InputError
 from .svec import smat, svec

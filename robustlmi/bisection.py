@@ -20,7 +20,7 @@ import cvxpy as cp
 
 from . import progress as progress_bars
 from . import status as st
-from ._checks import positive_float, positive_int
+from .checks import positive_float, positive_int
 from .errors import InputError
 from .methods import get_method, rebind_variables
 from .parallel import copy_generators, exclusive, map_shared, share, worker_count

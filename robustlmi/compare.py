@@ -18,7 +18,7 @@ import cvxpy as cp
 import numpy as np
 
 from . import status as st
-from ._checks import as_generator, open_unit_interval, positive_int
+from .checks import as_generator, open_unit_interval, positive_int
 from .errors import InputError
 from .methods import METHODS, get_method
 from .parallel import exclusive, map_shared, spawn_generators

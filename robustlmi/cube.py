@@ -35,7 +35,7 @@ from scipy import integrate, optimize, stats
 
 from . import limits
 from . import status as st
-from ._checks import check_size, nonnegative_int
+from .checks import check_size, nonnegative_int
 from .affine import AffineLMI
 from .errors import InputError
 from .uncertainty import deterministic_rows

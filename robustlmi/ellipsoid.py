@@ -72,7 +72,7 @@ from . import kernels as _kernel
 from . import limits, npzfile
 from . import randomized_loop as loop
 from . import status as st
-from ._checks import (
+from .checks import (
     as_bool,
     as_generator,
     as_matrix,

@@ -52,7 +52,7 @@ import numpy as np
 from . import kernels as K
 from . import randomized_loop as loop
 from . import status as st
-from ._checks import (
+from .checks import (
     as_generator,
     check_size,
     nonnegative_float,

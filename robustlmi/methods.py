@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import as_mapping
+from .checks import as_mapping
 from .ellipsoid import ellipsoid
 from .errors import InputError
 from .gradient import stochastic_subgradient

@@ -58,7 +58,7 @@ from typing import Any
 import numpy as np
 
 from . import progress as progress_bars
-from ._checks import positive_float, positive_int
+from .checks import positive_float, positive_int
 from .errors import InputError, ParallelError, RobustLMIError
 
 __all__ = [

@@ -18,7 +18,7 @@ import numpy as np
 from scipy import special
 
 from . import limits
-from ._checks import (
+from .checks import (
     as_generator,
     as_mapping,
     integer,

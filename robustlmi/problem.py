@@ -30,7 +30,7 @@ import scipy.sparse as sp
 from . import cube, limits
 from . import scenario as scen
 from . import status as st
-from ._checks import (
+from .checks import (
     as_bool,
     as_generator,
     as_mapping,

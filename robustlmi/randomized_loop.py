@@ -27,7 +27,7 @@ from . import kernels as K
 from . import npzfile
 from . import progress as progress_bars
 from . import status as st
-from ._checks import as_bool
+from .checks import as_bool
 from .affine import AffineLMI
 from .errors import FileFormatError
 

@@ -42,7 +42,7 @@ import numpy as np
 from scipy import optimize, special
 
 from . import status as st
-from ._checks import integer, open_unit_interval, positive_int
+from .checks import integer, open_unit_interval, positive_int
 from .errors import InputError
 
 DEFAULT_BETA: float = 1e-6

@@ -47,7 +47,7 @@ import numpy as np
 
 from . import progress as progress_bars
 from . import status as st
-from ._checks import as_generator, open_unit_interval, positive_int
+from .checks import as_generator, open_unit_interval, positive_int
 from .errors import InputError
 from .probability import scenario_sample_size
 from .problem import DEFAULT_MARGIN, InaccurateSolutionWarning, RobustLMI

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ._checks import as_real_array
+from .checks import as_real_array
 from .errors import InputError
 
 

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import cvxpy as cp
 import numpy as np
 
-from ._checks import as_generator, check_size, positive_float, positive_int
+from .checks import as_generator, check_size, positive_float, positive_int
 from .errors import InputError, SolverError
 from .lpv.plant import GeneralizedPlant, GriddedPlant, UncertainPlant
 from .lpv.synthesis import hinf_lmis, robust_hinf_problem

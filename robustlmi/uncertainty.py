@@ -22,7 +22,7 @@ from scipy import stats
 
 from . import limits
 from . import status as st
-from ._checks import (
+from .checks import (
     as_generator,
     as_mapping,
     as_real_array,

@@ -59,7 +59,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import brentq
 
-from robustlmi._checks import as_real_array, real_number
+from robustlmi.checks import as_real_array, real_number
 from robustlmi.errors import InputError
 
 from .linearize import Linearization, UncertainJacobians, linearize, uncertainty_jacobians

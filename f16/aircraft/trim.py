@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from robustlmi._checks import real_number
+from robustlmi.checks import real_number
 from robustlmi.errors import InputError
 
 from . import aero, engine

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robustlmi._checks import as_generator, positive_int
+from robustlmi.checks import as_generator, positive_int
 from robustlmi.errors import InputError
 
 from ..aircraft.linearize import OUTPUT_NAMES, linearize

@@ -82,7 +82,7 @@ from typing import Any
 import numpy as np
 
 from robustlmi import progress as progress_bars
-from robustlmi._checks import as_generator, positive_int
+from robustlmi.checks import as_generator, positive_int
 from robustlmi.errors import InputError
 from robustlmi.lpv import LPVController
 from robustlmi.parallel import chunk_slices, map_tasks

@@ -32,7 +32,7 @@ import numpy as np
 import robustlmi as rl
 from robustlmi import limits
 from robustlmi import status as st
-from robustlmi._checks import format_bytes, format_seconds
+from robustlmi.checks import format_bytes, format_seconds
 from robustlmi.gradient import InnerRadius
 
 from ..control.settings import NOMINAL_MARGIN, VERTEX_SOLVER_OPTIONS

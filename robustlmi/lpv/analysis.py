@@ -27,7 +27,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .. import status as st
-from .._checks import as_real_array
+from ..checks import as_real_array
 from ..errors import InputError
 from .closedloop import ClosedLoop, gridded_with_controller, interconnect
 from .conditioning import Conditioning

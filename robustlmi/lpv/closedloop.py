@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
-from .._checks import as_matrix, as_real_array, positive_float
+from ..checks import as_matrix, as_real_array, positive_float
 from ..errors import InputError, NotAffineError
 from ..probability import ProbabilityResult, probability_of_feasibility
 from ..problem import RobustLMI

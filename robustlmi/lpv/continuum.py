@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import status as st
-from .._checks import as_generator, positive_float, positive_int
+from ..checks import as_generator, positive_float, positive_int
 from ..ellipsoid import kappa
 from ..errors import InputError
 from ..parallel import chunk_slices, map_tasks, spawn_generators, worker_count

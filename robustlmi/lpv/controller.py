@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._checks import as_matrix, as_real_array, positive_float
+from ..checks import as_matrix, as_real_array, positive_float
 from ..errors import InputError, SolverError
 from .conditioning import Conditioning
 from .interpolation import Interpolator

@@ -49,7 +49,7 @@ from threadpoolctl import threadpool_limits
 
 from .. import limits
 from .. import status as st
-from .._checks import as_bool, check_size, positive_float
+from ..checks import as_bool, check_size, positive_float
 from ..errors import InputError, SolverError, TooLargeError
 from ..problem import InaccurateSolutionWarning, RobustLMI
 from . import riccati

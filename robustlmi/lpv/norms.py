@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import minimize_scalar
 
-from .._checks import as_matrix, positive_int, real_number
+from ..checks import as_matrix, positive_int, real_number
 from ..errors import InputError
 from .plant import is_statespace
 

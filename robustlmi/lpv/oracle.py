@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._checks import as_generator, positive_float, positive_int
+from ..checks import as_generator, positive_float, positive_int
 from ..errors import InputError
 from ..probability import ProbabilityResult, clopper_pearson
 from .lyapunov import LyapunovBasis, lyapunov_basis

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import RegularGridInterpolator
 
-from .._checks import as_real_array, positive_int
+from ..checks import as_real_array, positive_int
 from ..errors import InputError
 from .interpolation import Interpolator
 from .plant import MATRIX_NAMES, GeneralizedPlant, GriddedPlant, UncertainPlant

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
-from .._checks import as_matrix, positive_float
+from ..checks import as_matrix, positive_float
 from ..errors import InputError, SolverError
 from .plant import GeneralizedPlant, check_regular
 

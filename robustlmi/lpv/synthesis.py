@@ -31,7 +31,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .. import status as st
-from .._checks import as_matrix, check_size, positive_float
+from ..checks import as_matrix, check_size, positive_float
 from ..affine import AffineLMI
 from ..errors import InputError, NotAffineError
 from ..problem import InaccurateSolutionWarning, RobustLMI, SDPResult

@@ -1,4 +1,4 @@
-"""Argument checks shared by the public functions (internal).
+"""Argument checks shared by the public functions, and by clients such as `f16`.
 
 Each helper raises `robustlmi.errors.InputError` (or its subclass
 `TooLargeError`) with a message that names the
