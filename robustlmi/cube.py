@@ -35,8 +35,8 @@ from scipy import integrate, optimize, stats
 
 from . import limits
 from . import status as st
-from .checks import check_size, nonnegative_int
 from .affine import AffineLMI
+from .checks import check_size, nonnegative_int
 from .errors import InputError
 from .uncertainty import deterministic_rows
 

@@ -72,6 +72,7 @@ from . import kernels as _kernel
 from . import limits, npzfile
 from . import randomized_loop as loop
 from . import status as st
+from .affine import AffineLMI
 from .checks import (
     as_bool,
     as_generator,
@@ -81,7 +82,6 @@ from .checks import (
     positive_int,
     real_number,
 )
-from .affine import AffineLMI
 from .errors import FileFormatError, InputError
 from .problem import as_affine
 

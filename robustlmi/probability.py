@@ -18,6 +18,7 @@ import numpy as np
 from scipy import special
 
 from . import limits
+from .affine import AffineLMI
 from .checks import (
     as_generator,
     as_mapping,
@@ -26,7 +27,6 @@ from .checks import (
     open_unit_interval,
     positive_int,
 )
-from .affine import AffineLMI
 from .errors import InputError, TooLargeError
 from .parallel import chunk_slices, map_shared, worker_count
 from .problem import as_affine

@@ -30,6 +30,15 @@ import scipy.sparse as sp
 from . import cube, limits
 from . import scenario as scen
 from . import status as st
+from .affine import (
+    AffineLMI,
+    PackedVariables,
+    VariableSlot,
+    canonical_coefficients,
+    pack_values,
+    unpack_values,
+    variable_slots,
+)
 from .checks import (
     as_bool,
     as_generator,
@@ -43,15 +52,6 @@ from .checks import (
     positive_float,
     positive_int,
     power,
-)
-from .affine import (
-    AffineLMI,
-    PackedVariables,
-    VariableSlot,
-    canonical_coefficients,
-    pack_values,
-    unpack_values,
-    variable_slots,
 )
 from .errors import InputError, NotAffineError
 from .uncertainty import UncertaintySet, deterministic_rows

@@ -27,8 +27,8 @@ from . import kernels as K
 from . import npzfile
 from . import progress as progress_bars
 from . import status as st
-from .checks import as_bool
 from .affine import AffineLMI
+from .checks import as_bool
 from .errors import FileFormatError
 
 BATCH = 256

@@ -31,8 +31,8 @@ import numpy as np
 import scipy.linalg as sla
 
 from .. import status as st
-from ..checks import as_matrix, check_size, positive_float
 from ..affine import AffineLMI
+from ..checks import as_matrix, check_size, positive_float
 from ..errors import InputError, NotAffineError
 from ..problem import InaccurateSolutionWarning, RobustLMI, SDPResult
 from ..uncertainty import Derived, Distribution
