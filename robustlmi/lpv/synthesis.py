@@ -614,6 +614,14 @@ def _solve_min_gamma(gp, t, radius, margin, opts, basis=None) -> tuple[SDPResult
     return sdp, lmis
 
 
+def _failure_message(gp, sdp: SDPResult) -> str:
+    """What a failed min-γ SDP says, with the likely reason and what to try."""
+    why = diagnose_infeasible(gp)
+    if not why.startswith("no stabilizing") and not sdp.status.startswith(st.INFEASIBLE):
+        why = "try the radius (radius=1e4) or hinfsyn, which conditions the problem first"
+    return f"min γ subject to (13)-(15): {sdp.status}. {sdp.message.rstrip('.')}. {why}"
+
+
 def nominal_hinf(
     plants: PlantsLike,
     *,
@@ -697,11 +705,7 @@ def nominal_hinf(
         )
         margin = min(_MARGIN_MAX, max(margin, 1e-12) * _MARGIN_STEPS)
     if not sdp.success:
-        why = diagnose_infeasible(gp)
-        if not why.startswith("no stabilizing") and not sdp.status.startswith(st.INFEASIBLE):
-            why = "try the radius (radius=1e4) or hinfsyn, which conditions the problem first"
-        result.message = (f"min γ subject to (13)-(15): {sdp.status}. "
-                          f"{sdp.message.rstrip('.')}. {why}")
+        result.message = _failure_message(gp, sdp)
         return result
     notes.insert(
         0,
