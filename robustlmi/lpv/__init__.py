@@ -44,7 +44,7 @@ from .design import HinfsynResult, hinfsyn
 from .lyapunov import LyapunovBasis, lyapunov_basis
 from .norms import hinf_norm
 from .oracle import HinfSamplingOracle
-from .parametric import InterpolationError, ParametricPlant
+from .parametric import InterpolationAccuracy, ParametricPlant
 from .plant import (
     GeneralizedPlant,
     GriddedPlant,
@@ -92,7 +92,7 @@ __all__ = [
     "HinfLMIs",
     "HinfSamplingOracle",
     "HinfsynResult",
-    "InterpolationError",
+    "InterpolationAccuracy",
     "LPVController",
     "LPVNormResult",
     "LyapunovBasis",

@@ -10,7 +10,7 @@ distribution is given.
 Where no model exists, `ParametricPlant.from_gridded` wraps a
 `GriddedPlant` by interpolation (piecewise linear, or cubic on a
 rectangular grid) and reports the interpolation error it measures by leaving grid slices
-out (`InterpolationError`): the error is stated, not hidden.
+out (`InterpolationAccuracy`): the error is stated, not hidden.
 
 Everything here pickles when ``fn``, ``domain`` and the distribution do (module-level
 functions or picklable objects), so that designs holding a ParametricPlant travel to the
@@ -37,7 +37,7 @@ _MAX_REJECTION_ROUNDS = 200  # rejection sampling gives up after this many batch
 
 
 @dataclass(frozen=True)
-class InterpolationError:
+class InterpolationAccuracy:
     """Interpolation error of a plant built from a grid, measured by leaving data out.
 
     For every interior grid slice (a grid point in one dimension; on a rectangular grid
@@ -112,7 +112,7 @@ class ParametricPlant:
     distribution : callable, optional (keyword)
         ``distribution(n, rng) -> (n, s)`` samples of ρ; default uniform over the
         scheduling set (rejection from the box).
-    interpolation_error : InterpolationError, optional (keyword)
+    interpolation_error : InterpolationAccuracy, optional (keyword)
         Set by `from_gridded`; None for a plant given by a model.
     """
 
@@ -121,7 +121,7 @@ class ParametricPlant:
     names: tuple[str, ...] = ()
     domain: Callable[[np.ndarray], bool] | None = None
     distribution: Callable | None = field(default=None, kw_only=True)
-    interpolation_error: InterpolationError | None = field(default=None, kw_only=True)
+    interpolation_error: InterpolationAccuracy | None = field(default=None, kw_only=True)
 
     def __post_init__(self) -> None:
         if not callable(self.fn):
@@ -262,7 +262,7 @@ class ParametricPlant:
         ParametricPlant
             Bounds: the grid's box; domain: the grid's convex hull for scattered points;
             ``interpolation_error`` measured by leaving slices out
-            (`InterpolationError`).
+            (`InterpolationAccuracy`).
         """
         if not isinstance(gp, GriddedPlant):
             raise InputError(f"gp must be a GriddedPlant; got {type(gp).__name__}")
@@ -402,8 +402,8 @@ def _relative(a: np.ndarray, b: np.ndarray, ref: UncertainPlant) -> float:
     return worst
 
 
-def _leave_out_error(gp: GriddedPlant, method: str) -> InterpolationError:
-    """Interpolation error at left-out interior slices (see `InterpolationError`)."""
+def _leave_out_error(gp: GriddedPlant, method: str) -> InterpolationAccuracy:
+    """Interpolation error at left-out interior slices (see `InterpolationAccuracy`)."""
     data, pts, ref = _flatten(gp), gp.points, gp.plants[0]
     groups: list[np.ndarray] = []
     if _product_index(pts) is not None:
@@ -427,4 +427,4 @@ def _leave_out_error(gp: GriddedPlant, method: str) -> InterpolationError:
     s = pts.shape[1]
     points = np.array(out_pts).reshape(-1, s)
     rel = np.array(errs)
-    return InterpolationError(method, float(rel.max(initial=0.0)), points, rel)
+    return InterpolationAccuracy(method, float(rel.max(initial=0.0)), points, rel)
