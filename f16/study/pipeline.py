@@ -17,6 +17,8 @@ Stages (stored and resumable exactly like ``reproduce``, through the run driver:
 3. ``p<p>`` for every p — state and compile (13)-(15) with γ a variable
    (`f16.study.lmi.StudyProblem`), the subgradient method's inner ball, every
    (method, ε) as one task on the executor, then the Monte Carlo probabilities.
+   ``p20_<p>`` after each — the paper's second check, P(20), of every design of that p and
+   its controller's largest pole (`f16.study.closed_loop_lmi`).
 4. ``doublet`` — the nonlinear doublet campaign of the worst-case and the ε = 0.99 designs
    (`f16.study.doublet`).
 5. ``figures`` (not stored) — γ vs p, cost vs p, γ vs ε (and the doublet responses).
@@ -47,11 +49,12 @@ from ..aircraft.lpv_model import DESIGN_POINTS, lpv_model
 from ..aircraft.uncertainty import UNCERTAIN_COEFFICIENTS, check_names
 from ..driver import Context, run_command, save_figure
 from . import methods as sm
+from .closed_loop_lmi import add_closed_loop_lmi, closed_loop_lmi_stage, label_of
 from .doublet import doublet_stage
 from .lmi import FEASIBLE_SET_COORDINATES, StudyProblem, nominal_plant, study_plant
 from .methods import DETERMINISTIC, PER_EPS, RANDOMIZED
 from .plots import plot_cost_vs_p, plot_gamma_vs_eps, plot_gamma_vs_p
-from .records import DoubletStage, PStage, StudyNominalStage
+from .records import ClosedLoopLMIStage, DoubletStage, PStage, StudyNominalStage
 from .report import findings, render_markdown
 
 STAGE_FORMAT = 3
@@ -222,6 +225,11 @@ def run_stages(ctx: Context) -> dict:
     for p in cfg.p_values:
         data = ctx.cached(f"p{p}", lambda p=p: _p_stage(ctx, model, nominal, p, state), PStage)
         _add_norms(data.rows, data.designs)
+        p20 = ctx.cached(f"p20_{p}", lambda p=p, data=data: closed_loop_lmi_stage(
+            study_plant(model, cfg.coefficients[:p]), data.rows, data.designs, n_samples=cfg.n_mc,
+            rng=cfg.rng(f"p20_{p}"), executor=ctx.executor, progress=ctx.progress,
+            desc=f"P(20) p={p}"), ClosedLoopLMIStage)
+        add_closed_loop_lmi(data.rows, p20)
         state.rows.extend(data.rows)
         designs[p] = data.designs
         state.largest_sdp = _largest_sdp(state.rows) or state.largest_sdp
@@ -333,7 +341,7 @@ def _p_stage(ctx: Context, model, nominal: StudyNominalStage, p: int, state: Stu
     for row, x in results:
         if x is not None:
             row["probability"] = sm.probability(sh, x, row["gamma"], samples, ctx.executor)
-            designs[_label(row)] = sp.pair(x)
+            designs[label_of(row)] = sp.pair(x)
         if row["method"] == "gradient":
             row["inner_ball"] = ball_note
         rows.append(row)
@@ -347,13 +355,9 @@ def _p_stage(ctx: Context, model, nominal: StudyNominalStage, p: int, state: Stu
 def _add_norms(rows: list[dict], designs: dict) -> None:
     """``radius_norm`` = ‖(svec R̃, svec S̃, γ)‖ of every design (every method imposes ≤ r)."""
     for row in rows:
-        pair = designs.get(_label(row))
+        pair = designs.get(label_of(row))
         if pair is not None and row["gamma"] is not None:
             row["radius_norm"] = float(np.linalg.norm(np.append(pair["x"], row["gamma"])))
-
-
-def _label(row: dict) -> str:
-    return row["method"] if row["eps"] is None else f"{row['method']}_{row['eps']:g}"
 
 
 def _nominal_row(sh: sm.Shared, samples, executor) -> dict:

@@ -36,6 +36,15 @@ class PStage(StageRecord):
 
 
 @dataclass
+class ClosedLoopLMIStage(StageRecord):
+    """``p20_<p>``: the paper's second check of every design of one p: per design label,
+    ``gamma``, ``probability`` (P(20): ``p``, ``low``, ``high``, ``n``) and
+    ``controller_pole_max`` (largest |pole| of the controller (16)-(18), 1/s)."""
+
+    designs: dict
+
+
+@dataclass
 class DoubletStage(StageRecord):
     """``doublet``: the nonlinear campaign of the chosen designs (``status`` "done"), or
     why it did not fly (``status`` not_run and a ``message``)."""
@@ -52,4 +61,4 @@ class DoubletStage(StageRecord):
     designs: dict = ABSENT
 
 
-__all__ = ["DoubletStage", "PStage", "StudyNominalStage"]
+__all__ = ["ClosedLoopLMIStage", "DoubletStage", "PStage", "StudyNominalStage"]

@@ -113,8 +113,8 @@ def _num(v, fmt: str = ".4g") -> str:
     return "–" if v is None else format(v, fmt)
 
 
-def _prob(r: dict) -> str:
-    pr = r.get("probability")
+def _prob(r: dict, key: str = "probability") -> str:
+    pr = r.get(key)
     if not pr:
         return "–"
     return f"{100 * pr['p']:.2f} % [{100 * pr['low']:.2f}, {100 * pr['high']:.2f}]"
@@ -127,14 +127,16 @@ def _support(r: dict) -> str:
 
 
 def _table(report: dict) -> list[str]:
-    lines = ["| p | method | ε | status | γ | P(13–15) (95 % CI) | s | coverage | blocks "
-             "| ‖x‖ | support / risk bound |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| p | method | ε | status | γ | P(13–15) (95 % CI) | P(20) (95 % CI) | s "
+             "| coverage | blocks | ‖x‖ | support / risk bound |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in report["rows"]:
         sec = _num(r["seconds"], ".1f")
         if r["status"] == st.NOT_RUN and r.get("predicted"):
             sec = f"({_num(r['predicted']['seconds'], '.3g')} predicted)"
         lines.append(f"| {r['p']} | {r['method']} | {_num(r.get('eps'), 'g')} | {r['status']} "
-                     f"| {_num(r['gamma'])} | {_prob(r)} | {sec} | {r.get('coverage') or '–'} "
+                     f"| {_num(r['gamma'])} | {_prob(r)} | {_prob(r, 'p20')} | {sec} "
+                     f"| {r.get('coverage') or '–'} "
                      f"| {_num(r.get('n_blocks'), ',')} | {_num(r.get('radius_norm'), ',.0f')} "
                      f"| {_support(r)} |")
     return lines
@@ -321,7 +323,10 @@ def render_markdown(report: dict) -> str:
         f"‖x‖ = ‖(svec R̃, svec S̃, γ)‖ of the design (every method imposes ≤ "
         f"{fs['radius']:g}). Support / risk bound: the scenario program's final support "
         "sub-sample and Garatti & Campi's (2022) a-posteriori bound on its violation "
-        f"probability at confidence 1 − {cfg['delta']:g}.",
+        f"probability at confidence 1 − {cfg['delta']:g}. P(20): the paper's second check, "
+        "the probability that the closed-loop LMI (20) holds with the controller (16)–(18) "
+        "built from the nominal plant at the design's (R, S, γ) and the one Lyapunov matrix "
+        "from (R, S) (its own sample of the same size).",
         "",
         "Coverage: `exact` — the SDP certifies every Δ of the box; `over-bound` — it "
         "certifies the larger box where the non-affine terms vary independently within their "
