@@ -20,7 +20,7 @@ import numpy as np
 from . import status as st
 from .checks import as_generator, open_unit_interval, positive_int
 from .errors import InputError
-from .methods import METHODS, get_method
+from .methods import ALIASES, METHODS, canonical_name, get_method
 from .parallel import exclusive, map_shared, spawn_generators
 from .probability import ProbabilityResult, probability_of_feasibility, scenario_sample_size
 from .problem import RobustLMI
@@ -84,7 +84,8 @@ class Comparison:
         return head + "\n".join(lines) + "\n"
 
     def row(self, method: str) -> ComparisonRow:
-        """The row of ``method``."""
+        """The row of ``method`` (an alias such as ``"vertex"`` finds its row too)."""
+        method = ALIASES.get(method, method)
         for r in self.rows:
             if r.method == method:
                 return r
@@ -114,8 +115,9 @@ def compare(
     problem : RobustLMI
         The robust LMI.
     methods : sequence of str
-        Names of `robustlmi.methods.METHODS`: ``"nominal"``, ``"vertices"``,
-        ``"grid"``, ``"scenario"``, ``"ellipsoid"``, ``"gradient"``, ``"sequential"``.
+        Names of `robustlmi.methods.METHODS`: ``"nominal"``, ``"vertices"`` (or
+        ``"vertex"``), ``"grid"``, ``"scenario"``, ``"matrix_cube"``, ``"ellipsoid"``,
+        ``"gradient"``, ``"sequential"``. Rows carry the `METHODS` name.
         The randomized methods start from (``sequential``: are centred at) the nominal
         solution.
     objective : cvxpy objective, optional
@@ -160,6 +162,7 @@ def compare(
         raise InputError(f"methods must be a non-empty sequence of names; got {methods!r}")
     given = {"ellipsoid": ellipsoid_options, "gradient": gradient_options,
              "sequential": sequential_options}
+    methods = [canonical_name(m) for m in methods]
     for m in methods:
         method = get_method(m)
         if m in given:

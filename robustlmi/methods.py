@@ -110,11 +110,24 @@ METHODS: dict[str, Method] = {
 """Every method by name (module-level functions, so a `Method` pickles)."""
 
 
-def get_method(name: str) -> Method:
-    """The method called ``name`` (raises a named error listing the names otherwise)."""
+ALIASES: dict[str, str] = {"vertex": "vertices"}
+"""Other accepted spellings of a method name (``"vertex"``, as `f16-robust study` names its
+rows, is ``"vertices"``)."""
+
+
+def canonical_name(name: str) -> str:
+    """The `METHODS` name of ``name`` (an alias resolved; raises a named error otherwise)."""
+    name = ALIASES.get(name, name) if isinstance(name, str) else name
     if name not in METHODS:
-        raise InputError(f"method must be one of {tuple(METHODS)}; got {name!r}")
-    return METHODS[name]
+        raise InputError(f"method must be one of {tuple(METHODS)} (or an alias of "
+                         f"{tuple(ALIASES)}); got {name!r}")
+    return name
+
+
+def get_method(name: str) -> Method:
+    """The method called ``name`` or an alias of it (raises a named error listing the names
+    otherwise)."""
+    return METHODS[canonical_name(name)]
 
 
 def run_many(
@@ -230,7 +243,7 @@ def run_seeds(
 def _run_one(shared, run: dict):
     """One run of `run_many` (a task)."""
     method, problem, options = shared
-    fn = METHODS[method].run if isinstance(method, str) else method
+    fn = get_method(method).run if isinstance(method, str) else method
     with exclusive():  # the methods cache data on the problem (and SDPs set CVXPY values)
         return fn(problem, **copy_generators({**options, **run}))
 

@@ -33,7 +33,7 @@ P20_QUICK = ClosedLoopLMISettings(n_samples=500, segment=(0.0, 0.1, 0.5, 1.0), m
 """The P(20) investigation's settings in a ``--quick`` run (the defaults otherwise)."""
 
 
-STAGE_FORMAT = 7
+STAGE_FORMAT = 8
 """Bumped whenever a stage's stored content changes, so --resume never mixes formats."""
 
 

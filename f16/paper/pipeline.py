@@ -6,7 +6,8 @@
 
 1. ``model`` (not stored: recomputed on every run) — trim the 10 grid points, linearise, build
    the weighted model-following plant (order 10, only A uncertain, through Cmq).
-2. ``nominal`` — minimum γ* of LMIs (13)-(15) at Δ = 0 with Clarabel, radius 10⁴.
+2. ``nominal`` — minimum γ* of LMIs (13)-(15) at Δ = 0 with Clarabel, radius 10⁴ (and
+   without the radius, for context: ``gamma_nominal_no_radius``).
 3. ``ellipsoid`` — Algorithm 1 at the design γ (default 60/48.47·γ*) from the nominal (R, S):
    ball of radius 30, ε = 0.9, δ = 0.1, μ = 52.832, uniform Cmq; if it stops with no
    solution, a bisection upward for the smallest γ at which it succeeds (every step kept).
@@ -193,8 +194,12 @@ def _report(cfg: ReproduceConfig, model_info: dict, figures: dict, gamma_design:
         "figure_panels": {"figure2_doublet": simulation.figure_panels},
         "paper": PAPER, "config": asdict(cfg), "seed": cfg.seed,
         "model": model_info,
-        "gamma_nominal": nominal.gamma, "gamma_design": gamma_design,
-        "gamma_used": float(ell.gamma),
+        "feasible_set": {"radius": cfg.nominal_radius, "coordinates": "plant",
+                         "margin": NOMINAL_MARGIN,
+                         "ellipsoid_ball": {"centre": "the nominal optimum",
+                                            "radius": cfg.radius}},
+        "gamma_nominal": nominal.gamma, "gamma_nominal_no_radius": nominal.gamma_no_radius,
+        "gamma_design": gamma_design, "gamma_used": float(ell.gamma),
         "nominal": nominal.summary(),
         "n": int(robust.x.size),
         "ellipsoid": {k: getattr(robust, k) for k in (

@@ -20,7 +20,9 @@ from ..driver import ABSENT, StageRecord
 
 @dataclass
 class NominalStage(StageRecord):
-    """``nominal``: the minimum γ* of (13)-(15) at Δ = 0, its (R, S) and their check."""
+    """``nominal``: the minimum γ* of (13)-(15) at Δ = 0, its (R, S) and their check; the
+    same SDP without the radius (``gamma_no_radius``, ``status_no_radius``,
+    ``norm_no_radius``: ‖(svec R, svec S, γ)‖ of its optimum), for context."""
 
     gamma: float
     R: np.ndarray
@@ -32,11 +34,15 @@ class NominalStage(StageRecord):
     controller_pole_max: float
     closed_loop_norms: Any
     norm: float | None
+    gamma_no_radius: float | None
+    status_no_radius: str
+    norm_no_radius: float | None
 
     def summary(self) -> dict[str, Any]:
         """The report's ``nominal`` entry."""
-        return {k: getattr(self, k) for k in ("status", "success", "verified", "message",
-                                              "controller_pole_max", "norm")}
+        return {k: getattr(self, k) for k in (
+            "status", "success", "verified", "message", "controller_pole_max", "norm",
+            "gamma_no_radius", "status_no_radius", "norm_no_radius")}
 
 
 @dataclass

@@ -275,6 +275,16 @@ def render_markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _no_radius_line(report: dict) -> list[str]:
+    """The table row of γ* without the radius (absent when the run had none)."""
+    free, nom = report.get("gamma_nominal_no_radius"), report.get("nominal", {})
+    if report["config"].get("nominal_radius") is None:
+        return []
+    shown = "–" if free is None else (
+        f"{free:.4f} (‖(svec R, svec S, γ)‖ = {nom.get('norm_no_radius') or float('nan'):.3g})")
+    return [f"| nominal γ* without a radius (for context) | – | {shown} |"]
+
+
 def _header_lines(report: dict) -> list[str]:
     paper, ell = report["paper"], report["ellipsoid"]
     prob, cl = report["probability"], report.get("controllers") or {}
@@ -292,6 +302,7 @@ def _header_lines(report: dict) -> list[str]:
         "|---|---|---|",
         f"| nominal γ*{f' (radius {radius})' if radius else ''} | {paper['gamma_nominal']} | "
         f"{report['gamma_nominal']:.4f} |",
+        *_no_radius_line(report),
         f"| design γ | {paper['gamma_design']} | {report['gamma_design']:.4f} "
         f"({cfg['gamma_factor']:.4f} γ*) |",
         f"| γ used by the ellipsoid | {paper['gamma_design']} | {report['gamma_used']:.4f} |",

@@ -131,17 +131,24 @@ def _lower_alpha_trim(model) -> dict:
 
 
 def nominal_stage(gp, cfg: ReproduceConfig) -> NominalStage:
-    """Minimum γ* of (13)-(15) at Δ = 0 (Clarabel), its (R, S) and the controller's check."""
+    """Minimum γ* of (13)-(15) at Δ = 0 (Clarabel), its (R, S) and the controller's check;
+    γ* of the same SDP without the radius, for context (the radius binds: see
+    ``docs/reproduction.md``)."""
     res = rl.lpv.nominal_hinf(gp, radius=cfg.nominal_radius, margin=NOMINAL_MARGIN,
                               solver_options=NOMINAL_SOLVER_OPTIONS)
     if res.gamma is None:
         raise SolverError(f"the nominal H∞ SDP failed: {res.status}: {res.message}")
     check = rl.lpv.verify_controller(gp, rl.lpv.synthesize_controller(gp, res.R, res.S, res.gamma))
+    free = (rl.lpv.nominal_hinf(gp, radius=None, margin=NOMINAL_MARGIN,
+                                solver_options=NOMINAL_SOLVER_OPTIONS)
+            if cfg.nominal_radius is not None else res)
     return NominalStage(**{
         "gamma": float(res.gamma), "R": res.R, "S": res.S, "status": res.status,
         "success": bool(res.success), "verified": check.verified, "message": res.message,
         "controller_pole_max": check.pole_max, "closed_loop_norms": check.norms,
         "norm": _radius_norm(res),
+        "gamma_no_radius": None if free.gamma is None else float(free.gamma),
+        "status_no_radius": free.status, "norm_no_radius": _radius_norm(free),
     })
 
 

@@ -91,6 +91,20 @@ def test_bisection_brackets_the_closed_form_threshold():
     assert all(s.success == (s.value >= vert.value) for s in vert.steps)
 
 
+def test_vertex_is_an_alias_of_vertices_in_bisect_and_compare(make_lyapunov):
+    problem, gamma = _first_order_hinf(1.5, 2.5)
+    both = [rl.bisect(problem, 0.1, 10.0, parameter=gamma, method=m, rtol=1e-3, margin=1e-9)
+            for m in ("vertices", "vertex")]
+    assert both[0].value == both[1].value and len(both[0].steps) == len(both[1].steps)
+    lyap, P, _ = make_lyapunov()
+    table = rl.compare(lyap, methods=("vertex",), objective=cp.Minimize(cp.trace(P)), rng=0,
+                       n_samples=200)
+    assert table.row("vertex") is table.row("vertices")
+    assert table.row("vertex").method == "vertices" and table.row("vertex").success
+    with pytest.raises(rl.errors.InputError, match="vertex"):
+        rl.bisect(problem, 0.1, 10.0, parameter=gamma, method="vertexes")
+
+
 def test_bisection_with_a_callable_expands_the_upper_end():
     res = rl.bisect(lambda v: v >= 37.0, 1.0, 2.0, rtol=1e-6)
     assert res.low < 37.0 <= res.value and res.value == pytest.approx(37.0, rel=1e-6)
