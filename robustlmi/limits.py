@@ -61,8 +61,18 @@ SDP_BYTES_PER_BLOCK: float = 10_000.0
 SDP_SECONDS_PER_BLOCK: float = 2e-4
 """Time to state one LMI block of a deterministic SDP in CVXPY (measured 2.3e-4 to 4.4e-4 s)."""
 
-COMPILE_SECONDS_PER_EVALUATION: float = 1e-4
-"""Time of one CVXPY evaluation of a block while compiling (measured 4e-4 to 6e-4 s)."""
+COMPILE_SECONDS_PER_BLOCK: float = 4e-3
+"""Fixed time of compiling one block through CVXPY's parametrised canonicalisation."""
+
+COMPILE_SECONDS_PER_EVALUATION: float = 1.7e-5
+"""Time per block and per (uncertain scalar + 1)(n + 1) coefficient of that compile.
+
+With `COMPILE_SECONDS_PER_BLOCK`, fitted to `RobustLMI.compile` (canonicalisation) on the
+F-16 study's 21 blocks, n = 110 (p = 4, 8, 10: 0.16, 0.20, 1.03 s measured, 0.29, 0.44,
+1.04 s predicted) and random 6-block problems (n = 21, 55: 0.032, 0.12 s measured, 0.037,
+0.087 s predicted), load 2-4. The former constant, 1e-4 s per evaluation and nothing per
+block, was for evaluation by CVXPY point by point and over-predicted the canonical compile
+5-10 times."""
 
 SAMPLE_SECONDS_PER_BLOCK: float = 1e-7
 """Monte Carlo time per sample and LMI block with the Schur reduction (measured 1.6e-7 s

@@ -299,7 +299,8 @@ class RobustLMI(PackedVariables):
         check_size(f"compile: {len(self._exprs)} blocks, n = {self.n}, {q} uncertain "
                    f"scalar{'' if q == 1 else 's'}",
                    nbytes=16.0 * evaluations * sum(e.shape[0] ** 2 for e in self._exprs),
-                   seconds=evaluations * len(self._exprs) * limits.COMPILE_SECONDS_PER_EVALUATION)
+                   seconds=len(self._exprs) * (limits.COMPILE_SECONDS_PER_BLOCK + evaluations
+                                               * limits.COMPILE_SECONDS_PER_EVALUATION))
         saved_params = {p: p.value for p in params}
         saved_vars = {v: v.value for v in self.variables}
         try:
