@@ -508,10 +508,11 @@ class RobustLMI(PackedVariables):
             Source of the samples (both strategies draw the same N samples).
         strategy : {"auto", "full", "generation"}
             ``"full"``: one SDP with every sample.  ``"generation"``: constraint generation
-            (start with the first ``initial`` samples, add the ``add`` most violated of the
-            N per round, re-solve, until all N hold): the same optimal value, proven by the
-            final check over all N.  ``"auto"``: ``"full"`` while N × blocks ≤
-            `robustlmi.scenario.AUTO_FULL_BLOCKS`, else ``"generation"``.
+            (start with every block of the first ``initial`` samples, add the violated
+            blocks of the ``add`` most violated of the N samples per round, re-solve, until
+            all N hold): the same optimal value, proven by the final check over all N.
+            ``"auto"``: ``"full"`` while N × blocks ≤ `robustlmi.scenario.AUTO_FULL_BLOCKS`,
+            else ``"generation"``.
         beta : float, optional
             Confidence parameter of ``risk_bound`` (default
             `robustlmi.scenario.DEFAULT_BETA` = 1e-6).
@@ -562,8 +563,9 @@ class RobustLMI(PackedVariables):
         gen, seed = as_generator(rng)
         deltas = self.uncertainty.sample(n_samples, gen)
 
-        def solve(rows: np.ndarray) -> SDPResult:
-            return self.solve_at(deltas[rows], objective, method="scenario", **options)
+        def solve(rows: np.ndarray, blocks: np.ndarray | None = None) -> SDPResult:
+            return self.solve_at(deltas[rows], objective, method="scenario", blocks=blocks,
+                                 **options)
 
         if chosen == "full":
             result, working = solve(np.arange(n_samples)), np.arange(n_samples)
@@ -610,6 +612,7 @@ class RobustLMI(PackedVariables):
         radius: float | None = None,
         solver_options: Mapping | None = None,
         phis: np.ndarray | None = None,
+        blocks: np.ndarray | None = None,
     ) -> SDPResult:
         """Solve one SDP imposing every block at each Δ in ``deltas``.
 
@@ -632,6 +635,10 @@ class RobustLMI(PackedVariables):
         phis : ndarray, shape (S, n_phi), optional
             The rows φ = (1, Δ, derived values) to impose directly (the vertex and grid
             methods pass them with derived parameters treated as independent).
+        blocks : ndarray of bool, shape (S, n_blocks), optional
+            Impose block b at the s-th Δ only where ``blocks[s, b]`` (constraint generation
+            adds only the violated blocks of a sample); Δ-free blocks are imposed once
+            whatever it says. Default: every block at every Δ.
 
         Raises
         ------
@@ -657,15 +664,16 @@ class RobustLMI(PackedVariables):
         objective = self._objective(objective)
         self.check_sdp_size(f"{method} SDP", phis.shape[0])
         aff = self.compile()
+        keep = _block_mask(blocks, phis.shape[0], len(aff.sizes))
         xexpr = self._pack_expression()
         constraints = []
         varies = [bool(np.any(c[1:])) for c in aff._flat]
         for c, m, v in zip(aff._flat, aff.sizes, varies, strict=True):
             if not v:  # a Δ-free block is the same at every Δ: imposed once
                 constraints.append(self._block(c[0], m, xexpr) << -margin * np.eye(m))
-        for phi in phis:
-            for c, m, v in zip(aff._flat, aff.sizes, varies, strict=True):
-                if v:
+        for phi, row in zip(phis, keep, strict=True):
+            for c, m, v, k in zip(aff._flat, aff.sizes, varies, row, strict=True):
+                if v and k:
                     H = np.tensordot(phi, c, axes=([0], [0]))  # (n + 1, m*m)
                     constraints.append(self._block(H, m, xexpr) << -margin * np.eye(m))
         result = SDPResult(method=method, status="", success=False, message="", value=None,
@@ -783,6 +791,17 @@ def _check_sdp_options(method: str, options: Mapping) -> None:
     if unknown:
         raise InputError(f"{method}: unknown option(s) {unknown}; the options are "
                          f"{list(SDP_OPTIONS)} (Clarabel settings go in solver_options)")
+
+
+def _block_mask(blocks, n_points: int, n_blocks: int) -> np.ndarray:
+    """`RobustLMI.solve_at`'s ``blocks`` as an (S, n_blocks) bool array (all True if None)."""
+    if blocks is None:
+        return np.ones((n_points, n_blocks), dtype=bool)
+    arr = np.asarray(blocks)
+    if arr.dtype != bool or arr.shape != (n_points, n_blocks):
+        raise InputError(f"blocks must be a bool array of shape ({n_points}, {n_blocks}) "
+                         f"(Δ points, blocks); got {describe(blocks)}")
+    return arr
 
 
 def _solver_options(options) -> dict:

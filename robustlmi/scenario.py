@@ -2,14 +2,17 @@
 
 `robustlmi.RobustLMI.solve_scenario` imposes every block at N sampled Δ.  With many
 samples the SDP is large, and most samples never bind.  Constraint generation
-(`generate`) solves on a working set W of samples, checks the solution on all N,
-adds the most violated samples and repeats until every sample holds.  The final x is
-optimal on W ⊆ N and feasible on N (to the solver's tolerance), so it is optimal for the
-full program: the same optimal value, proven by that final check.  Where the optimum is
-not unique, its x may differ from the full program's.
+(`generate`) solves on a working set W of (sample, block) pairs, checks the solution on
+all N, adds the violated blocks of the most violated samples and repeats until every
+sample holds.  The final x is optimal on W (a relaxation of the full program) and feasible
+on all N (to the solver's tolerance), so it is optimal for the full program: the same
+optimal value, proven by that final check.  Where the optimum is not unique, its x may
+differ from the full program's.
 
-The final working set is a *support sub-sample*: the solution computed from it alone
-satisfies every one of the N constraints.  Its size k (the "complexity") gives an
+The samples of the final working set form a *support sub-sample*: the scenario program on
+them alone has the same solution (optimal on W, which relaxes it, and feasible for it),
+and that solution satisfies every one of the N constraints.  Its size k (the "complexity",
+counted in samples, not blocks) gives an
 a-posteriori bound on the violation probability of that solution (`risk_bound`):
 Garatti & Campi, "Risk and complexity in scenario optimization", Math. Programming 191,
 243–279 (2022), Theorem 1, which needs no non-degeneracy assumption (the wait-and-judge
@@ -126,6 +129,21 @@ def violations(aff, x: np.ndarray, deltas: np.ndarray, working: np.ndarray,
     return lam - threshold
 
 
+def block_violations(aff, x: np.ndarray, deltas: np.ndarray, imposed: np.ndarray,
+                     margin: float) -> np.ndarray:
+    """Per sample and block, λ̄ of the block minus the threshold of `violations` (the
+    imposed pairs' worst λ̄, or −margin): > 0 is a violated block, shape (N, n_blocks).
+
+    ``imposed`` is the (N, n_blocks) bool mask of the (sample, block) pairs in the SDP; the
+    Δ-free blocks, imposed once, count as imposed at every sample.
+    """
+    lam = aff.block_max_eigenvalues(x, deltas)
+    free = np.array([not np.any(c[1:]) for c in aff.coeffs])
+    mask = imposed | free[None, :]
+    threshold = max(-margin, float(np.max(lam[mask]))) if mask.any() else -margin
+    return lam - threshold
+
+
 def _worst(aff, x: np.ndarray, deltas: np.ndarray) -> float:
     return float(np.max(aff.max_eigenvalue(x, deltas).lam))
 
@@ -134,21 +152,30 @@ def generate(solve, aff, deltas: np.ndarray, margin: float, *, initial: int, add
              max_rounds: int | None):
     """Constraint generation over the samples ``deltas`` (see the module docstring).
 
+    The working set holds (sample, block) pairs: every block of the first ``initial``
+    samples, then, each round, the *violated* blocks of the ``add`` most violated samples
+    (a sample's worst block decides its rank). Imposing a sample's other blocks would not
+    change the optimum (they hold at it), and the SDP stays several times smaller. The
+    support sub-sample is the set of samples with a block in the working set: the solution
+    is optimal on a relaxation of the scenario program on those samples and feasible for it,
+    so it is that program's optimum too.
+
     Parameters
     ----------
     solve : callable
-        ``solve(rows) -> SDPResult``: the SDP imposing the samples ``deltas[rows]``.
+        ``solve(rows, blocks) -> SDPResult``: the SDP imposing, at each Δ ``deltas[rows]``,
+        the blocks where the (len(rows), n_blocks) bool mask ``blocks`` is True.
     aff : AffineLMI
         The compiled problem (for the check on all samples).
     deltas : ndarray, shape (N, p)
     margin : float
         The SDP's margin τ.
     initial, add : int
-        The first working set (the first ``initial`` samples) and the number of most
-        violated samples added per round.
+        The first working set (every block of the first ``initial`` samples) and the number
+        of most violated samples whose violated blocks are added per round.
     max_rounds : int or None
         Cap on the SDPs solved (None: until every sample holds; each round adds at least
-        one new sample, so at most N rounds).
+        one new pair, so the loop ends).
 
     Returns
     -------
@@ -156,39 +183,43 @@ def generate(solve, aff, deltas: np.ndarray, margin: float, *, initial: int, add
         The last round's result, with ``rounds``, ``strategy``, summed times, and status
         ``user_limit`` when the cap stopped it before every sample held.
     working : ndarray of int
-        The final working set (indices into ``deltas``).
+        The samples of the final working set (indices into ``deltas``).
     """
     n = deltas.shape[0]
-    working = np.arange(min(initial, n))
+    imposed = np.zeros((n, len(aff.sizes)), dtype=bool)
+    imposed[: min(initial, n)] = True
     compile_time = solve_time = 0.0
     rounds = 0
     while True:
-        res = solve(working)
+        rows = np.flatnonzero(imposed.any(axis=1))
+        res = solve(rows, imposed[rows])
         rounds += 1
         compile_time += res.compile_time
         solve_time += res.solve_time
         res.rounds, res.strategy = rounds, "generation"
         res.compile_time, res.solve_time = compile_time, solve_time
         if not res.success:
-            res.message += (f" (constraint generation, round {rounds}, {working.size} of {n} "
+            res.message += (f" (constraint generation, round {rounds}, {rows.size} of {n} "
                             "samples; infeasible on a subset proves the full program infeasible)")
-            return res, working
-        excess = violations(aff, res.x, deltas, working, margin)
-        bad = np.flatnonzero(excess > 0)
+            return res, rows
+        excess = block_violations(aff, res.x, deltas, imposed, margin)
+        excess[imposed] = -np.inf
+        worst_block = excess.max(axis=1)
+        bad = np.flatnonzero(worst_block > 0)
         if bad.size == 0:
             res.message = (f"scenario: {res.status} by constraint generation, {rounds} rounds, "
-                           f"{working.size} of {n} samples in the final working set; the "
-                           f"solution holds at all {n} (largest λ̄ over them "
-                           f"{float(np.max(excess)) + _worst(aff, res.x, deltas[working]):.3e}, "
-                           f"margin {margin:g})")
-            return res, working
+                           f"{rows.size} of {n} samples in the final working set "
+                           f"({int(imposed.sum())} of their {rows.size * imposed.shape[1]} "
+                           f"blocks); the solution holds at all {n} (largest λ̄ over them "
+                           f"{_worst(aff, res.x, deltas):.3e}, margin {margin:g})")
+            return res, rows
         if max_rounds is not None and rounds >= max_rounds:
             res.status, res.success = st.USER_LIMIT, False
             res.message = (f"scenario: constraint generation stopped at max_rounds = "
                            f"{max_rounds} with {bad.size} of {n} samples still violated")
-            return res, working
-        worst = bad[np.argsort(-excess[bad], kind="stable")[:add]]
-        working = np.sort(np.concatenate([working, worst]))
+            return res, rows
+        worst = bad[np.argsort(-worst_block[bad], kind="stable")[:add]]
+        imposed[worst] |= excess[worst] > 0
 
 
 def _candidates(lam: np.ndarray, uncertain: np.ndarray, threshold: float,
@@ -228,7 +259,7 @@ def prune(solve, aff, deltas: np.ndarray, margin: float, res, working: np.ndarra
         active = working[mask]
         if active.size >= working.size:
             break
-        small = solve(active)
+        small = solve(active, None)
         extra_compile += small.compile_time
         extra_solve += small.solve_time
         if small.success and not np.any(violations(aff, small.x, deltas, active, margin) > 0):

@@ -48,6 +48,59 @@ def test_generation_reaches_the_full_programs_value(seed, p, n, add):
         assert res.risk_bound == scenario.risk_bound(res.support, n, scenario.DEFAULT_BETA)
 
 
+def _three_blocks(seed: int, p: int = 2, m: int = 3, keep=(0, 1, 2)):
+    """min t s.t. three Δ-dependent blocks Σ x_i A_ij + Σ_k Δ_k B_kj ≼ t I, |x_i| ≤ 1
+    (only those of ``keep``)."""
+    rng = np.random.default_rng(seed)
+    x, t, d = cp.Variable(3, name="x"), cp.Variable(name="t"), cp.Parameter(p, name="d")
+    blocks = []
+    for j in range(3):
+        sym = [(a + a.T) / 2 for a in rng.standard_normal((3 + p, m, m))]
+        F = sum(x[i] * sym[i] for i in range(3)) + sum(d[k] * sym[3 + k] for k in range(p))
+        if j in keep:
+            blocks.append(F - t * np.eye(m) << 0)
+    blocks += [cp.diag(x) - np.eye(3) << 0, -cp.diag(x) - np.eye(3) << 0]
+    return rl.RobustLMI(blocks, {d: rl.Uniform(-np.ones(p), np.ones(p))}), cp.Minimize(t)
+
+
+@HYPO
+@given(seed=hs.integers(0, 10**6), n=hs.integers(40, 150))
+def test_generation_adds_only_violated_blocks_and_reaches_the_full_value(seed, n):
+    problem, objective = _three_blocks(seed)
+    full = problem.solve_scenario(n, objective, rng=seed, strategy="full", prune=False,
+                                  solver_options=TIGHT)
+    gen = problem.solve_scenario(n, objective, rng=seed, strategy="generation", initial=1,
+                                 add=3, prune=False, solver_options=TIGHT)
+    assert full.success and gen.success
+    assert gen.value == pytest.approx(full.value, rel=1e-6, abs=1e-7)
+    assert full.n_blocks == 3 * n + 2
+    assert gen.n_blocks <= 3 * gen.support + 2  # only the violated blocks of a sample
+    lam = problem.compile().max_eigenvalue(gen.x, problem.uncertainty.sample(n, rng=seed)).lam
+    assert np.all(lam <= -rl.DEFAULT_MARGIN + 1e-7)
+
+
+def test_solve_at_block_mask_imposes_the_chosen_blocks_only():
+    problem, objective = _three_blocks(7)
+    deltas = problem.uncertainty.sample(6, rng=1)
+    every = problem.solve_at(deltas, objective, solver_options=TIGHT)
+    masked = problem.solve_at(deltas, objective, solver_options=TIGHT,
+                              blocks=np.ones((6, 5), dtype=bool))
+    assert every.value == pytest.approx(masked.value, rel=1e-9) and every.n_blocks == 20
+    first = np.zeros((6, 5), dtype=bool)
+    first[:, 0] = True
+    one = problem.solve_at(deltas, objective, solver_options=TIGHT, blocks=first)
+    small, small_objective = _three_blocks(7, keep=(0,))
+    alone = small.solve_at(deltas, small_objective, solver_options=TIGHT)
+    assert one.n_blocks == 6 + 2 and one.value == pytest.approx(alone.value, rel=1e-7)
+    assert one.value <= every.value + 1e-8  # a relaxation
+    with pytest.raises(rl.errors.InputError, match="blocks must be a bool array of shape"):
+        problem.solve_at(deltas, objective, blocks=np.ones((6, 4), dtype=bool))
+    problem, objective = _three_blocks(2)
+    gen = problem.solve_scenario(150, objective, rng=2, strategy="generation", initial=1, add=3,
+                                 prune=False, solver_options=TIGHT)
+    assert gen.success and gen.n_blocks < 3 * gen.support + 2  # some samples' blocks left out
+
+
 def test_pruned_support_is_a_support_subsample_within_d(make_lyapunov):
     problem, P, _ = make_lyapunov()
     objective = cp.Minimize(cp.trace(P))
