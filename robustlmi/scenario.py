@@ -186,13 +186,14 @@ def generate(solve, aff, deltas: np.ndarray, margin: float, *, initial: int, add
         The samples of the final working set (indices into ``deltas``).
     """
     n = deltas.shape[0]
-    imposed = np.zeros((n, len(aff.sizes)), dtype=bool)
-    imposed[: min(initial, n)] = True
+    varies = np.array([bool(np.any(c[1:])) for c in aff.coeffs])
+    imposed = np.zeros((n, len(aff.sizes)), dtype=bool)  # Δ-dependent pairs in the SDP
+    imposed[: min(initial, n)] = varies
     compile_time = solve_time = 0.0
     rounds = 0
     while True:
-        rows = np.flatnonzero(imposed.any(axis=1))
-        res = solve(rows, imposed[rows])
+        rows = np.flatnonzero(imposed.any(axis=1)) if imposed.any() else np.arange(1)
+        res = solve(rows, imposed[rows])  # (no Δ-dependent block: the Δ-free ones, once)
         rounds += 1
         compile_time += res.compile_time
         solve_time += res.solve_time
@@ -209,9 +210,9 @@ def generate(solve, aff, deltas: np.ndarray, margin: float, *, initial: int, add
         if bad.size == 0:
             res.message = (f"scenario: {res.status} by constraint generation, {rounds} rounds, "
                            f"{rows.size} of {n} samples in the final working set "
-                           f"({int(imposed.sum())} of their {rows.size * imposed.shape[1]} "
-                           f"blocks); the solution holds at all {n} (largest λ̄ over them "
-                           f"{_worst(aff, res.x, deltas):.3e}, margin {margin:g})")
+                           f"({int(imposed.sum())} of their {rows.size * int(varies.sum())} "
+                           f"Δ-dependent blocks); the solution holds at all {n} (largest λ̄ "
+                           f"over them {_worst(aff, res.x, deltas):.3e}, margin {margin:g})")
             return res, rows
         if max_rounds is not None and rounds >= max_rounds:
             res.status, res.success = st.USER_LIMIT, False
