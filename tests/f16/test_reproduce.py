@@ -53,6 +53,18 @@ def test_report_structure(quick_run):
         assert (out / fig).stat().st_size > 10_000
 
 
+def test_feasible_set_and_gamma_without_the_radius(quick_run):
+    out, report, _ = quick_run
+    fs = report["feasible_set"]
+    assert fs["radius"] == report["config"]["nominal_radius"] and fs["coordinates"] == "plant"
+    assert fs["margin"] == report["conditioning"]["nominal_margin"]
+    free, nom = report["gamma_nominal_no_radius"], report["nominal"]
+    # dropping the bound enlarges the feasible set: γ* can only fall, and here the bound binds
+    assert free < report["gamma_nominal"] and nom["norm_no_radius"] > fs["radius"]
+    assert nom["norm"] == pytest.approx(fs["radius"], rel=1e-6)
+    assert f"{free:.4f}" in (out / "report.md").read_text()
+
+
 def test_report_is_strict_json_and_has_no_nan(quick_run):
     out, report, _ = quick_run
     json.dumps(report, allow_nan=False)  # raises on NaN or infinity anywhere
