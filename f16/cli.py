@@ -18,6 +18,7 @@ import contextlib
 import math
 import os
 import re
+import signal
 import sys
 import tempfile
 from importlib import metadata
@@ -314,8 +315,15 @@ COMMANDS = {"reproduce": _run_reproduce, "study": _run_study}
 """Subcommand name -> function taking the parsed arguments and returning the exit status."""
 
 
+def _interrupt(signum, frame) -> None:
+    """SIGTERM as Ctrl-C: the run stops its worker processes and keeps its finished stages."""
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the process exit status."""
+    """Entry point; returns the process exit status (SIGTERM is handled as an interrupt)."""
+    with contextlib.suppress(ValueError):  # only the main thread may set a handler
+        signal.signal(signal.SIGTERM, _interrupt)
     try:
         args = build_parser().parse_args(argv)
         return COMMANDS[args.command](args)

@@ -76,6 +76,7 @@ __all__ = [
     "open_executor",
     "share",
     "spawn_generators",
+    "stop_workers",
     "worker_count",
 ]
 
@@ -622,11 +623,33 @@ def _recv_exact(sock: socket.socket, n: int, deadline: float) -> bytes:
     return b"".join(chunks)
 
 
+def stop_workers(ex: ProcessPoolExecutor, timeout: float = 5.0) -> None:
+    """Cancel the queued tasks of ``ex`` and end its worker processes now.
+
+    ``ProcessPoolExecutor.shutdown`` waits for the running tasks (minutes for an SDP), and a
+    process killed without it leaves its workers computing: an interrupted run must stop
+    them. Python 3.14's ``terminate_workers`` does this; before it, the pool's processes are
+    only reachable through its ``_processes`` attribute.
+    """
+    terminate = getattr(ex, "terminate_workers", None)
+    if callable(terminate):  # pragma: no cover - Python >= 3.14
+        terminate()
+        return
+    processes = list((getattr(ex, "_processes", None) or {}).values())
+    ex.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(timeout)
+
+
 @contextlib.contextmanager
 def open_executor(spec: ExecutorSpec) -> Iterator[Executor | None]:
     """Start what ``spec`` asks for and yield its executor (None for serial); shut it after.
 
-    ``"processes"`` starts a ``ProcessPoolExecutor`` with ``spec.workers`` processes, started
+    ``"processes"`` starts a ``ProcessPoolExecutor`` with ``spec.workers`` processes (ended
+    at once by `stop_workers` when the block is left by an exception or an interrupt), started
     by a ``forkserver`` (a worker forked straight from a process in which Clarabel has run can
     hang on a lock that one of its threads held at the fork: seen with the F-16 study's SDPs);
     ``"dask"`` checks the scheduler's handshake (`check_scheduler`), connects a
@@ -644,8 +667,13 @@ def open_executor(spec: ExecutorSpec) -> Iterator[Executor | None]:
         return
     if spec.kind == "processes":
         context = multiprocessing.get_context("forkserver")
-        with ProcessPoolExecutor(max_workers=spec.workers, mp_context=context) as ex:
+        ex = ProcessPoolExecutor(max_workers=spec.workers, mp_context=context)
+        try:
             yield ex
+        except BaseException:  # interrupted or failed: nobody will read the running tasks
+            stop_workers(ex)
+            raise
+        ex.shutdown(wait=True)
         return
     try:
         from distributed import Client

@@ -313,3 +313,32 @@ def test_hostile_command_lines_end_in_one_line_before_any_work(capsys, tmp_path,
     assert status == cli.EXIT_USAGE and stdout == "" and called == []
     assert_one_line(err, word, "error")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_sigterm_is_an_interrupt_that_keeps_finished_stages(tmp_path):
+    """``kill PID`` (SIGTERM) on a run with worker processes: the run ends as after Ctrl-C,
+    with its one line and exit status 130, and its finished stages stay for --resume."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "f16", "reproduce", "--quick", "--workers", "2", "--no-progress",
+         "--out", str(out)], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+    lines = []
+    try:
+        for line in proc.stderr:  # wait for a finished stage, then stop it in the next
+            lines.append(line)
+            if "stage nominal: done" in line:
+                break
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        _, rest = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == cli.EXIT_INTERRUPTED, "".join(lines) + rest
+    assert "interrupted; finished stages are saved" in rest
+    assert (out / "stages" / "nominal.npz").is_file()

@@ -51,6 +51,16 @@ def _raise(value: int) -> int:
     raise ValueError(f"bad value {value}")
 
 
+def _sleep_and_report(path: str) -> int:
+    """Write this worker's pid to ``path``, then work for a minute (a long task)."""
+    import time
+
+    with open(path, "w") as fh:
+        fh.write(str(os.getpid()))
+    time.sleep(60)
+    return 0
+
+
 def _scaled(shared, i: int) -> float:
     return float(shared["weights"] @ shared["rows"][i])
 
@@ -468,3 +478,33 @@ def test_dask_reruns_the_trial_of_a_killed_worker(dask_client, tmp_path):
 def test_a_task_that_always_kills_its_dask_worker_is_a_named_error(dask_client):
     with pytest.raises(ParallelError, match="task 0 of 1"):
         map_tasks(_die, [(1,)], executor=dask_client)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_an_interrupted_process_pool_ends_its_running_workers(tmp_path):
+    """Leaving `open_executor` by an exception does not wait a minute for the running task,
+    and leaves no worker computing it."""
+    import time
+
+    marker = tmp_path / "pid"
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        with rl.parallel.open_executor(rl.parallel.executor_spec(workers=2)) as ex:
+            ex.submit(_sleep_and_report, str(marker))
+            while not marker.exists() or not marker.read_text():
+                time.sleep(0.05)
+            raise KeyboardInterrupt
+    pid = int(marker.read_text())
+    for _ in range(100):  # terminate() is asynchronous; the join waits up to 5 s
+        if not _alive(pid):
+            break
+        time.sleep(0.05)
+    assert not _alive(pid)
+    assert time.monotonic() - t0 < 30  # not the task's 60 s
