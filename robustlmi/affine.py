@@ -457,6 +457,37 @@ class AffineLMI(PackedVariables):
                 ok &= negative_definite(phi, self._cache_H[b].reshape(-1, m, m), ok)
         return ok
 
+    def block_feasible(self, x, deltas, below: float = 0.0) -> np.ndarray:
+        """Whether F_b(x, Δ_s) ≺ ``below``·I for every sample and block, shape (S, n_blocks).
+
+        The exact sign test of `feasible`, block by block (each block's Δ-dependent Schur
+        complement where the reduction is well conditioned, the scaled Cholesky test of
+        `robustlmi.definiteness` otherwise), on the data shifted by −``below``·I: much cheaper
+        than `block_max_eigenvalues` when only the sign against a threshold is wanted.
+        """
+        x = self.check_x(x)
+        deltas = self.uncertainty.check_deltas(deltas)
+        phi = self.uncertainty.phi(deltas)
+        if not np.all(np.isfinite(phi)):
+            raise InputError("the uncertainty's φ(Δ) has NaN or infinite entries (check the "
+                             "Derived functions and the samples)")
+        below = float(below)
+        ok = np.ones((deltas.shape[0], len(self.sizes)), dtype=bool)
+        everyone = np.ones(deltas.shape[0], dtype=bool)
+        for b, (h, m) in enumerate(zip(self._fixed_x(x), self.sizes, strict=True)):
+            H = h.reshape(-1, m, m).copy()
+            H[0] -= below * np.eye(m)
+            reduced = _schur_reduction(H)
+            if reduced is True or reduced is False:
+                ok[:, b] = reduced
+            elif reduced is None:
+                ok[:, b] = negative_definite(phi, H, everyone)
+            else:
+                for lo in range(0, deltas.shape[0], _CHUNK):
+                    mats = np.tensordot(phi[lo : lo + _CHUNK], reduced, axes=([1], [0]))
+                    ok[lo : lo + _CHUNK, b] = np.linalg.eigvalsh(mats)[:, -1] < 0
+        return ok
+
     def max_eigenvalue(self, x, deltas, *, vectors: bool = False) -> EigenResult:
         """λ̄[F(x, Δ)] over the blocks for a batch of Δ (Remark 1).
 

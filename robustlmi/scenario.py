@@ -135,13 +135,23 @@ def block_violations(aff, x: np.ndarray, deltas: np.ndarray, imposed: np.ndarray
     imposed pairs' worst λ̄, or −margin): > 0 is a violated block, shape (N, n_blocks).
 
     ``imposed`` is the (N, n_blocks) bool mask of the (sample, block) pairs in the SDP; the
-    Δ-free blocks, imposed once, count as imposed at every sample.
+    Δ-free blocks, imposed once, count as imposed at every sample. The sign against the
+    threshold comes from the exact test `AffineLMI.block_feasible` on all N; λ̄ itself is
+    computed only for the samples it finds violated (the others get −inf).
     """
-    lam = aff.block_max_eigenvalues(x, deltas)
     free = np.array([not np.any(c[1:]) for c in aff.coeffs])
-    mask = imposed | free[None, :]
-    threshold = max(-margin, float(np.max(lam[mask]))) if mask.any() else -margin
-    return lam - threshold
+    rows = np.flatnonzero(imposed.any(axis=1))
+    probe = rows if rows.size else np.arange(1)  # (no Δ-dependent pair: the Δ-free blocks)
+    mask = imposed[probe] | free[None, :]
+    threshold = -margin
+    if mask.any():
+        lam_w = aff.block_max_eigenvalues(x, deltas[probe])
+        threshold = max(threshold, float(np.max(lam_w[mask])))
+    excess = np.full(imposed.shape, -np.inf)
+    bad = np.flatnonzero(~aff.block_feasible(x, deltas, below=threshold).all(axis=1))
+    if bad.size:
+        excess[bad] = aff.block_max_eigenvalues(x, deltas[bad]) - threshold
+    return excess
 
 
 def _worst(aff, x: np.ndarray, deltas: np.ndarray) -> float:

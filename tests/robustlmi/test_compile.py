@@ -153,6 +153,25 @@ def test_sign_test_equals_eigenvalues(make_random_problem, seed, shift):
     np.testing.assert_array_equal(aff.feasible(x, deltas)[clear], (lam < 0)[clear])
 
 
+@given(st.integers(0, 10_000), st.floats(-3.0, 3.0), st.floats(-2.0, 2.0))
+def test_block_sign_test_equals_block_eigenvalues(make_random_problem, seed, shift, below):
+    """block_feasible(x, Δ, below) is block_max_eigenvalues < below, block by block."""
+    rng = np.random.default_rng(seed)
+    problem, (X, y), _ = make_random_problem(rng)
+    aff = problem.compile()
+    M = rng.standard_normal((3, 3))
+    x = aff.pack({X: -(M @ M.T) - shift * np.eye(3), y: rng.standard_normal(2)})
+    deltas = aff.uncertainty.sample(300, rng)
+    lam = aff.block_max_eigenvalues(x, deltas)
+    ok = aff.block_feasible(x, deltas, below=below)
+    clear = np.abs(lam - below) > 1e-9
+    assert ok.shape == lam.shape
+    np.testing.assert_array_equal(ok[clear], (lam < below)[clear])
+    sure = (np.abs(lam) > 1e-9).all(axis=1)
+    np.testing.assert_array_equal(aff.block_feasible(x, deltas).all(axis=1)[sure],
+                                  aff.feasible(x, deltas)[sure])
+
+
 def test_sign_test_on_a_low_rank_uncertain_lyapunov_block(make_lyapunov):
     problem, P, _ = make_lyapunov(scale=2.0)
     aff = problem.compile()
