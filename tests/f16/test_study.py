@@ -90,6 +90,34 @@ def test_report_rows_keys_and_strict_json(tiny):
         assert (out / fig).stat().st_size > 0
 
 
+def test_every_design_has_its_p20_and_the_nominal_one_holds_at_delta_zero(tiny):
+    """P(20) per design (the paper's second check); at Δ = 0 the nominal design's (20) is
+    the nominal LMIs' closed loop, so it holds there (to rounding: the minimum-γ design is on
+    the boundary), checked by eigenvalues."""
+    cfg, _, report = tiny
+    for row in report["rows"]:
+        if row["gamma"] is None:
+            assert row["p20"] is None and row["controller_pole_max"] is None
+            continue
+        pr = row["p20"]
+        assert pr["n"] == cfg.n_mc and 0 <= pr["low"] <= pr["p"] <= pr["high"] <= 1
+        assert row["p20"]["p"] * cfg.n_mc == pytest.approx(round(pr["p"] * cfg.n_mc))
+        assert row["controller_pole_max"] > 0
+    model = lpv_model(POINTS, uncertain=("Cmq",))
+    gp = study_plant(model, ("Cmq",))
+    assert "p20_1" in report["stages"]
+    nominal = next(r for r in report["rows"] if r["method"] == "nominal")
+    sp = StudyProblem.build(nominal_plant(gp), rl.lpv.state_scaling(nominal_plant(gp)),
+                            cfg.radius, 1e-6, uncertain=False)
+    res = sp.problem.solve_nominal(sp.lmis.gamma, radius=cfg.radius, margin=1e-6)
+    x, gamma = sp.split(res.x)
+    pair = sp.pair(x)
+    ctrl = rl.lpv.synthesize_controller(gp, pair["R"], pair["S"], gamma)
+    at_zero = rl.lpv.check_closed_loop_lmi(gp, ctrl, pair["R"], pair["S"], gamma=gamma)
+    assert np.max(at_zero.max_eigenvalues) < 1e-8  # on the boundary of (13)-(15): ≈ −1e-11
+    assert gamma == pytest.approx(nominal["gamma"], rel=1e-3)
+
+
 def test_probabilities_are_clopper_pearson_on_one_sample(tiny):
     cfg, _, report = tiny
     done = [r for r in report["rows"] if r["probability"] is not None]
@@ -155,7 +183,7 @@ def test_gradient_row_states_its_convergence_bound(tiny):
 def test_resume_reuses_every_stage_and_gives_identical_rows(tiny):
     cfg, out, report = tiny
     again = study(cfg, out=out, resume=True, progress=False, verbose=False)
-    assert set(again["reused_stages"]) == {"nominal", "p1", "doublet"}
+    assert set(again["reused_stages"]) == {"nominal", "p1", "p20_1", "doublet"}
     assert again["rows"] == report["rows"]
 
 
