@@ -42,6 +42,7 @@ from __future__ import annotations
 import contextlib
 import copy
 import itertools
+import math
 import multiprocessing
 import os
 import pickle
@@ -240,6 +241,7 @@ def map_shared(
     executor: Any = None,
     progress: bool = False,
     desc: str = "tasks",
+    costs: Sequence[float] | None = None,
 ) -> list[Any]:
     """``[fn(shared, *task) for task in tasks]`` with ``shared`` sent to each worker once.
 
@@ -265,6 +267,11 @@ def map_shared(
         Show a tqdm bar over the tasks.
     desc : str
         Label of the bar and of error messages.
+    costs : sequence of float, optional
+        An estimate of each task's cost (any unit). On a non-Dask executor the groups are
+        then filled longest first, each task to the group with the least cost so far
+        (instead of contiguous ranges), so that one slow group does not keep the others
+        idle. The results, and their order, do not depend on it.
 
     Raises
     ------
@@ -273,6 +280,11 @@ def map_shared(
         returned.
     """
     tasks = [tuple(t) for t in tasks]
+    if costs is not None:
+        costs = [float(c) for c in costs]
+        if len(costs) != len(tasks) or not all(math.isfinite(c) and c >= 0 for c in costs):
+            raise InputError(f"costs must be {len(tasks)} finite numbers >= 0 (one per task); "
+                             f"got {costs!r}")
     ex = as_executor(executor)
     with contextlib.ExitStack() as stack:
         if not isinstance(shared, Shared):
@@ -289,14 +301,19 @@ def map_shared(
                 raise InputError("map_shared: the Shared input was made for another "
                                  "executor; make it with share(value, executor)")
             return _map_dask(shared, fn, tasks, desc, bar)
-        groups = _groups(len(tasks), worker_count(ex))
-        labels = [f"tasks {a}-{b - 1} of {len(tasks)} (group {g} of {len(groups)})"
-                  for g, (a, b) in enumerate(groups)]
+        groups = (_balanced_groups(costs, worker_count(ex)) if costs is not None else
+                  [list(range(a, b)) for a, b in _groups(len(tasks), worker_count(ex))])
+        labels = [f"tasks {_ranges(g)} of {len(tasks)} (group {k} of {len(groups)})"
+                  for k, g in enumerate(groups)]
         value = shared.value
-        futures = _submit_all(
-            lambda: (ex.submit(_run_group, fn, value, tasks[a:b]) for a, b in groups), desc)
-        parts = _results(futures, labels, [b - a for a, b in groups], desc, bar)
-        return [r for part in parts for r in part]
+        futures = _submit_all(lambda: (ex.submit(_run_group, fn, value, [tasks[i] for i in g])
+                                       for g in groups), desc)
+        out: list[Any] = [None] * len(tasks)
+        for g, part in zip(groups, _results(futures, labels, [len(g) for g in groups], desc,
+                                            bar), strict=True):
+            for i, r in zip(g, part, strict=True):
+                out[i] = r
+        return out
 
 
 class _Whole:
@@ -403,6 +420,31 @@ def _groups(n: int, k: int) -> list[tuple[int, int]]:
     k = max(1, min(n, k))
     edges = [i * n // k for i in range(k + 1)]
     return list(itertools.pairwise(edges))
+
+
+def _balanced_groups(costs: Sequence[float], k: int) -> list[list[int]]:
+    """``min(n, k)`` groups of task indices, longest task first into the group with the least
+    summed cost (ties: the lower group); each group in task order."""
+    n = len(costs)
+    k = max(1, min(n, k))
+    groups: list[list[int]] = [[] for _ in range(k)]
+    load = [0.0] * k
+    for i in sorted(range(n), key=lambda i: (-costs[i], i)):
+        g = min(range(k), key=lambda g: (load[g], g))
+        groups[g].append(i)
+        load[g] += costs[i]
+    return [sorted(g) for g in groups if g]
+
+
+def _ranges(indices: list[int]) -> str:
+    """``[0, 1, 2, 5]`` as ``"0-2, 5"`` (for messages)."""
+    parts, start = [], None
+    for a, b in itertools.zip_longest(indices, indices[1:]):
+        start = a if start is None else start
+        if b != a + 1:
+            parts.append(str(a) if start == a else f"{start}-{a}")
+            start = None
+    return ", ".join(parts)
 
 
 def _run_group(fn, shared, tasks) -> list[Any]:

@@ -306,6 +306,26 @@ def _tasks(sh: sm.Shared, cfg: StudyConfig, reference) -> tuple[list, list[dict]
     return tasks, skipped
 
 
+PRIOR_SECONDS = {"scenario": 60.0, "ellipsoid": 30.0, "matrix_cube": 20.0, "gradient": 0.1}
+"""A task's expected seconds before the study has measured its method (any p)."""
+
+
+def _task_costs(sh: sm.Shared, tasks: list, state: StudyState) -> list[float]:
+    """Expected seconds of each task, to balance the workers (`rl.parallel.map_shared`'s
+    ``costs``): an SDP's prediction at its size for the point-enumerating SDPs, else the
+    same (method, ε)'s time at the largest p measured so far, else `PRIOR_SECONDS`. The rows
+    do not depend on it."""
+    seen = {(r["method"], r["eps"]): r["seconds"] for r in state.rows
+            if r["status"] != rl.status.NOT_RUN and r.get("seconds")}
+    costs = []
+    for kind, method, eps, n_points in tasks:
+        if kind == "sdp" and method in ("vertex", "grid", "scenario_small"):
+            costs.append(sm.predict(sh.sp, n_points, state.largest_sdp)["seconds"])
+        else:
+            costs.append(seen.get((method, eps), PRIOR_SECONDS.get(method, 10.0)))
+    return costs
+
+
 def _task(sh: sm.Shared, kind: str, method: str, eps, n_points: int, rng):
     """One (method, ε) of one p (a task of `robustlmi.parallel.map_shared`)."""
     if kind == "sdp":
@@ -334,7 +354,8 @@ def _p_stage(ctx: Context, model, nominal: StudyNominalStage, p: int, state: Stu
             f"{ref.uncertainty.n_phi - 1} uncertain scalars); {len(tasks)} runs")
     results = rl.parallel.map_shared(
         _task, sh, [(*t, g) for t, g in zip(tasks, streams, strict=False)],
-        executor=ctx.executor, progress=ctx.progress, desc=f"p={p}")
+        executor=ctx.executor, progress=ctx.progress, desc=f"p={p}",
+        costs=_task_costs(sh, tasks, state))
     samples = ref.uncertainty.sample(cfg.n_mc, cfg.rng(f"mc{p}"))
     rows = [_nominal_row(sh, samples, ctx.executor)]
     designs = {"nominal": sp.pair(x0)}

@@ -15,6 +15,8 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import cvxpy as cp
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as hs
 
 import robustlmi as rl
 from robustlmi.parallel import (
@@ -508,3 +510,29 @@ def test_an_interrupted_process_pool_ends_its_running_workers(tmp_path):
         time.sleep(0.05)
     assert not _alive(pid)
     assert time.monotonic() - t0 < 30  # not the task's 60 s
+
+
+@settings(max_examples=60, deadline=None)
+@given(costs=hs.lists(hs.floats(0, 1e3), min_size=1, max_size=30), k=hs.integers(1, 6))
+def test_balanced_groups_partition_the_tasks_within_the_greedy_bound(costs, k):
+    groups = rl.parallel._balanced_groups(costs, k)
+    flat = sorted(i for g in groups for i in g)
+    assert flat == list(range(len(costs))) and len(groups) == min(k, len(costs))
+    assert all(g == sorted(g) for g in groups)
+    loads = [sum(costs[i] for i in g) for g in groups]
+    # longest-first greedy: no group exceeds the average load plus the largest task
+    assert max(loads) <= sum(costs) / len(groups) + max(costs) + 1e-9
+
+
+def test_costs_balance_the_groups_and_change_no_result():
+    tasks = [(i,) for i in range(9)]
+    costs = [1, 1, 1, 1, 1, 1, 1, 50, 60]
+    rng = np.random.default_rng(0)
+    shared = {"weights": rng.standard_normal(4), "rows": rng.standard_normal((9, 4))}
+    with ProcessPoolExecutor(2) as ex:
+        plain = map_shared(_scaled, shared, tasks, executor=ex)
+        balanced = map_shared(_scaled, shared, tasks, executor=ex, costs=costs)
+    assert balanced == plain == [_scaled(shared, i) for i in range(9)]
+    assert rl.parallel._balanced_groups(costs, 2) == [[8], [0, 1, 2, 3, 4, 5, 6, 7]]
+    with pytest.raises(rl.errors.InputError, match="costs must be 9 finite numbers"):
+        map_shared(_scaled, shared, tasks, costs=[1.0] * 8)
