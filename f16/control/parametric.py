@@ -20,6 +20,7 @@ import numpy as np
 
 from robustlmi.errors import InputError
 from robustlmi.lpv import ParametricPlant, UncertainPlant
+from robustlmi.lpv.interpolation import Interpolator
 from robustlmi.lpv.parametric import HullDomain
 
 from ..aircraft import DESIGN_POINTS, XCG_STUDY, lpv_model
@@ -98,3 +99,37 @@ def parametric_model(
     fn = WeightedPlantAt(xcg, model, tuple(uncertain), bounds, weights)
     box = np.stack([pts.min(axis=0), pts.max(axis=0)], axis=1)
     return ParametricPlant(fn, box, NAMES, HullDomain(pts, NAMES))
+
+
+TABLE_STEP = (2.5, 1.25)
+"""Default spacing (ΔV ft/s, Δα deg) of `table_points`: the plant table of the
+rate-bounded controller's formula kernel (`robustlmi.lpv.FormulaTable`)."""
+
+
+def table_points(points=DESIGN_POINTS, step=TABLE_STEP) -> np.ndarray:
+    """A fine grid of the scheduling set: the lattice of spacing ``step`` in the points' box
+    that lies in their convex hull, and the points themselves (so that the table's hull is
+    the scheduling set's).
+
+    Parameters
+    ----------
+    points : array_like (m, 2)
+        The points (V ft/s, α deg) whose hull is the scheduling set.
+    step : (float, float)
+        Lattice spacing (ft/s, deg), both > 0.
+
+    Returns
+    -------
+    ndarray (q, 2)
+        Distinct points, the lattice's first, in lexicographic order.
+    """
+    pts = np.asarray(points, dtype=float)
+    st = np.asarray(step, dtype=float).reshape(-1)
+    if st.size != 2 or not np.all(np.isfinite(st)) or np.any(st <= 0):
+        raise InputError(f"step must be two spacings > 0 (ft/s, deg); got {step!r}")
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    axes = [np.arange(lo[i], hi[i] + 0.5 * st[i], st[i]) for i in range(2)]
+    lattice = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 2)
+    _, outside = Interpolator(pts, NAMES).project(lattice)
+    both = np.concatenate([lattice[~outside], pts])
+    return np.unique(np.round(both, 9), axis=0)

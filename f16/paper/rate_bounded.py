@@ -22,6 +22,7 @@ The one place of the F-16's rate-bounded design data (GitHub issue 11, item 5):
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from typing import Any
@@ -33,6 +34,7 @@ from robustlmi.errors import InputError
 
 from ..aircraft.lpv_model import lpv_model
 from ..control.interconnection import weighted_lpv_plant
+from ..control.parametric import TABLE_STEP, parametric_model, table_points
 from ..control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
 from ..sim.metrics import doublet_rates, scheduling_history
 from ..sim.simulate import SimulationSettings, simulate_controllers
@@ -142,8 +144,7 @@ def dropped_rate_term(controller, result, chunk: int = 20_000) -> dict[str, Any]
     ratios, terms = [], []
     for i in range(0, rho.shape[0], chunk):
         r, v = rho[i:i + chunk], rate[i:i + chunk]
-        A0 = controller.evaluate_batch(r, clip=True)[0]
-        A1 = controller.evaluate_batch(r, clip=True, rate=v)[0]
+        A0, A1 = _rate_pair(controller, r, v)
         term = np.linalg.norm(A1 - A0, ord=2, axis=(1, 2))
         terms.append(term)
         ratios.append(term / np.linalg.norm(A0, ord=2, axis=(1, 2)))
@@ -153,6 +154,16 @@ def dropped_rate_term(controller, result, chunk: int = 20_000) -> dict[str, Any]
             "ratio_median": float(np.median(ratio)), "term_max": float(term.max()),
             "V_dot_max": float(peak[0]), "alpha_dot_max": float(peak[1]),
             "n_points": int(ratio.size)}
+
+
+def _rate_pair(controller, rho: np.ndarray, rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A_k(ρ, 0) and A_k(ρ, ρ̇) as flown: from the controller's plant table where it has one
+    (ρ projected onto the grid's hull, as `f16.simulate` does), else interpolated."""
+    if controller.table is None:
+        return (controller.evaluate_batch(rho, clip=True)[0],
+                controller.evaluate_batch(rho, clip=True, rate=rate)[0])
+    r = controller.project(rho)[0]
+    return controller.table.matrices_batch(r)[0], controller.table.matrices_batch(r, rate)[0]
 
 
 def _frozen_loops(plants, controllers) -> tuple[list[float], float]:
@@ -180,8 +191,10 @@ def between_grid_points(controllers: dict, deltas=(-1.0, 0.0, 1.0), *,
 
     Parameters
     ----------
-    controllers : dict of str to LPVController
-        On the same grid.
+    controllers : dict of str to LPVController or FormulaTable
+        On the same grid: an LPVController is evaluated by `evaluate_batch` (at ρ in
+        closed form where it holds a formula, else interpolated), a
+        `robustlmi.lpv.FormulaTable` by its plant table (as in flight).
     deltas : sequence of float
         Frozen Cmq factors.
     executor : None, concurrent.futures.Executor or Dask Client
@@ -194,10 +207,10 @@ def between_grid_points(controllers: dict, deltas=(-1.0, 0.0, 1.0), *,
         ``points`` (n, 2), ``delta``, and per controller name ``pole_real_max`` (the
         largest over points and Δ), ``norms`` (n, len(deltas)) and ``worst`` (their max).
     """
-    first = next(iter(controllers.values()))
+    first = next(k for k in controllers.values() if isinstance(k, rl.lpv.LPVController))
     centres = first.cell_centres()
     gp = weighted_lpv_plant(lpv_model(points=centres))
-    mats = {name: list(zip(*k.evaluate_batch(centres, feedthrough=True), strict=True))
+    mats = {name: list(zip(*_matrices_at(k, centres), strict=True))
             for name, k in controllers.items()}
     tasks = [([p.at([d]) for p in gp.plants], m) for m in mats.values() for d in deltas]
     results = iter(rl.parallel.map_tasks(_frozen_loops, tasks, executor=executor,
@@ -209,6 +222,13 @@ def between_grid_points(controllers: dict, deltas=(-1.0, 0.0, 1.0), *,
         out[name] = {"pole_real_max": max(p for _, p in per_delta), "norms": norms,
                      "worst": float(norms.max())}
     return out
+
+
+def _matrices_at(k, rho: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(A, B, C, D) of a controller or a plant table at the points."""
+    if isinstance(k, rl.lpv.FormulaTable):
+        return k.matrices_batch(rho)
+    return k.evaluate_batch(rho, feedthrough=True)
 
 
 # --------------------------------------------------------------------------- the stage
@@ -333,14 +353,32 @@ def _robust_with_basis(ctx, gp, gamma: float, lyap, nom, out: dict):
 
 
 def _controller_with_basis(ctx, gp, gamma: float, lyap, R, S, out: dict):
-    """3. The controller (every grid point, every rate vertex) and P(20) with its own P(ρ)."""
+    """3. The controller and P(20) with its own P(ρ).
+
+    The closed form (16)-(18) at R(ρ), S(ρ) and the plant at ρ (`parametric_model`):
+    at the grid points (``rl.lpv.synthesize_controller(method="formulas")``), at any ρ
+    (its `robustlmi.lpv.ControllerFormula`: one trim per new ρ) and, for flight, fed by
+    the plant table on `table_points` (`robustlmi.lpv.FormulaTable`), whose error
+    against the exact plant is measured (`_table_accuracy`)."""
     cfg = ctx.config
+    t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        ctrl = rl.lpv.synthesize_controller(gp, R, S, gamma, basis=lyap)
+        grid_ctrl = rl.lpv.synthesize_controller(gp, R, S, gamma, basis=lyap, method="formulas")
     out["controller_warnings"] = len(caught)
     for w in caught:  # passed on: the stage records them like every other warning
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    ref = gp.nominal()[0]
+    formula = rl.lpv.ControllerFormula.from_design(
+        parametric_model(), R, S, gamma, rl.lpv.Conditioning.identity(ref.n_x, ref.n_u, ref.n_y),
+        basis=lyap)
+    step = TABLE_STEP if not cfg.quick else QUICK_TABLE_STEP
+    table = formula.tabulate(table_points(step=step), gp.names)
+    ctrl = dataclasses.replace(grid_ctrl, formula=formula, table=table)
+    out["controller"] = {"method": "formulas", "evaluated": "at rho (closed form)",
+                         "table_points": int(table.points.shape[0]), "table_step": list(step),
+                         "seconds": time.perf_counter() - t0}
+    out["table_accuracy"] = _table_accuracy(ctrl, cfg.rng("table_accuracy"))
     uniform = rl.Uniform(-1.0, 1.0)
     cl_samples = uniform.sample(cfg.n_mc, cfg.rng("closed_loop")).reshape(cfg.n_mc, -1)
     cl_lmi = rl.lpv.closed_loop_lmi_problem(gp, ctrl, R, S, uniform, gamma, basis=lyap)
@@ -352,6 +390,38 @@ def _controller_with_basis(ctx, gp, gamma: float, lyap, R, S, out: dict):
     out["p20_blocks"] = len(cl_lmi.blocks)
     out["pole_max"] = ctrl.pole_magnitude_max()
     return ctrl
+
+
+TABLE_ACCURACY_SAMPLES = 40
+"""Centres of the plant table's own cells (drawn at random) at which its error is measured,
+besides the design grid's cell centres and edge midpoints."""
+
+QUICK_TABLE_STEP = (5.0, 2.5)
+"""The plant table's spacing (ΔV ft/s, Δα deg) in ``--quick`` (48 trims instead of 171)."""
+
+
+def _table_accuracy(ctrl, rng) -> dict:
+    """The plant table's interpolation error against the exact plant
+    (`robustlmi.lpv.formula_table_accuracy`): at the design grid's cell centres and edge
+    midpoints (where the interpolated controller was unstable) and at
+    `TABLE_ACCURACY_SAMPLES` centres of the table's own cells (where it is largest)."""
+    t0 = time.perf_counter()
+    from robustlmi.lpv.interpolation import Interpolator
+
+    table = ctrl.table
+    own = Interpolator(table.points, table.names).centres()
+    pick = rng.choice(own.shape[0], min(TABLE_ACCURACY_SAMPLES, own.shape[0]), replace=False)
+    sets = {"cell_centres": ctrl.cell_centres(), "edge_midpoints": ctrl.edge_midpoints(),
+            "table_cells": own[np.sort(pick)]}
+    out: dict[str, Any] = {}
+    for name, pts in sets.items():
+        acc = rl.lpv.formula_table_accuracy(table, pts)
+        out[name] = {"n": int(pts.shape[0]), "plant_rel_max": acc["plant_rel_max"],
+                     "controller_rel_max": acc["controller_rel_max"],
+                     "plant_rel_median": float(np.median(acc["plant_rel"])),
+                     "controller_rel_median": float(np.median(acc["controller_rel"]))}
+    out["seconds"] = time.perf_counter() - t0
+    return out
 
 
 def _frozen_loops_with_basis(ctx, gp, ctrl, gamma: float, c: ClosedLoopDesign,
@@ -372,21 +442,24 @@ def _frozen_loops_with_basis(ctx, gp, ctrl, gamma: float, c: ClosedLoopDesign,
                      "constant_gamma": float(c.gamma)}
     const = rl.lpv.LPVController(gp.points, np.asarray(c.A), np.asarray(c.B),
                                  np.asarray(c.C), gp.names)
-    out["between"] = between_grid_points({"constant": const, "rate_bounded": ctrl},
-                                         executor=ctx.executor)
+    interpolated = dataclasses.replace(ctrl, formula=None, table=None)
+    out["between"] = between_grid_points(
+        {"constant": const, "rate_bounded": ctrl, "rate_bounded_table": ctrl.table,
+         "rate_bounded_interpolated": interpolated}, executor=ctx.executor)
 
 
 def _doublets_with_basis(ctx, gp, ctrl, gamma: float, out: dict) -> None:
     """5. The doublet campaign (the same samples): the controller given the measured ρ̇ (the
     design as meant), and beside it the frozen one (ρ̇ = 0: its rate terms dropped)."""
     cmq, doublet = doublet_campaign(ctx.config)
-    frozen_rate = rl.lpv.LPVController(gp.points, ctrl.A, ctrl.B, ctrl.C, gp.names,
-                                       gamma=gamma, D=ctrl.D)
+    frozen_rate = dataclasses.replace(ctrl, rate_A=None)  # the same table, ρ̇ = 0
+    t0 = time.perf_counter()
     flight = SimulationSettings(doublet=doublet, scheduling_rate="measured")
     run, run_frozen = simulate_controllers([ctrl, frozen_rate], cmq=cmq, settings=flight,
                                            progress=ctx.progress, executor=ctx.executor)
     out["simulation"] = doublet_summary(run)
     out["simulation_frozen"] = doublet_summary(run_frozen)
+    out["simulation_seconds"] = time.perf_counter() - t0
     if np.all(run.departed):  # nothing completed: no rates, no rate term to measure
         out["simulation"]["rates"] = None
         out["dropped_rate_term"] = None

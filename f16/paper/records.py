@@ -177,7 +177,8 @@ class RateBoundedStage(StageRecord):
     OPTIONAL = ("failed", "gamma_design", "n", "n_blocks", "ellipsoid", "x", "p13_15",
                 "controller_warnings", "p20_at_zero_max_eigenvalue", "p20", "p20_blocks",
                 "pole_max", "frozen", "between", "simulation", "simulation_frozen",
-                "dropped_rate_term", "n_sim")
+                "dropped_rate_term", "n_sim", "controller", "table_accuracy",
+                "simulation_seconds", "rate_iterations")
     basis: list
     rate_bounds: list
     rate_margin: float
@@ -205,6 +206,10 @@ class RateBoundedStage(StageRecord):
     simulation_frozen: dict = ABSENT
     dropped_rate_term: dict | None = ABSENT
     n_sim: int = ABSENT
+    controller: dict = ABSENT
+    table_accuracy: dict = ABSENT
+    simulation_seconds: float = ABSENT
+    rate_iterations: list = ABSENT
 
 
 __all__ = ["ClosedLoopDesign", "ClosedLoopStage", "EllipsoidStage", "NominalStage",

@@ -577,8 +577,11 @@ class ClosedLoop:
         # controllers given the measured ρ̇ (their kernel data carry the rate terms)
         self.rated = [scheduling_rate == "measured" and k.has_rate_terms
                       for k in self.controllers]
-        self.data = [_kernel_data(k, r) for k, r in zip(self.controllers, self.rated,
-                                                        strict=True)]
+        # controllers computed at every stage from a plant table (formula kernel, see the
+        # module notes) instead of interpolated
+        self.tables = [getattr(k, "table", None) for k in self.controllers]
+        self.data = [None if t is not None else _kernel_data(k, r) for k, r, t in
+                     zip(self.controllers, self.rated, self.tables, strict=True)]
         self.orders = [k.n_k for k in self.controllers]
         # controllers on the same grid share one interpolation call per stage (the weights
         # of a row do not depend on the other rows)
@@ -647,16 +650,48 @@ class ClosedLoop:
         return idx, w
 
     def _stage_weights(self, x: np.ndarray):
-        """``(c, rows, idx, w)`` of every controller group at the rows' ρ (one interpolation
-        call for all groups when the controllers share their grid); extended with the
-        measured ρ̇ for the rate-dependent groups (`_with_rate`)."""
-        if self.shared_grid and len(self.groups) > 1:
-            idx, w = self._weights(0, x, slice(None))
-            groups = [(c, rows, idx[rows], w[rows]) for c, rows in self.groups]
+        """``(c, rows, idx, w, data)`` of every controller group at the rows' ρ (one
+        interpolation call for all groups when the controllers share their grid); extended
+        with the measured ρ̇ for the rate-dependent groups (`_with_rate`). A controller
+        with a plant table gets its matrices computed at each row's ρ (`_table_group`)."""
+        plain = [(c, rows) for c, rows in self.groups if self.tables[c] is None]
+        if self.shared_grid and len(plain) > 1:
+            idx, w = self._weights(plain[0][0], x, slice(None))
+            groups = [(c, rows, idx[rows], w[rows]) for c, rows in plain]
         else:
-            groups = [(c, rows, *self._weights(c, x, rows)) for c, rows in self.groups]
-        return [(c, rows, *self._with_rate(c, x, rows, idx, w)) if self.rated[c]
-                else (c, rows, idx, w) for c, rows, idx, w in groups]
+            groups = [(c, rows, *self._weights(c, x, rows)) for c, rows in plain]
+        out = [(c, rows, *self._with_rate(c, x, rows, idx, w), self.data[c]) if self.rated[c]
+               else (c, rows, idx, w, self.data[c]) for c, rows, idx, w in groups]
+        out += [self._table_group(c, x, rows) for c, rows in self.groups
+                if self.tables[c] is not None]
+        return out
+
+    def _table_group(self, c: int, x: np.ndarray, rows: slice):
+        """The group of controller c with its matrices computed at every row's ρ from
+        its plant table (`robustlmi.lpv.FormulaTable`): ρ projected onto the hull of
+        the controller's grid (flagged in `hull_exits`), ρ̇ measured and clipped onto the
+        rate box (flagged in `rate_exits`) when rated; then each row is its own "grid
+        point" of weight one for the kernels."""
+        k = self.controllers[c]
+        rho = np.empty((x[rows].shape[0], 2))
+        rho[:, 0] = x[rows, 0]
+        np.degrees(x[rows, 1], out=rho[:, 1])
+        bad = ~np.all(np.isfinite(rho), axis=1)
+        rho[bad] = k.points[0]  # a row going non-finite: any ρ will do, it is dropped
+        rho, out = k.project(rho)
+        self.hull_exits[rows] |= out
+        rate = None
+        if self.rated[c]:
+            rate = self.rho_dot(x, rows)
+            rate[bad] = 0.0
+            box = k.rate_bounds
+            if box is not None:
+                self.rate_exits[rows] |= np.any((rate < box[:, 0]) | (rate > box[:, 1]), axis=1)
+                rate = np.clip(rate, box[:, 0], box[:, 1])
+        A, B, C, D = self.tables[c].matrices_batch(rho, rate)
+        n = rho.shape[0]
+        data = tuple(np.ascontiguousarray(M.reshape(n, -1)) for M in (A, B, C, D))
+        return (c, rows, np.arange(n, dtype=np.int64)[:, None], np.ones((n, 1)), data)
 
     def rho_dot(self, x: np.ndarray, rows: slice = slice(None)) -> np.ndarray:
         """ρ̇ = (V̇ [ft/s²], α̇ [deg/s]) of the rows at the explicit states x (N, 7): the
@@ -696,8 +731,8 @@ class ClosedLoop:
     def output(self, x: np.ndarray, z: np.ndarray, cmd: float) -> np.ndarray:
         """Controller output u = C_k x_k + D_k y, shape (N, 2) (deviation from the trim)."""
         u = np.empty((x.shape[0], 2))
-        for c, rows, idx, w in self._stage_weights(x):
-            _, _, C, D = self.data[c]
+        for c, rows, idx, w, data in self._stage_weights(x):
+            _, _, C, D = data
             nk = self.orders[c]
             _output_pass(idx, w, C, D, nk, x[rows], self._columns(z, rows, nk), float(cmd),
                          self._ref, u[rows])
@@ -707,10 +742,10 @@ class ClosedLoop:
         """Both derivatives at known states (the first stage of a step)."""
         fz = np.zeros_like(z)  # padding columns of lower-order controllers stay zero
         f = np.empty_like(x)
-        for c, rows, idx, w in self._stage_weights(x):
+        for c, rows, idx, w, data in self._stage_weights(x):
             nk = self.orders[c]
             fc = fz[rows] if nk == z.shape[1] else np.empty((idx.shape[0], nk))
-            _explicit_pass(idx, w, *self.data[c], nk, x[rows], self._columns(z, rows, nk),
+            _explicit_pass(idx, w, *data, nk, x[rows], self._columns(z, rows, nk),
                            float(cmd), self._ref, self.delta[rows], self._act, fc, f[rows])
             if nk != z.shape[1]:
                 fz[rows, :nk] = fc
@@ -720,10 +755,10 @@ class ClosedLoop:
         """Controller states solving the stage equation, and the explicit derivatives."""
         z = np.zeros_like(r)
         f = np.empty_like(x)
-        for c, rows, idx, w in self._stage_weights(x):
+        for c, rows, idx, w, data in self._stage_weights(x):
             nk = self.orders[c]
             zc = z[rows] if nk == r.shape[1] else np.empty((idx.shape[0], nk))
-            _implicit_pass(idx, w, *self.data[c], nk, x[rows], self._columns(r, rows, nk),
+            _implicit_pass(idx, w, *data, nk, x[rows], self._columns(r, rows, nk),
                            float(hg), float(cmd), self._ref, self.delta[rows], self._act, zc,
                            f[rows])
             if nk != r.shape[1]:

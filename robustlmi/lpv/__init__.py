@@ -36,8 +36,10 @@ from .conditioning import Conditioning, balancing_transform, state_scaling
 from .continuum import ContinuumCheck, Refinement, verify_continuum
 from .controller import (
     ControllerFormula,
+    FormulaTable,
     LPVController,
     RateOutsideBoundsWarning,
+    formula_table_accuracy,
     synthesize_controller,
 )
 from .design import HinfsynResult, hinfsyn
@@ -87,6 +89,7 @@ __all__ = [
     "ControllerCheck",
     "ControllerFormula",
     "CouplingFactors",
+    "FormulaTable",
     "GeneralizedPlant",
     "GriddedPlant",
     "HinfLMIs",
@@ -121,6 +124,7 @@ __all__ = [
     "coupling_factors",
     "diagnose_infeasible",
     "example_plants",
+    "formula_table_accuracy",
     "gridded_closed_loops",
     "hinf_lmis",
     "hinf_norm",

@@ -27,9 +27,11 @@ from .lyapunov import LyapunovBasis
 from .parametric import ParametricPlant
 from .plant import GriddedPlant, PlantsLike, as_gridded
 from .reconstruction import (
+    FORMULA_MATRICES,
     CouplingFactors,
     check_pair,
     controller_matrices,
+    controller_matrices_batch,
     controller_matrices_explicit,
     controller_matrices_lmi,
     coupling_factors,
@@ -174,6 +176,143 @@ class ControllerFormula:
         return self.conditioning.controller_to_original(Ak, Bk, Ck, Dk)
 
 
+    def tabulate(self, points, names=()) -> FormulaTable:
+        """The formula fed by a table of the plant on ``points`` (see `FormulaTable`)."""
+        return FormulaTable.build(self, points, names)
+
+
+@dataclass(frozen=True, eq=False)
+class FormulaTable:
+    """A `ControllerFormula` fed by a plant table: (16)-(18) at ρ from tabulated data.
+
+    Evaluating the plant at ρ can be slow (the F-16 trims the aircraft at every ρ), too slow
+    for a simulation that needs the controller at every integration stage. The table holds,
+    at every point of a fine grid, the nominal plant in the design's coordinates and the
+    pair ``R, S, ∂R/∂ρ``; at a query ρ they are interpolated linearly (multilinearly on a
+    rectangular grid, on the Delaunay triangulation otherwise, like `LPVController`), and
+    the controller is *computed* from them by the closed form
+    (`robustlmi.lpv.reconstruction.controller_matrices_batch`), not interpolated. A pair
+    whose basis functions are affine in ρ is interpolated exactly; the plant's
+    interpolation error is what `formula_table_accuracy` measures against the exact plant.
+    At a table point the controller equals `ControllerFormula.matrices` there to rounding.
+
+    Only ``method="formulas"`` (regular plants, D11 = 0 at every table point: checked
+    when the table is built, `InputError` naming the point otherwise).
+
+    Attributes
+    ----------
+    formula : ControllerFormula
+    points : ndarray, shape (m, s)
+        The table's points (the plant's units).
+    plant : dict of str to ndarray
+        `robustlmi.lpv.reconstruction.FORMULA_MATRICES`, stacked (m, ...), design
+        coordinates.
+    R, S : ndarray, shape (m, n_x, n_x)
+    dR : ndarray, shape (m, s, n_x, n_x)
+    names : tuple of str
+    """
+
+    formula: ControllerFormula
+    points: np.ndarray
+    plant: dict
+    R: np.ndarray
+    S: np.ndarray
+    dR: np.ndarray
+    names: tuple = ()
+    _interp: Interpolator = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_interp", Interpolator(self.points, tuple(self.names)))
+
+    @classmethod
+    def build(cls, formula: ControllerFormula, points, names=()) -> FormulaTable:
+        """Evaluate the plant (``formula.plant.at``, Δ = 0) and the pair at every point."""
+        if not isinstance(formula, ControllerFormula):
+            raise InputError(f"formula must be a ControllerFormula; got {type(formula).__name__}")
+        if formula.method != "formulas":
+            raise InputError(f"a FormulaTable needs method 'formulas'; got {formula.method!r}")
+        pts = as_real_array("points", points)
+        s = formula.plant.bounds.shape[0]
+        if pts.ndim != 2 or pts.shape[1] != s or pts.shape[0] < s + 1:
+            raise InputError(f"points must be an (m >= {s + 1}, {s}) array; got {pts.shape}")
+        mats: dict[str, list] = {k: [] for k in FORMULA_MATRICES}
+        pairs = []
+        for j, rho in enumerate(pts):
+            plant_c = formula.conditioning.plant(formula.plant.at(rho).at_zero())
+            if not is_regular(plant_c) or np.any(plant_c.D11):
+                raise InputError(
+                    f"points[{j}] = {rho.tolist()}: the plant is singular or has D11 != 0 "
+                    "there; the formulas (16)-(18) do not apply"
+                )
+            for k in FORMULA_MATRICES:
+                mats[k].append(getattr(plant_c, k))
+            pairs.append(formula.pair(rho)[:3])
+        R, S, dR = (np.stack(m) for m in zip(*pairs, strict=True))
+        names = tuple(names) or tuple(f"rho{i}" for i in range(s))
+        return cls(formula, pts, {k: np.stack(v) for k, v in mats.items()}, R, S, dR, names)
+
+    def data(self, rho) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
+        """The interpolated plant, R, S and ∂R at ``rho`` (Q, s), clipped onto the table's
+        hull."""
+        idx, w, _ = self._interp.locate(np.atleast_2d(np.asarray(rho, dtype=float)), clip=True)
+
+        def interp(T: np.ndarray) -> np.ndarray:
+            return np.einsum("qc,qc...->q...", w, T[idx])
+
+        plant = {k: interp(v) for k, v in self.plant.items()}
+        return plant, interp(self.R), interp(self.S), interp(self.dR)
+
+    def matrices_batch(self, rho, rate=None) -> tuple[np.ndarray, ...]:
+        """``(A_k, B_k, C_k, D_k)`` at ρ (Q, s) and ρ̇ (Q, s) (None: zero) on the plant's
+        own y and u: (16)-(18) from the interpolated table (D_k = 0)."""
+        f = self.formula
+        plant, R, S, dR = self.data(rho)
+        Ak, Bk, Ck, rate_A = controller_matrices_batch(plant, R, S, f.gamma, f.M, dR)
+        if rate is not None:
+            r = np.asarray(rate, dtype=float).reshape(Ak.shape[0], -1)
+            Ak = Ak + np.einsum("qi,qiab->qab", r, rate_A)
+        Dk = np.zeros((Ak.shape[0], Ck.shape[1], Bk.shape[2]))
+        return f.conditioning.controller_to_original(Ak, Bk, Ck, Dk)
+
+    def rate_terms_batch(self, rho) -> np.ndarray:
+        """``rate_A_i(ρ)`` (Q, s, n_k, n_k): the part of A_k that multiplies ρ̇_i."""
+        plant, R, S, dR = self.data(rho)
+        return controller_matrices_batch(plant, R, S, self.formula.gamma, self.formula.M,
+                                         dR)[3]
+
+
+def formula_table_accuracy(table: FormulaTable, rho) -> dict:
+    """How far the table's controller is from the exact formula at ``rho`` (Q, s).
+
+    At each point the plant is evaluated exactly (``table.formula.plant.at``) and
+    compared with the table's interpolated plant, and the two controllers with each other.
+
+    Returns
+    -------
+    dict
+        ``plant_rel`` (Q,): ``max_k ‖X_k,table − X_k‖₂ / ‖X_k‖₂`` over the plant matrices
+        (nonzero ones, design coordinates); ``controller_rel`` (Q,): the same over A_k, B_k,
+        C_k (plant's units); their maxima ``plant_rel_max``, ``controller_rel_max``.
+    """
+    pts = np.atleast_2d(as_real_array("rho", rho))
+    plant, _, _, _ = table.data(pts)
+    tab = table.matrices_batch(pts)
+    p_rel, k_rel = [], []
+    for q, r in enumerate(pts):
+        exact = table.formula.conditioning.plant(table.formula.plant.at(r).at_zero())
+        p_rel.append(max(_rel(plant[k][q], getattr(exact, k)) for k in FORMULA_MATRICES))
+        ex = table.formula.matrices(r)
+        k_rel.append(max(_rel(tab[i][q], ex[i]) for i in range(3)))
+    p_rel, k_rel = np.array(p_rel), np.array(k_rel)
+    return {"plant_rel": p_rel, "controller_rel": k_rel,
+            "plant_rel_max": float(p_rel.max()), "controller_rel_max": float(k_rel.max())}
+
+
+def _rel(approx: np.ndarray, exact: np.ndarray) -> float:
+    scale = np.linalg.norm(exact, 2) if exact.size else 0.0
+    return 0.0 if scale == 0 else float(np.linalg.norm(approx - exact, 2) / scale)
+
+
 @dataclass(eq=False)
 class LPVController:
     """Gain-scheduled controller ``x_k' = A_k(ρ) x_k + B_k(ρ) y``, ``u = C_k(ρ) x_k + D_k(ρ) y``.
@@ -214,6 +353,10 @@ class LPVController:
         The design in closed form: then `evaluate_batch` (and everything built on
         it) rebuilds the controller at ρ from R(ρ), S(ρ) and the plant at ρ instead of
         interpolating (``interpolate=True`` still interpolates).
+    table : FormulaTable, optional (keyword)
+        The formula fed by a plant table on a fine grid, for simulations
+        (``f16.simulate`` computes the controller from it at every stage); the other
+        methods do not use it.
     index_grid : bool, optional (keyword)
         True when the points are only the index 0, ..., m-1 of a plain list of plants
         (set by `robustlmi.lpv.hinfsyn`): ρ is then not a scheduling value.
@@ -247,6 +390,7 @@ class LPVController:
     rate_A: np.ndarray | None = field(default=None, kw_only=True)
     rate_bounds: np.ndarray | None = field(default=None, kw_only=True)
     formula: ControllerFormula | None = field(default=None, kw_only=True)
+    table: FormulaTable | None = field(default=None, kw_only=True)
     rate_clips: int = field(default=0, init=False)
     index_grid: bool = field(default=False, kw_only=True)
     _interp: Interpolator = field(init=False, repr=False)
@@ -293,13 +437,18 @@ class LPVController:
             if rb.shape != (s, 2) or np.any(rb[:, 0] > rb[:, 1]):
                 raise InputError(f"rate_bounds must be ({s}, 2) rows low <= high; got {rb.shape}")
             self.rate_bounds = rb
+        self._check_formula()
+        self.points, self.A, self.B, self.C, self.D, self.names = pts, A, B, C, D, names
+        self.input_names, self.output_names = inputs, outputs
+        self._interp = Interpolator(pts, names)
+
+    def _check_formula(self) -> None:
         if self.formula is not None and not isinstance(self.formula, ControllerFormula):
             raise InputError(
                 f"formula must be a ControllerFormula; got {type(self.formula).__name__}"
             )
-        self.points, self.A, self.B, self.C, self.D, self.names = pts, A, B, C, D, names
-        self.input_names, self.output_names = inputs, outputs
-        self._interp = Interpolator(pts, names)
+        if self.table is not None and not isinstance(self.table, FormulaTable):
+            raise InputError(f"table must be a FormulaTable; got {type(self.table).__name__}")
 
     @property
     def n_k(self) -> int:

@@ -285,6 +285,72 @@ def controller_matrices(
     return Ak, Bk, Ck
 
 
+
+FORMULA_MATRICES = ("A", "B1", "B2", "C1", "C2", "D12", "D21", "D22")
+"""The plant matrices that (16)-(18) read (D11 must be zero)."""
+
+
+def _mT(X: np.ndarray) -> np.ndarray:
+    return np.swapaxes(X, -1, -2)
+
+
+def controller_matrices_batch(
+    plant: dict, R: np.ndarray, S: np.ndarray, gamma: float, M: np.ndarray, dR=None
+) -> tuple[np.ndarray, ...]:
+    """(16)-(18) at Q points at once: `controller_matrices` with ``M`` constant and
+    ``N_q = (M⁻¹ (I - R_q S_q))ᵀ`` (the factors of `rate_factors`), stacked.
+
+    The same operations as `controller_matrices` per point, batched (NumPy's stacked
+    solves); no regularity check (the caller checks the plants once, e.g.
+    `robustlmi.lpv.FormulaTable`).
+
+    Parameters
+    ----------
+    plant : dict of str to ndarray
+        `FORMULA_MATRICES`, each stacked over the Q points, e.g. ``A`` (Q, n_x, n_x).
+    R, S : ndarray, shape (Q, n_x, n_x)
+        The pair at each point.
+    gamma : float
+        The level.
+    M : ndarray, shape (n_x, n_x)
+        The constant factor of ``I - R S = M Nᵀ``.
+    dR : ndarray, shape (Q, s, n_x, n_x), optional
+        ``∂R/∂ρ_i`` at each point: then the rate terms ``N⁻¹ S ∂R/∂ρ_i M⁻ᵀ``
+        (`rate_term`) are returned too.
+
+    Returns
+    -------
+    A_k, B_k, C_k : ndarray
+        Shapes (Q, n_x, n_x), (Q, n_x, n_y), (Q, n_u, n_x) (loop-shifted for D22 ≠ 0).
+    rate_A : ndarray, shape (Q, s, n_x, n_x)
+        Only with ``dR``.
+    """
+    A, B1, B2, C1, C2 = (plant[k] for k in ("A", "B1", "B2", "C1", "C2"))
+    D12, D21, D22 = plant["D12"], plant["D21"], plant["D22"]
+    n = A.shape[-1]
+    K = -np.linalg.solve(_mT(D12) @ D12, gamma * _mT(np.linalg.solve(R, B2)) + _mT(D12) @ C1)
+    rhs = _mT(gamma * np.linalg.solve(S, _mT(C2)) + B1 @ _mT(D21))
+    L = -_mT(np.linalg.solve(D21 @ _mT(D21), rhs))
+    inner = (
+        _mT(A)
+        + S @ (A + B2 @ K + L @ C2) @ R
+        + S @ (B1 + L @ D21) @ _mT(B1) / gamma
+        + _mT(C1) @ (C1 + D12 @ K) @ R / gamma
+    )
+    M_inv_T = np.linalg.inv(M).T
+    N = _mT(np.linalg.solve(M, np.eye(n) - R @ S))
+    N_inv = np.linalg.inv(N)
+    Ak = -N_inv @ inner @ M_inv_T
+    Bk = N_inv @ S @ L
+    Ck = K @ R @ M_inv_T
+    if np.any(D22):
+        Ak = Ak - Bk @ D22 @ Ck
+    if dR is None:
+        return Ak, Bk, Ck
+    rate_A = (N_inv @ S)[:, None] @ dR @ M_inv_T
+    return Ak, Bk, Ck, rate_A
+
+
 def _sgc_parts(plant: GeneralizedPlant, S: np.ndarray, R: np.ndarray, gamma: float):
     """Θ, Γ, Λ of the Scherer-Gahinet-Chilali form ``Θ + Γ G Λ + (Γ G Λ)ᵀ ≺ 0`` of (20).
 
