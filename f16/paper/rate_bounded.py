@@ -266,34 +266,85 @@ def rate_bounded_stage(ctx, gp, *, nominal: NominalStage, simulation: Simulation
     return RateBoundedStage.from_json(out)
 
 
+RATE_ITERATIONS = 3
+"""Most designs of the rate-bound iteration: design with the bounds, fly, take the bounds
+from the design's own flights (`RATE_MARGIN` × their largest rates), until they move by at
+most `RATE_TOLERANCE`."""
+
+RATE_TOLERANCE = 0.10
+"""The iteration's fixed-point test: every bound within 10 % of the previous design's."""
+
+
 def _stage_data(ctx, gp, seen: dict, gamma_star: float, robust: ClosedLoopDesign) -> dict:
-    """The stage's steps in order; its data so far where one fails."""
+    """The stage's steps in order; its data so far where one fails.
+
+    The rate-bound iteration: the first design takes its bounds from the constant robust
+    controller's flights, every next one from the previous design's own flights, until
+    the bounds move by at most `RATE_TOLERANCE` (a fixed point) or `RATE_ITERATIONS`
+    designs; the last design is checked in full (table accuracy, frozen loops between the
+    grid points) and reported."""
+    source = "the constant robust controller (simulation stage)"
+    iterations: list[dict] = []
+    for it in range(RATE_ITERATIONS):
+        out, ctrl = _design_and_fly(ctx, gp, seen, source, gamma_star)
+        if ctrl is None or out["simulation"].get("rates") is None:
+            break
+        flown = out["simulation"]["rates"]
+        step = _iteration_record(out, flown)
+        iterations.append(step)
+        if step["change"] <= RATE_TOLERANCE:
+            break
+        seen, source = flown, f"the rate-bounded design {it + 1}"
+    out["rate_iterations"] = iterations
+    out["rate_tolerance"] = RATE_TOLERANCE
+    if ctrl is None:
+        return out
+    out["table_accuracy"] = _table_accuracy(ctrl, ctx.config.rng("table_accuracy"))
+    _frozen_loops_with_basis(ctx, gp, ctrl, out["gamma_design"], robust, out)
+    out["success"] = True
+    return out
+
+
+def _iteration_record(out: dict, flown: dict) -> dict:
+    """One design of the rate-bound iteration: its bounds, γ, doublets and the bounds its
+    own flights give (and their largest relative move)."""
+    new = rate_bounds(flown)
+    change = max(abs(n[1] / b[1] - 1) for n, b in zip(new, out["rate_bounds"], strict=True))
+    med = out["simulation"]["median"]
+    return {"rate_bounds": out["rate_bounds"], "rates_source": out["rates_source"],
+            "gamma_design": out["gamma_design"], "rms_error": med["rms_error"],
+            "overshoot": med["overshoot"], "n_departed": out["simulation"]["n_departed"],
+            "rates_flown": dict(flown), "next_bounds": [list(b) for b in new],
+            "change": float(change)}
+
+
+def _design_and_fly(ctx, gp, seen: dict, source: str, gamma_star: float):
+    """One design with the bounds from ``seen``: nominal γ*, Algorithm 1, the controller
+    and P(20), the doublets. Returns its data and controller (None where a step failed)."""
     cfg = ctx.config
     bounds = rate_bounds(seen)
     lyap = rl.lpv.lyapunov_basis(lyapunov_basis_functions(), bounds, gp.points, gp.names)
     out: dict[str, Any] = {
         "basis": ["1", f"(V − {V_MID:g})/{V_HALF:g}", f"(α − {A_MID:g})/{A_HALF:g}"],
         "rate_bounds": [list(b) for b in bounds], "rate_margin": RATE_MARGIN,
-        "rates_seen": dict(seen), "rates_source": "simulation stage, robust controller",
+        "rates_seen": dict(seen), "rates_source": source,
         "gamma_nominal_constant": gamma_star, "gamma_factor": float(cfg.gamma_factor),
         "success": False,
     }
     nom = _nominal_with_basis(gp, cfg, lyap, out)
     if nom.gamma is None or not nom.verified:
         out["failed"] = "nominal"
-        return out
+        return out, None
     gamma = cfg.gamma_factor * float(nom.gamma)
     out["gamma_design"] = gamma
     rob, res = _robust_with_basis(ctx, gp, gamma, lyap, nom, out)
     if not res.success:
         out["failed"] = "ellipsoid"
-        return out
+        return out, None
     ctrl = _controller_with_basis(ctx, gp, gamma, lyap, *rob.unpack(res.x), out)
-    _frozen_loops_with_basis(ctx, gp, ctrl, gamma, robust, out)
     _doublets_with_basis(ctx, gp, ctrl, gamma, out)
     out["n_sim"] = int(cfg.n_sim)
-    out["success"] = True
-    return out
+    return out, ctrl
 
 
 def _stage_inputs(nominal: NominalStage, simulation: SimulationStage,
@@ -378,7 +429,6 @@ def _controller_with_basis(ctx, gp, gamma: float, lyap, R, S, out: dict):
     out["controller"] = {"method": "formulas", "evaluated": "at rho (closed form)",
                          "table_points": int(table.points.shape[0]), "table_step": list(step),
                          "seconds": time.perf_counter() - t0}
-    out["table_accuracy"] = _table_accuracy(ctrl, cfg.rng("table_accuracy"))
     uniform = rl.Uniform(-1.0, 1.0)
     cl_samples = uniform.sample(cfg.n_mc, cfg.rng("closed_loop")).reshape(cfg.n_mc, -1)
     cl_lmi = rl.lpv.closed_loop_lmi_problem(gp, ctrl, R, S, uniform, gamma, basis=lyap)

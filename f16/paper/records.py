@@ -178,7 +178,7 @@ class RateBoundedStage(StageRecord):
                 "controller_warnings", "p20_at_zero_max_eigenvalue", "p20", "p20_blocks",
                 "pole_max", "frozen", "between", "simulation", "simulation_frozen",
                 "dropped_rate_term", "n_sim", "controller", "table_accuracy",
-                "simulation_seconds", "rate_iterations")
+                "simulation_seconds", "rate_iterations", "rate_tolerance")
     basis: list
     rate_bounds: list
     rate_margin: float
@@ -210,6 +210,7 @@ class RateBoundedStage(StageRecord):
     table_accuracy: dict = ABSENT
     simulation_seconds: float = ABSENT
     rate_iterations: list = ABSENT
+    rate_tolerance: float = ABSENT
 
 
 __all__ = ["ClosedLoopDesign", "ClosedLoopStage", "EllipsoidStage", "NominalStage",

@@ -555,7 +555,7 @@ def _rate_bounded_lines(report: dict) -> list[str]:
         f"{bounds[0][1]:.4g} ft/s², |α̇| ≤ {bounds[1][1]:.4g} deg/s: {rb['rate_margin']:g} × "
         f"the largest |V̇| = {seen['V_dot_max']:.4g} ft/s² and |α̇| = "
         f"{seen['alpha_dot_max']:.4g} deg/s of the {seen['n_completed']} completed samples "
-        f"(of {seen['n_samples']}) of the {rb['rates_source']}'s doublet campaign.",
+        f"(of {seen['n_samples']}) of the doublet campaign of {rb['rates_source']}.",
     ]
     nom = rb["nominal"]
     tries = nom.get("attempts") or []
@@ -607,6 +607,13 @@ def _rate_bounded_lines(report: dict) -> list[str]:
              _num(btw["constant"]["pole_real_max"], ".3g"),
              _num(btw["rate_bounded"]["pole_real_max"], ".3g")),
         ]
+        for key, label in (("rate_bounded_table", "as flown (from the plant table)"),
+                           ("rate_bounded_interpolated", "its grid matrices interpolated")):
+            if key in btw:
+                rows.append((f"between the grid points, {label}: largest pole real part [1/s]",
+                             "–", _num(btw[key]["pole_real_max"], ".3g")))
+    rows.append(("stage seconds (all designs of the rate-bound iteration)", "–",
+                 _num((report.get("timings") or {}).get("rate_bounded"), ".0f")))
     rows = [(*r, "") for r in rows]
     for key, label, fmt in _SIM_METRICS:
         rows.append((f"doublets: {label}", _sim_cell(sim, key, fmt), _sim_cell(sim_rb, key, fmt),
@@ -635,12 +642,17 @@ def _rate_bounded_text(report: dict, rb: dict) -> list[str]:
                    "controller was not built.")
         return [" ".join(out)]
     out.append(_rb_p20_words(report, rb))
+    if rb.get("table_accuracy"):
+        out.append(_rb_table_words(rb))
     if rb.get("between"):
         out.append(_rb_between_words(rb["between"]))
     sim_rb = rb.get("simulation") or {}
     doublets = _rb_doublet_words(report, rb, sim_rb)
     if doublets:
         out.append(doublets)
+    words = _rb_iteration_words(rb)
+    if words:
+        out.append(words)
     d = rb.get("dropped_rate_term")
     if d is None:
         out.append("Every sample departed with the measured ρ̇: no completed flight to measure "
@@ -691,16 +703,56 @@ def _rb_p20_words(report: dict, rb: dict) -> str:
         f"γ = {rb['gamma_design']:.4g}.")
 
 
+def _rb_table_words(rb: dict) -> str:
+    """How the rate-bounded controller is evaluated, and its plant table's error."""
+    c, acc = rb.get("controller") or {}, rb["table_accuracy"]
+    cells, own = acc["cell_centres"], acc["table_cells"]
+    return (
+        "The rate-bounded controller is the closed form (16)–(18) at R(ρ), S(ρ) and the "
+        "plant at ρ (`f16.parametric_model`), not its grid matrices interpolated; in flight "
+        f"it is computed at every stage from a plant table on {c.get('table_points')} points "
+        f"(spacing {c.get('table_step')} ft/s, deg; `robustlmi.lpv.FormulaTable`). Against "
+        "fresh trims the table's plant is off by at most "
+        f"{100 * cells['plant_rel_max']:.3g} % (relative, worst matrix) at the "
+        f"{cells['n']} grid cell centres and {100 * own['plant_rel_max']:.3g} % at "
+        f"{own['n']} centres of its own cells; the controller it gives, by at most "
+        f"{cells['controller_rel_max']:.2g} and {own['controller_rel_max']:.2g}.")
+
+
+def _rb_iteration_words(rb: dict) -> str | None:
+    """The rate-bound iteration: bounds and results per design, fixed point or not."""
+    its = rb.get("rate_iterations") or []
+    if not its:
+        return None
+    steps = "; ".join(
+        f"design {i + 1}: |V̇| ≤ {it['rate_bounds'][0][1]:.3g}, |α̇| ≤ "
+        f"{it['rate_bounds'][1][1]:.3g}, γ = {it['gamma_design']:.4g}, RMS "
+        f"{it['rms_error']:.3f}°, its flights ask for {it['next_bounds'][0][1]:.3g}, "
+        f"{it['next_bounds'][1][1]:.3g} (moved {100 * it['change']:.3g} %)"
+        for i, it in enumerate(its))
+    fixed = its[-1]["change"] <= rb.get("rate_tolerance", 0.10)
+    return (f"Rate bounds from the design's own flights ({rb['rate_margin']:g} × their largest "
+            f"rates), iterated: {steps}. "
+            + ("A fixed point to within 10 %." if fixed else
+               "No fixed point within the iterations allowed: the last design's own flights "
+               "ask for other bounds than it was designed with."))
+
+
 def _rb_between_words(btw: dict) -> str:
     """The frozen loops between the grid points (the interpolation cells' centres)."""
     c_p, r_p = btw["constant"]["pole_real_max"], btw["rate_bounded"]["pole_real_max"]
-    return (
+    text = (
         f"Between the grid points (the {len(btw['points'])} centres of the interpolation "
         "cells, the F-16 trimmed and linearised there, ρ̇ = 0, Δ ∈ {−1, 0, 1}) the constant "
         f"robust controller's frozen loops are {'stable' if c_p < 0 else 'NOT all stable'} "
-        f"(largest pole real part {c_p:.3g} 1/s) and the rate-bounded controller's "
-        f"{'stable' if r_p < 0 else 'NOT all stable'} ({r_p:.3g} 1/s): the LMIs hold at the "
-        "grid points only.")
+        f"(largest pole real part {c_p:.3g} 1/s) and the rate-bounded controller's, "
+        f"evaluated at ρ, {'stable' if r_p < 0 else 'NOT all stable'} ({r_p:.3g} 1/s)")
+    interp = btw.get("rate_bounded_interpolated")
+    if interp:
+        text += (f"; its grid matrices interpolated entry by entry instead give "
+                 f"{interp['pole_real_max']:.3g} 1/s (the LMIs hold at the grid points only, "
+                 "and the interpolated matrices are not the controller of any R(ρ), S(ρ))")
+    return text + "."
 
 
 def _rb_doublet_words(report: dict, rb: dict, sim_rb: dict) -> str | None:
