@@ -275,18 +275,31 @@ RATE_TOLERANCE = 0.10
 """The iteration's fixed-point test: every bound within 10 % of the previous design's."""
 
 
+REFINE_ROUNDS = 1
+"""Grid refinements of the first design of the rate-bound iteration (the later designs keep
+its grid, and their weak points are checked and reported)."""
+
+REFINE_ADD = 4
+"""Points added per refinement: the weak points (cell centres, edge midpoints) where
+(13)-(15) fail worst, at most this many."""
+
+
 def _stage_data(ctx, gp, seen: dict, gamma_star: float, robust: ClosedLoopDesign) -> dict:
     """The stage's steps in order; its data so far where one fails.
 
     The rate-bound iteration: the first design takes its bounds from the constant robust
     controller's flights, every next one from the previous design's own flights, until
     the bounds move by at most `RATE_TOLERANCE` (a fixed point) or `RATE_ITERATIONS`
-    designs; the last design is checked in full (table accuracy, frozen loops between the
-    grid points) and reported."""
+    designs. The first design refines its grid where (13)-(15) fail at the weak points
+    (`weak_point_check`, `REFINE_ROUNDS`); the last design is checked in full (table
+    accuracy, frozen loops between the grid points) and reported."""
     source = "the constant robust controller (simulation stage)"
     iterations: list[dict] = []
+    plant = parametric_model()
+    design_gp = gp
     for it in range(RATE_ITERATIONS):
-        out, ctrl = _design_and_fly(ctx, gp, seen, source, gamma_star)
+        out, ctrl, design_gp = _design_and_fly(ctx, design_gp, plant, seen, source, gamma_star,
+                                               REFINE_ROUNDS if it == 0 else 0)
         if ctrl is None or out["simulation"].get("rates") is None:
             break
         flown = out["simulation"]["rates"]
@@ -300,7 +313,7 @@ def _stage_data(ctx, gp, seen: dict, gamma_star: float, robust: ClosedLoopDesign
     if ctrl is None:
         return out
     out["table_accuracy"] = _table_accuracy(ctrl, ctx.config.rng("table_accuracy"))
-    _frozen_loops_with_basis(ctx, gp, ctrl, out["gamma_design"], robust, out)
+    _frozen_loops_with_basis(ctx, design_gp, gp, ctrl, out["gamma_design"], robust, out)
     out["success"] = True
     return out
 
@@ -318,33 +331,80 @@ def _iteration_record(out: dict, flown: dict) -> dict:
             "change": float(change)}
 
 
-def _design_and_fly(ctx, gp, seen: dict, source: str, gamma_star: float):
-    """One design with the bounds from ``seen``: nominal γ*, Algorithm 1, the controller
-    and P(20), the doublets. Returns its data and controller (None where a step failed)."""
+def _design_and_fly(ctx, gp, plant, seen: dict, source: str, gamma_star: float,
+                    refine: int):
+    """One design with the bounds from ``seen`` on the grid of ``gp``, refined up to
+    ``refine`` times (`weak_point_check`): nominal γ*, Algorithm 1, the controller and
+    P(20), the doublets. Returns its data, controller (None where a step failed) and the
+    gridded plant it was designed on."""
     cfg = ctx.config
     bounds = rate_bounds(seen)
-    lyap = rl.lpv.lyapunov_basis(lyapunov_basis_functions(), bounds, gp.points, gp.names)
     out: dict[str, Any] = {
         "basis": ["1", f"(V − {V_MID:g})/{V_HALF:g}", f"(α − {A_MID:g})/{A_HALF:g}"],
         "rate_bounds": [list(b) for b in bounds], "rate_margin": RATE_MARGIN,
         "rates_seen": dict(seen), "rates_source": source,
         "gamma_nominal_constant": gamma_star, "gamma_factor": float(cfg.gamma_factor),
-        "success": False,
+        "success": False, "refinement": [],
     }
-    nom = _nominal_with_basis(gp, cfg, lyap, out)
-    if nom.gamma is None or not nom.verified:
-        out["failed"] = "nominal"
-        return out, None
-    gamma = cfg.gamma_factor * float(nom.gamma)
-    out["gamma_design"] = gamma
-    rob, res = _robust_with_basis(ctx, gp, gamma, lyap, nom, out)
-    if not res.success:
-        out["failed"] = "ellipsoid"
-        return out, None
-    ctrl = _controller_with_basis(ctx, gp, gamma, lyap, *rob.unpack(res.x), out)
+    for rnd in range(refine + 1):
+        lyap = rl.lpv.lyapunov_basis(lyapunov_basis_functions(), bounds, gp.points, gp.names)
+        nom = _nominal_with_basis(gp, cfg, lyap, out)
+        if nom.gamma is None or not nom.verified:
+            out["failed"] = "nominal"
+            return out, None, gp
+        gamma = cfg.gamma_factor * float(nom.gamma)
+        out["gamma_design"] = gamma
+        rob, res = _robust_with_basis(ctx, gp, gamma, lyap, nom, out)
+        if not res.success:
+            out["failed"] = "ellipsoid"
+            return out, None, gp
+        R, S = rob.unpack(res.x)
+        weak = weak_point_check(plant, gp.points, R, S, gamma, bounds)
+        out["refinement"].append({"n_points": int(gp.n_points), "gamma_design": gamma,
+                                  **{k: v for k, v in weak.items() if k != "add"}})
+        if rnd == refine or weak["add"].shape[0] == 0:
+            break
+        gp = plant.grid(np.vstack([gp.points, weak["add"]]))
+    ctrl = _controller_with_basis(ctx, gp, gamma, lyap, R, S, out)
     _doublets_with_basis(ctx, gp, ctrl, gamma, out)
     out["n_sim"] = int(cfg.n_sim)
-    return out, ctrl
+    out["grid_points"] = gp.points
+    return out, ctrl, gp
+
+
+def weak_point_check(plant, points, R, S, gamma: float, bounds,
+                     deltas=(-1.0, 0.0, 1.0)) -> dict[str, Any]:
+    """(13)-(15) of a design at the weak points of its grid, where gridding promises least.
+
+    The cell centres and edge midpoints of the grid's interpolation cells
+    (`robustlmi.lpv.LPVController.cell_centres`, ``edge_midpoints``), the plant there
+    from ``plant`` (one trim each), (13) and (14) at every rate vertex and (15), at the
+    Cmq factors ``deltas`` (`robustlmi.lpv.lmi_max_eigenvalues`, NumPy eigenvalues).
+
+    Returns
+    -------
+    dict
+        ``n_weak``, ``n_violating`` (weak points with a positive eigenvalue), ``worst`` (the
+        largest eigenvalue over all), ``worst_point``, ``add`` (the violating points, worst
+        first, at most `REFINE_ADD`, shape (k, 2)) and ``seconds``.
+    """
+    t0 = time.perf_counter()
+    m = np.asarray(points).shape[0]
+    cells = rl.lpv.LPVController(points, np.zeros((m, 1, 1)), np.zeros((m, 1, 1)),
+                                 np.zeros((m, 1, 1)))
+    weak = np.vstack([cells.cell_centres(), cells.edge_midpoints()])
+    worst = np.empty(weak.shape[0])
+    for q, rho in enumerate(weak):
+        one = plant.grid(rho[None])
+        lyap = rl.lpv.lyapunov_basis(lyapunov_basis_functions(), bounds, rho[None], one.names)
+        worst[q] = max(float(np.max(rl.lpv.lmi_max_eigenvalues(one, R, S, gamma, delta=[d],
+                                                                basis=lyap))) for d in deltas)
+    order = np.argsort(-worst)
+    bad = order[worst[order] > 0][:REFINE_ADD]
+    j = int(order[0])
+    return {"n_weak": int(weak.shape[0]), "n_violating": int(np.sum(worst > 0)),
+            "worst": float(worst[j]), "worst_point": weak[j].tolist(), "add": weak[bad],
+            "seconds": time.perf_counter() - t0}
 
 
 def _stage_inputs(nominal: NominalStage, simulation: SimulationStage,
@@ -474,10 +534,11 @@ def _table_accuracy(ctrl, rng) -> dict:
     return out
 
 
-def _frozen_loops_with_basis(ctx, gp, ctrl, gamma: float, c: ClosedLoopDesign,
+def _frozen_loops_with_basis(ctx, gp, gp0, ctrl, gamma: float, c: ClosedLoopDesign,
                              out: dict) -> None:
-    """4. Frozen loops (ρ̇ = 0) at Δ = −1, 0, 1 by independent H∞ norms, beside the constant
-    robust controller ``c`` (the closed_loop stage's); the same between the grid points."""
+    """4. Frozen loops (ρ̇ = 0) at Δ = −1, 0, 1 by independent H∞ norms at the design's grid
+    points (``gp``), beside the constant robust controller ``c`` (the closed_loop stage's, on
+    the reproduction's grid ``gp0``); the same between the reproduction's grid points."""
     deltas = np.array([-1.0, 0.0, 1.0])
     frozen = list(zip(ctrl.A, ctrl.B, ctrl.C, ctrl.D, strict=True))
     norms = np.array(rl.parallel.map_tasks(
@@ -490,8 +551,8 @@ def _frozen_loops_with_basis(ctx, gp, ctrl, gamma: float, c: ClosedLoopDesign,
                      "all_below_gamma": bool(np.all(norms <= gamma)),
                      "constant_norms": const, "constant_worst": float(const.max()),
                      "constant_gamma": float(c.gamma)}
-    const = rl.lpv.LPVController(gp.points, np.asarray(c.A), np.asarray(c.B),
-                                 np.asarray(c.C), gp.names)
+    const = rl.lpv.LPVController(gp0.points, np.asarray(c.A), np.asarray(c.B),
+                                 np.asarray(c.C), gp0.names)
     interpolated = dataclasses.replace(ctrl, formula=None, table=None)
     out["between"] = between_grid_points(
         {"constant": const, "rate_bounded": ctrl, "rate_bounded_table": ctrl.table,
@@ -533,6 +594,6 @@ def report_entry(rb: RateBoundedStage) -> dict:
 
 
 __all__ = ["A_HALF", "A_MID", "FALLBACK_GAP_REL", "RATE_MARGIN", "V_HALF", "V_MID",
-           "between_grid_points", "doublet_rates",
-           "dropped_rate_term", "lyapunov_basis_functions", "rate_bounded_stage", "rate_bounds",
-           "report_entry", "stage_status"]
+           "between_grid_points", "doublet_rates", "dropped_rate_term",
+           "lyapunov_basis_functions", "rate_bounded_stage", "rate_bounds", "report_entry",
+           "stage_status", "weak_point_check"]

@@ -178,7 +178,8 @@ class RateBoundedStage(StageRecord):
                 "controller_warnings", "p20_at_zero_max_eigenvalue", "p20", "p20_blocks",
                 "pole_max", "frozen", "between", "simulation", "simulation_frozen",
                 "dropped_rate_term", "n_sim", "controller", "table_accuracy",
-                "simulation_seconds", "rate_iterations", "rate_tolerance")
+                "simulation_seconds", "rate_iterations", "rate_tolerance",
+                "refinement", "grid_points")
     basis: list
     rate_bounds: list
     rate_margin: float
@@ -211,6 +212,8 @@ class RateBoundedStage(StageRecord):
     simulation_seconds: float = ABSENT
     rate_iterations: list = ABSENT
     rate_tolerance: float = ABSENT
+    refinement: list = ABSENT
+    grid_points: np.ndarray = ABSENT
 
 
 __all__ = ["ClosedLoopDesign", "ClosedLoopStage", "EllipsoidStage", "NominalStage",
