@@ -650,9 +650,9 @@ def _rate_bounded_text(report: dict, rb: dict) -> list[str]:
     doublets = _rb_doublet_words(report, rb, sim_rb)
     if doublets:
         out.append(doublets)
-    words = _rb_iteration_words(rb)
-    if words:
-        out.append(words)
+    for words in (_rb_refinement_words(rb), _rb_iteration_words(rb)):
+        if words:
+            out.append(words)
     d = rb.get("dropped_rate_term")
     if d is None:
         out.append("Every sample departed with the measured ρ̇: no completed flight to measure "
@@ -717,6 +717,21 @@ def _rb_table_words(rb: dict) -> str:
         f"{cells['n']} grid cell centres and {100 * own['plant_rel_max']:.3g} % at "
         f"{own['n']} centres of its own cells; the controller it gives, by at most "
         f"{cells['controller_rel_max']:.2g} and {own['controller_rel_max']:.2g}.")
+
+
+def _rb_refinement_words(rb: dict) -> str | None:
+    """The grid refinement where (13)-(15) fail at the weak points."""
+    rounds = rb.get("refinement") or []
+    if not rounds:
+        return None
+    steps = "; ".join(
+        f"{r['n_points']} points: γ = {r['gamma_design']:.4g}, (13)–(15) fail at "
+        f"{r['n_violating']} of {r['n_weak']} weak points (worst eigenvalue {r['worst']:.3g} "
+        f"at ({r['worst_point'][0]:.4g} ft/s, {r['worst_point'][1]:.3g}°))"
+        for r in rounds)
+    return ("The LMIs checked between the grid points (cell centres and edge midpoints, "
+            "the F-16 trimmed there, every rate vertex, Cmq factor −1, 0, 1) of the reported "
+            f"design's grid, refined where they fail worst: {steps}.")
 
 
 def _rb_iteration_words(rb: dict) -> str | None:

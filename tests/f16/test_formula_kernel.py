@@ -21,7 +21,7 @@ from f16 import trim
 from f16.aircraft import DESIGN_POINTS, XCG_STUDY
 from f16.control.interconnection import Weights
 from f16.control.parametric import parametric_model, table_points
-from f16.paper.rate_bounded import lyapunov_basis_functions
+from f16.paper.rate_bounded import REFINE_ADD, lyapunov_basis_functions, weak_point_check
 from f16.paper.stages import model_stage
 from f16.sim.closedloop import ClosedLoop, delta_cmq
 from f16.sim.simulate import Doublet, SimulationSettings, simulate
@@ -36,16 +36,21 @@ def op():
 
 
 @pytest.fixture(scope="module")
-def tabled():
-    """A rate-dependent formulas controller of the weighted F-16: the nominal constant pair
-    given small slopes in V̂ and α̂ (R_k, S_k = (1, 0.02, −0.01) × R, S), at 1.3 γ*, with a
-    coarse plant table (the formula needs no LMI to hold to be computed)."""
+def pair():
+    """The nominal constant pair of the weighted F-16 given small slopes in V̂ and α̂
+    (R_k, S_k = (1, 0.02, −0.01) × R, S) at 1.3 γ*: a rate-dependent formulas design (the
+    formula needs no LMI to hold to be computed)."""
     gp, _ = model_stage()
     nom = rl.lpv.nominal_hinf(gp, radius=1e4)
     assert nom.gamma is not None, nom.message
     c = np.array([1.0, 0.02, -0.01])[:, None, None]
-    R, S = c * nom.R, c * nom.S
-    gamma = 1.3 * float(nom.gamma)
+    return gp, c * nom.R, c * nom.S, 1.3 * float(nom.gamma)
+
+
+@pytest.fixture(scope="module")
+def tabled(pair):
+    """The pair's formulas controller with a coarse plant table."""
+    gp, R, S, gamma = pair
     lyap = rl.lpv.lyapunov_basis(lyapunov_basis_functions(), BOUNDS, gp.points, gp.names)
     grid = rl.lpv.synthesize_controller(gp, R, S, gamma, basis=lyap, method="formulas")
     ref = gp.nominal()[0]
@@ -110,8 +115,23 @@ def test_stage_derivative_is_the_tabled_controller_at_rho_and_rho_dot(tabled, op
     assert outside.any() and np.array_equal(loop.hull_exits, outside)
 
 
+@pytest.mark.filterwarnings("ignore::f16.sim.simulate.FastUnstablePoleWarning")
 def test_a_tabled_controller_flies(tabled, op):
     res = simulate(tabled, cmq=[0.5, -0.5], settings=SimulationSettings(
         doublet=Doublet(amplitude_deg=2.0, start=1.0, width=2.0, duration=5.0), trim_point=op))
     assert not res.departed.any()
     assert np.isfinite(res.states).all()
+
+
+def test_weak_point_check_against_the_lmis_at_its_worst_point(pair):
+    gp, R, S, gamma = pair
+    plant = parametric_model()
+    weak = weak_point_check(plant, gp.points, R, S, gamma, BOUNDS)
+    assert weak["n_weak"] == 11 + 20  # the 11 cells' centres and their 20 edges' midpoints
+    at = np.array([weak["worst_point"]])
+    lyap = rl.lpv.lyapunov_basis(lyapunov_basis_functions(), BOUNDS, at, gp.names)
+    one = plant.grid(at)
+    independent = max(np.max(rl.lpv.lmi_max_eigenvalues(one, R, S, gamma, delta=[d],
+                                                          basis=lyap)) for d in (-1, 0, 1))
+    assert weak["worst"] == pytest.approx(independent, rel=1e-12)
+    assert weak["add"].shape[0] == min(weak["n_violating"], REFINE_ADD)

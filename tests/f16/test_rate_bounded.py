@@ -7,6 +7,7 @@ settings, resumed from a plain quick run so that only the new stage is computed.
 
 import contextlib
 import io
+import itertools
 import json
 from types import SimpleNamespace
 
@@ -149,8 +150,13 @@ def test_stage_numbers_hang_together(runs):
     (_, _, _), (rated, md, _) = runs
     rb, cfg = rated["rate_bounded"], rated["config"]
     seen = rated["simulation"]["controllers"]["robust"]["rates"]
-    assert rb["rates_seen"] == seen  # computed from the simulation stage, not typed in
+    its = rb["rate_iterations"]
     v, a = RATE_MARGIN * seen["V_dot_max"], RATE_MARGIN * seen["alpha_dot_max"]
+    assert its[0]["rate_bounds"] == [[-v, v], [-a, a]]  # from the simulation stage
+    for prev, nxt in itertools.pairwise(its):  # each next design: its predecessor's flights
+        assert nxt["rate_bounds"] == prev["next_bounds"]
+    own = rb["rates_seen"]
+    v, a = RATE_MARGIN * own["V_dot_max"], RATE_MARGIN * own["alpha_dot_max"]
     assert rb["rate_bounds"] == [[-v, v], [-a, a]]
     nom = rb["nominal"]
     assert nom["status"] in ("optimal", "optimal_inaccurate") and nom["verified"]
@@ -159,7 +165,8 @@ def test_stage_numbers_hang_together(runs):
     assert rb["p13_15"]["n"] == rated["probability"]["robust"]["n"] == cfg["n_mc"]
     if rb["success"]:
         assert rb["p20"]["n"] == cfg["n_mc"]
-        assert rb["p20_blocks"] == 10 * 4  # every grid point and rate vertex
+        assert rb["p20_blocks"] == len(rb["grid_points"]) * 4  # every point and rate vertex
+        assert rb["refinement"][-1]["n_points"] == len(rb["grid_points"])
         assert rb["p20_at_zero_max_eigenvalue"] < 0  # the controller meets (20) at Δ = 0
         fr = rb["frozen"]
         assert fr["worst"] == max(max(row) for row in fr["norms"])
@@ -168,6 +175,12 @@ def test_stage_numbers_hang_together(runs):
         assert rb["dropped_rate_term"]["ratio_max"] >= rb["dropped_rate_term"]["ratio_median"]
         btw = rb["between"]
         assert len(btw["points"]) > 0 and set(btw) >= {"constant", "rate_bounded"}
+        # evaluated at ρ (and from the plant table, as flown) the frozen loops hold between
+        # the points where the interpolated grid matrices lose them
+        assert btw["rate_bounded"]["pole_real_max"] < 0
+        assert btw["rate_bounded_table"]["pole_real_max"] < 0
+        acc = rb["table_accuracy"]["cell_centres"]
+        assert acc["n"] == len(btw["points"]) and acc["controller_rel_max"] < 1e-3
         assert rb["simulation_frozen"]["n_samples"] == rb["simulation"]["n_samples"]
         assert "between the grid points" in md
         assert f"{rb['gamma_design']:.4f}" in md
