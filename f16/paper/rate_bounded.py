@@ -32,7 +32,7 @@ import numpy as np
 import robustlmi as rl
 from robustlmi.errors import InputError
 
-from ..aircraft.lpv_model import lpv_model
+from ..aircraft.lpv_model import DESIGN_POINT, lpv_model
 from ..control.interconnection import weighted_lpv_plant
 from ..control.parametric import TABLE_STEP, parametric_model, table_points
 from ..control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
@@ -566,10 +566,12 @@ def _doublets_with_basis(ctx, gp, ctrl, gamma: float, out: dict) -> None:
     frozen_rate = dataclasses.replace(ctrl, rate_A=None)  # the same table, ρ̇ = 0
     t0 = time.perf_counter()
     flight = SimulationSettings(doublet=doublet, scheduling_rate="measured")
-    run, run_frozen = simulate_controllers([ctrl, frozen_rate], cmq=cmq, settings=flight,
-                                           progress=ctx.progress, executor=ctx.executor)
+    run, run_frozen, run_lti = simulate_controllers(
+        [ctrl, frozen_rate, _unscheduled(ctrl)], cmq=cmq, settings=flight,
+        progress=ctx.progress, executor=ctx.executor)
     out["simulation"] = doublet_summary(run)
     out["simulation_frozen"] = doublet_summary(run_frozen)
+    out["simulation_unscheduled"] = doublet_summary(run_lti)
     out["simulation_seconds"] = time.perf_counter() - t0
     if np.all(run.departed):  # nothing completed: no rates, no rate term to measure
         out["simulation"]["rates"] = None
@@ -577,6 +579,16 @@ def _doublets_with_basis(ctx, gp, ctrl, gamma: float, out: dict) -> None:
     else:
         out["simulation"]["rates"] = doublet_rates(run)
         out["dropped_rate_term"] = dropped_rate_term(ctrl, run)
+
+
+def _unscheduled(ctrl):
+    """Diagnostic: the controller at the trim point `f16.DESIGN_POINT` (exact, ρ̇ = 0) held at
+    every ρ: what the design gives there without scheduling (as the simulation stage's
+    "robust, frozen at" line does for the constant design)."""
+    A, B, C, D = ctrl.evaluate(np.asarray(DESIGN_POINT, dtype=float), feedthrough=True)
+    m = ctrl.points.shape[0]
+    return rl.lpv.LPVController(ctrl.points, *(np.repeat(M[None], m, axis=0) for M in (A, B, C)),
+                                ctrl.names, D=np.repeat(D[None], m, axis=0))
 
 
 def stage_status(rb: RateBoundedStage) -> str:

@@ -179,7 +179,7 @@ class RateBoundedStage(StageRecord):
                 "pole_max", "frozen", "between", "simulation", "simulation_frozen",
                 "dropped_rate_term", "n_sim", "controller", "table_accuracy",
                 "simulation_seconds", "rate_iterations", "rate_tolerance",
-                "refinement", "grid_points")
+                "refinement", "grid_points", "simulation_unscheduled")
     basis: list
     rate_bounds: list
     rate_margin: float
@@ -214,6 +214,7 @@ class RateBoundedStage(StageRecord):
     rate_tolerance: float = ABSENT
     refinement: list = ABSENT
     grid_points: np.ndarray = ABSENT
+    simulation_unscheduled: dict = ABSENT
 
 
 __all__ = ["ClosedLoopDesign", "ClosedLoopStage", "EllipsoidStage", "NominalStage",

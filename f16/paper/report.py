@@ -650,7 +650,7 @@ def _rate_bounded_text(report: dict, rb: dict) -> list[str]:
     doublets = _rb_doublet_words(report, rb, sim_rb)
     if doublets:
         out.append(doublets)
-    for words in (_rb_refinement_words(rb), _rb_iteration_words(rb)):
+    for words in (_rb_refinement_words(rb), _rb_iteration_words(rb), _rb_why_words(report, rb)):
         if words:
             out.append(words)
     d = rb.get("dropped_rate_term")
@@ -714,9 +714,29 @@ def _rb_table_words(rb: dict) -> str:
         f"(spacing {c.get('table_step')} ft/s, deg; `robustlmi.lpv.FormulaTable`). Against "
         "fresh trims the table's plant is off by at most "
         f"{100 * cells['plant_rel_max']:.3g} % (relative, worst matrix) at the "
-        f"{cells['n']} grid cell centres and {100 * own['plant_rel_max']:.3g} % at "
+        f"{cells['n']} cell centres of its grid and {100 * own['plant_rel_max']:.3g} % at "
         f"{own['n']} centres of its own cells; the controller it gives, by at most "
         f"{cells['controller_rel_max']:.2g} and {own['controller_rel_max']:.2g}.")
+
+
+def _rb_why_words(report: dict, rb: dict) -> str | None:
+    """Where the rate-bounded design's tracking is lost, measured: the design at the trim
+    point (its controller there, unscheduled) against the constant one's, then scheduling."""
+    ctrls = (report.get("simulation") or {}).get("controllers") or {}
+    const = (ctrls.get("robust") or {}).get("median", {}).get("rms_error")
+    frozen = next((v["median"]["rms_error"] for k, v in ctrls.items()
+                   if k.startswith("robust, frozen at")), None)
+    lti = (rb.get("simulation_unscheduled") or {}).get("median", {}).get("rms_error")
+    rms = (rb.get("simulation") or {}).get("median", {}).get("rms_error")
+    if None in (const, frozen, lti, rms):
+        return None
+    return (f"Where the tracking goes (median RMS error): each design's controller at the "
+            f"trim point, held unscheduled, flies {lti:.3f}° (the rate-bounded pair) and "
+            f"{frozen:.3f}° (the constant pair); scheduled, {rms:.3f}° and {const:.3f}°. "
+            f"So {lti - frozen:+.3f}° comes from the pair at the trim point, which Algorithm 1 "
+            f"chooses for feasibility, not tracking, and {rms - lti - (const - frozen):+.3f}° "
+            "more from scheduling it over the flown ρ than scheduling costs the constant "
+            f"design; the ratio to the constant design is {rms / const:.2f}.")
 
 
 def _rb_refinement_words(rb: dict) -> str | None:
