@@ -291,21 +291,26 @@ def formula_table_accuracy(table: FormulaTable, rho) -> dict:
     -------
     dict
         ``plant_rel`` (Q,): ``max_k ‖X_k,table − X_k‖₂ / ‖X_k‖₂`` over the plant matrices
-        (nonzero ones, design coordinates); ``controller_rel`` (Q,): the same over A_k, B_k,
-        C_k (plant's units); their maxima ``plant_rel_max``, ``controller_rel_max``.
+        (nonzero ones, design coordinates); ``pair_rel`` (Q,): the same over R(ρ), S(ρ)
+        (zero for basis functions affine in ρ); ``controller_rel`` (Q,): the same over A_k,
+        B_k, C_k (plant's units); their maxima ``plant_rel_max``, ``pair_rel_max``,
+        ``controller_rel_max``.
     """
     pts = np.atleast_2d(as_real_array("rho", rho))
-    plant, _, _, _ = table.data(pts)
+    plant, R, S, _ = table.data(pts)
     tab = table.matrices_batch(pts)
-    p_rel, k_rel = [], []
+    p_rel, r_rel, k_rel = [], [], []
     for q, r in enumerate(pts):
         exact = table.formula.conditioning.plant(table.formula.plant.at(r).at_zero())
         p_rel.append(max(_rel(plant[k][q], getattr(exact, k)) for k in FORMULA_MATRICES))
+        R_ex, S_ex, _, _ = table.formula.pair(r)
+        r_rel.append(max(_rel(R[q], R_ex), _rel(S[q], S_ex)))
         ex = table.formula.matrices(r)
         k_rel.append(max(_rel(tab[i][q], ex[i]) for i in range(3)))
-    p_rel, k_rel = np.array(p_rel), np.array(k_rel)
-    return {"plant_rel": p_rel, "controller_rel": k_rel,
-            "plant_rel_max": float(p_rel.max()), "controller_rel_max": float(k_rel.max())}
+    p_rel, r_rel, k_rel = np.array(p_rel), np.array(r_rel), np.array(k_rel)
+    return {"plant_rel": p_rel, "pair_rel": r_rel, "controller_rel": k_rel,
+            "plant_rel_max": float(p_rel.max()), "pair_rel_max": float(r_rel.max()),
+            "controller_rel_max": float(k_rel.max())}
 
 
 def _rel(approx: np.ndarray, exact: np.ndarray) -> float:

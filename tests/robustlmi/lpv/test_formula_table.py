@@ -144,6 +144,7 @@ def test_reported_error_is_the_true_one_and_shrinks_as_h_squared(rated):
         A_ex = np.stack([rated.conditioning.plant(turned(r)).A for r in mid])
         true = np.linalg.norm(A_tab - A_ex, 2, axis=(1, 2)) / np.linalg.norm(A_ex, 2, axis=(1, 2))
         assert np.all(acc["plant_rel"] >= true * (1 - 1e-9))  # the max over the matrices
+        assert acc["pair_rel_max"] < 1e-12  # the basis {1, ρ} is affine: R, S exact
         errs.append(acc["plant_rel_max"])
     assert errs[0] > 0
     ratios = np.array(errs[:-1]) / np.array(errs[1:])
