@@ -180,7 +180,8 @@ def test_stage_numbers_hang_together(runs):
         assert btw["rate_bounded"]["pole_real_max"] < 0
         assert btw["rate_bounded_table"]["pole_real_max"] < 0
         acc = rb["table_accuracy"]["cell_centres"]
-        assert acc["n"] == len(btw["points"]) and acc["controller_rel_max"] < 1e-3
+        assert acc["n"] >= len(btw["points"])  # the refined grid's cells: at least as many
+        assert acc["controller_rel_max"] < 1e-3
         assert rb["simulation_frozen"]["n_samples"] == rb["simulation"]["n_samples"]
         assert "between the grid points" in md
         assert f"{rb['gamma_design']:.4f}" in md
