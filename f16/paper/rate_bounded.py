@@ -313,6 +313,7 @@ def _stage_data(ctx, gp, seen: dict, gamma_star: float, robust: ClosedLoopDesign
     if ctrl is None:
         return out
     out["table_accuracy"] = _table_accuracy(ctrl, ctx.config.rng("table_accuracy"))
+    out["simulation_split"] = _scheduling_split(ctx, ctrl)
     _frozen_loops_with_basis(ctx, design_gp, gp, ctrl, out["gamma_design"], robust, out)
     out["success"] = True
     return out
@@ -579,6 +580,42 @@ def _doublets_with_basis(ctx, gp, ctrl, gamma: float, out: dict) -> None:
     else:
         out["simulation"]["rates"] = doublet_rates(run)
         out["dropped_rate_term"] = dropped_rate_term(ctrl, run)
+
+
+class _PinnedTable(rl.lpv.FormulaTable):
+    """Diagnostic: a plant table that holds one scheduling variable at a fixed value (the
+    controller scheduled on the other one only). Not a design: its frozen loops away from
+    the pinned value are not what the LMIs were imposed on."""
+
+    def __init__(self, table, axis: int, value: float) -> None:
+        super().__init__(table.formula, table.points, table.plant, table.R, table.S,
+                         table.dR, table.names)
+        object.__setattr__(self, "axis", int(axis))
+        object.__setattr__(self, "value", float(value))
+
+    def __reduce__(self):
+        base = rl.lpv.FormulaTable(self.formula, self.points, self.plant, self.R, self.S,
+                                   self.dR, self.names)
+        return (_PinnedTable, (base, self.axis, self.value))
+
+    def data(self, rho):
+        r = np.array(np.atleast_2d(rho), dtype=float)
+        r[:, self.axis] = self.value
+        return super().data(r)
+
+
+def _scheduling_split(ctx, ctrl) -> dict:
+    """Diagnostic doublets (measured ρ̇): the controller scheduled on V only (α held at
+    the trim's) and on α only (V held at the trim's), to see which scheduling variable
+    costs the tracking."""
+    cmq, doublet = doublet_campaign(ctx.config)
+    v0, a0 = (float(v) for v in DESIGN_POINT)
+    pinned = [dataclasses.replace(ctrl, table=_PinnedTable(ctrl.table, 1, a0)),
+              dataclasses.replace(ctrl, table=_PinnedTable(ctrl.table, 0, v0))]
+    runs = simulate_controllers(pinned, cmq=cmq, settings=SimulationSettings(
+        doublet=doublet, scheduling_rate="measured"), progress=ctx.progress,
+        executor=ctx.executor)
+    return {"V_only": doublet_summary(runs[0]), "alpha_only": doublet_summary(runs[1])}
 
 
 def _unscheduled(ctrl):

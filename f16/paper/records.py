@@ -179,7 +179,8 @@ class RateBoundedStage(StageRecord):
                 "pole_max", "frozen", "between", "simulation", "simulation_frozen",
                 "dropped_rate_term", "n_sim", "controller", "table_accuracy",
                 "simulation_seconds", "rate_iterations", "rate_tolerance",
-                "refinement", "grid_points", "simulation_unscheduled")
+                "refinement", "grid_points", "simulation_unscheduled",
+                "simulation_split")
     basis: list
     rate_bounds: list
     rate_margin: float
@@ -215,6 +216,7 @@ class RateBoundedStage(StageRecord):
     refinement: list = ABSENT
     grid_points: np.ndarray = ABSENT
     simulation_unscheduled: dict = ABSENT
+    simulation_split: dict = ABSENT
 
 
 __all__ = ["ClosedLoopDesign", "ClosedLoopStage", "EllipsoidStage", "NominalStage",

@@ -736,7 +736,22 @@ def _rb_why_words(report: dict, rb: dict) -> str | None:
             f"So {lti - frozen:+.3f}° comes from the pair at the trim point, which Algorithm 1 "
             f"chooses for feasibility, not tracking, and {rms - lti - (const - frozen):+.3f}° "
             "more from scheduling it over the flown ρ than scheduling costs the constant "
-            f"design; the ratio to the constant design is {rms / const:.2f}.")
+            f"design; the ratio to the constant design is {rms / const:.2f}."
+            + _rb_split_words(rb, const))
+
+
+def _rb_split_words(rb: dict, const: float) -> str:
+    """Which scheduling variable costs the tracking (diagnostic flights, not designs)."""
+    split = rb.get("simulation_split") or {}
+    v, a = ((split.get(k) or {}).get("median", {}).get("rms_error")
+            for k in ("V_only", "alpha_only"))
+    if v is None or a is None:
+        return ""
+    return (f" Scheduled on V only (α held at the trim's 30°) it flies {v:.3f}° "
+            f"({v / const:.2f} × the constant design), on α only (V held at 180 ft/s) "
+            f"{a:.3f}°: the loss is in following α, the fast scheduling variable (these "
+            "two are diagnostics, not designs: away from the held value their frozen loops "
+            "are not those the LMIs were imposed on).")
 
 
 def _rb_refinement_words(rb: dict) -> str | None:
