@@ -135,3 +135,19 @@ def test_weak_point_check_against_the_lmis_at_its_worst_point(pair):
                                                           basis=lyap)) for d in (-1, 0, 1))
     assert weak["worst"] == pytest.approx(independent, rel=1e-12)
     assert weak["add"].shape[0] == min(weak["n_violating"], REFINE_ADD)
+
+
+def test_pinned_table_is_the_table_with_one_variable_held(tabled):
+    import pickle
+
+    from f16.paper.rate_bounded import _PinnedTable
+
+    pinned = _PinnedTable(tabled.table, 1, 30.0)
+    rho = np.array([[175.0, 33.0], [190.0, 28.0]])
+    held = rho.copy()
+    held[:, 1] = 30.0
+    for a, b in zip(pinned.matrices_batch(rho, [[1.0, 2.0], [0.0, -1.0]]),
+                    tabled.table.matrices_batch(held, [[1.0, 2.0], [0.0, -1.0]]), strict=True):
+        np.testing.assert_array_equal(a, b)
+    back = pickle.loads(pickle.dumps(pinned))
+    np.testing.assert_array_equal(back.matrices_batch(rho)[0], pinned.matrices_batch(rho)[0])
