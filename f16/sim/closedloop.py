@@ -41,6 +41,14 @@ stacked matrices ``[A; rate_A_V; rate_A_α]`` with the weights ``[w, w ρ̇_V, w
 C_k, D_k padded with zeros, which adds exact zeros). With ``"zero"`` the rate terms are
 dropped (ρ̇ = 0: the frozen controller). Controllers without rate terms are unaffected.
 
+A controller that holds a plant table (``controller.table``, a
+`robustlmi.lpv.FormulaTable`: a design's closed form fed by the plant on a fine grid) is not
+interpolated: at every stage its matrices are computed for each row from the table at the
+row's ρ (projected onto the hull of the controller's grid, flagged in `ClosedLoop.hull_exits`)
+and measured ρ̇ (clipped onto its rate box, flagged in `ClosedLoop.rate_exits`;
+ρ̇ = 0 with ``"zero"``), and the same kernels then run with every row its own "grid point"
+of weight one.
+
 Several controllers are simulated in one batch: consecutive blocks of rows belong to one
 controller each (`ClosedLoop` ``blocks``); the plant is evaluated for all rows at once.
 """
