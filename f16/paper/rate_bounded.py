@@ -15,7 +15,15 @@ The one place of the F-16's rate-bounded design data (GitHub issue 11, item 5):
   (``f16-robust reproduce --rate-bounded``): the same steps as the constant design (nominal
   min γ, Algorithm 1 at the same ratio γ_design/γ*, P(13–15), the controller, P(20) with the
   design's own P(ρ) at every grid point and rate vertex, frozen-loop H∞ norms, the doublet
-  campaign) with the basis and the bounds.
+  campaign) with the basis and the bounds; and (issue 21 item 6) the controller is the closed
+  form at ρ (`robustlmi.lpv.ControllerFormula` of `f16.parametric_model`), flown from a
+  plant table (`robustlmi.lpv.FormulaTable` on `f16.control.parametric.table_points`,
+  its error against fresh trims measured), the first design's grid is refined where
+  (13)–(15) fail at the weak points (`weak_point_check`), and the rate bounds are
+  iterated from each design's own flights (`RATE_ITERATIONS`, `RATE_TOLERANCE`);
+  diagnostic flights (unscheduled at the trim point, scheduled on V or α only) say where
+  its tracking goes;
+* `weak_point_check` — (13)–(15) at the cell centres and edge midpoints of a grid.
 
 ``benchmarks/bench_rate_bounded.py`` imports the basis and the rate bounds from here.
 """
