@@ -747,11 +747,12 @@ def _rb_split_words(rb: dict, const: float) -> str:
             for k in ("V_only", "alpha_only"))
     if v is None or a is None:
         return ""
+    worse = "α" if a > v else "V"
     return (f" Scheduled on V only (α held at the trim's 30°) it flies {v:.3f}° "
             f"({v / const:.2f} × the constant design), on α only (V held at 180 ft/s) "
-            f"{a:.3f}°: the loss is in following α, the fast scheduling variable (these "
-            "two are diagnostics, not designs: away from the held value their frozen loops "
-            "are not those the LMIs were imposed on).")
+            f"{a:.3f}°: of the two, scheduling on {worse} costs more (diagnostics, not "
+            "designs: away from the held value their frozen loops are not those the LMIs "
+            "were imposed on).")
 
 
 def _rb_refinement_words(rb: dict) -> str | None:
