@@ -15,13 +15,22 @@ The one place of the F-16's rate-bounded design data (GitHub issue 11, item 5):
   (``f16-robust reproduce --rate-bounded``): the same steps as the constant design (nominal
   min γ, Algorithm 1 at the same ratio γ_design/γ*, P(13–15), the controller, P(20) with the
   design's own P(ρ) at every grid point and rate vertex, frozen-loop H∞ norms, the doublet
-  campaign) with the basis and the bounds.
+  campaign) with the basis and the bounds; and (issue 21 item 6) the controller is the closed
+  form at ρ (`robustlmi.lpv.ControllerFormula` of `f16.parametric_model`), flown from a
+  plant table (`robustlmi.lpv.FormulaTable` on `f16.control.parametric.table_points`,
+  its error against fresh trims measured), the first design's grid is refined where
+  (13)–(15) fail at the weak points (`weak_point_check`), and the rate bounds are
+  iterated from each design's own flights (`RATE_ITERATIONS`, `RATE_TOLERANCE`);
+  diagnostic flights (unscheduled at the trim point, scheduled on V or α only) say where
+  its tracking goes;
+* `weak_point_check` — (13)–(15) at the cell centres and edge midpoints of a grid.
 
 ``benchmarks/bench_rate_bounded.py`` imports the basis and the rate bounds from here.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from typing import Any
@@ -31,8 +40,9 @@ import numpy as np
 import robustlmi as rl
 from robustlmi.errors import InputError
 
-from ..aircraft.lpv_model import lpv_model
+from ..aircraft.lpv_model import DESIGN_POINT, lpv_model
 from ..control.interconnection import weighted_lpv_plant
+from ..control.parametric import TABLE_STEP, parametric_model, table_points
 from ..control.settings import NOMINAL_MARGIN, NOMINAL_SOLVER_OPTIONS
 from ..sim.metrics import doublet_rates, scheduling_history
 from ..sim.simulate import SimulationSettings, simulate_controllers
@@ -142,8 +152,7 @@ def dropped_rate_term(controller, result, chunk: int = 20_000) -> dict[str, Any]
     ratios, terms = [], []
     for i in range(0, rho.shape[0], chunk):
         r, v = rho[i:i + chunk], rate[i:i + chunk]
-        A0 = controller.evaluate_batch(r, clip=True)[0]
-        A1 = controller.evaluate_batch(r, clip=True, rate=v)[0]
+        A0, A1 = _rate_pair(controller, r, v)
         term = np.linalg.norm(A1 - A0, ord=2, axis=(1, 2))
         terms.append(term)
         ratios.append(term / np.linalg.norm(A0, ord=2, axis=(1, 2)))
@@ -153,6 +162,16 @@ def dropped_rate_term(controller, result, chunk: int = 20_000) -> dict[str, Any]
             "ratio_median": float(np.median(ratio)), "term_max": float(term.max()),
             "V_dot_max": float(peak[0]), "alpha_dot_max": float(peak[1]),
             "n_points": int(ratio.size)}
+
+
+def _rate_pair(controller, rho: np.ndarray, rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A_k(ρ, 0) and A_k(ρ, ρ̇) as flown: from the controller's plant table where it has one
+    (ρ projected onto the grid's hull, as `f16.simulate` does), else interpolated."""
+    if controller.table is None:
+        return (controller.evaluate_batch(rho, clip=True)[0],
+                controller.evaluate_batch(rho, clip=True, rate=rate)[0])
+    r = controller.project(rho)[0]
+    return controller.table.matrices_batch(r)[0], controller.table.matrices_batch(r, rate)[0]
 
 
 def _frozen_loops(plants, controllers) -> tuple[list[float], float]:
@@ -180,8 +199,10 @@ def between_grid_points(controllers: dict, deltas=(-1.0, 0.0, 1.0), *,
 
     Parameters
     ----------
-    controllers : dict of str to LPVController
-        On the same grid.
+    controllers : dict of str to LPVController or FormulaTable
+        On the same grid: an LPVController is evaluated by `evaluate_batch` (at ρ in
+        closed form where it holds a formula, else interpolated), a
+        `robustlmi.lpv.FormulaTable` by its plant table (as in flight).
     deltas : sequence of float
         Frozen Cmq factors.
     executor : None, concurrent.futures.Executor or Dask Client
@@ -194,10 +215,10 @@ def between_grid_points(controllers: dict, deltas=(-1.0, 0.0, 1.0), *,
         ``points`` (n, 2), ``delta``, and per controller name ``pole_real_max`` (the
         largest over points and Δ), ``norms`` (n, len(deltas)) and ``worst`` (their max).
     """
-    first = next(iter(controllers.values()))
+    first = next(k for k in controllers.values() if isinstance(k, rl.lpv.LPVController))
     centres = first.cell_centres()
     gp = weighted_lpv_plant(lpv_model(points=centres))
-    mats = {name: list(zip(*k.evaluate_batch(centres, feedthrough=True), strict=True))
+    mats = {name: list(zip(*_matrices_at(k, centres), strict=True))
             for name, k in controllers.items()}
     tasks = [([p.at([d]) for p in gp.plants], m) for m in mats.values() for d in deltas]
     results = iter(rl.parallel.map_tasks(_frozen_loops, tasks, executor=executor,
@@ -209,6 +230,13 @@ def between_grid_points(controllers: dict, deltas=(-1.0, 0.0, 1.0), *,
         out[name] = {"pole_real_max": max(p for _, p in per_delta), "norms": norms,
                      "worst": float(norms.max())}
     return out
+
+
+def _matrices_at(k, rho: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(A, B, C, D) of a controller or a plant table at the points."""
+    if isinstance(k, rl.lpv.FormulaTable):
+        return k.matrices_batch(rho)
+    return k.evaluate_batch(rho, feedthrough=True)
 
 
 # --------------------------------------------------------------------------- the stage
@@ -246,34 +274,146 @@ def rate_bounded_stage(ctx, gp, *, nominal: NominalStage, simulation: Simulation
     return RateBoundedStage.from_json(out)
 
 
+RATE_ITERATIONS = 3
+"""Most designs of the rate-bound iteration: design with the bounds, fly, take the bounds
+from the design's own flights (`RATE_MARGIN` × their largest rates), until they move by at
+most `RATE_TOLERANCE`."""
+
+RATE_TOLERANCE = 0.10
+"""The iteration's fixed-point test: every bound within 10 % of the previous design's."""
+
+
+REFINE_ROUNDS = 1
+"""Grid refinements of the first design of the rate-bound iteration (the later designs keep
+its grid, and their weak points are checked and reported)."""
+
+REFINE_ADD = 4
+"""Points added per refinement: the weak points (cell centres, edge midpoints) where
+(13)-(15) fail worst, at most this many."""
+
+
 def _stage_data(ctx, gp, seen: dict, gamma_star: float, robust: ClosedLoopDesign) -> dict:
-    """The stage's steps in order; its data so far where one fails."""
+    """The stage's steps in order; its data so far where one fails.
+
+    The rate-bound iteration: the first design takes its bounds from the constant robust
+    controller's flights, every next one from the previous design's own flights, until
+    the bounds move by at most `RATE_TOLERANCE` (a fixed point) or `RATE_ITERATIONS`
+    designs. The first design refines its grid where (13)-(15) fail at the weak points
+    (`weak_point_check`, `REFINE_ROUNDS`); the last design is checked in full (table
+    accuracy, frozen loops between the grid points) and reported."""
+    source = "the constant robust controller (simulation stage)"
+    iterations: list[dict] = []
+    plant = parametric_model()
+    design_gp = gp
+    for it in range(RATE_ITERATIONS):
+        out, ctrl, design_gp = _design_and_fly(ctx, design_gp, plant, seen, source, gamma_star,
+                                               REFINE_ROUNDS if it == 0 else 0)
+        if ctrl is None or out["simulation"].get("rates") is None:
+            break
+        flown = out["simulation"]["rates"]
+        step = _iteration_record(out, flown)
+        iterations.append(step)
+        if step["change"] <= RATE_TOLERANCE:
+            break
+        seen, source = flown, f"the rate-bounded design {it + 1}"
+    out["rate_iterations"] = iterations
+    out["rate_tolerance"] = RATE_TOLERANCE
+    if ctrl is None:
+        return out
+    out["table_accuracy"] = _table_accuracy(ctrl, ctx.config.rng("table_accuracy"))
+    out["simulation_split"] = _scheduling_split(ctx, ctrl)
+    _frozen_loops_with_basis(ctx, design_gp, gp, ctrl, out["gamma_design"], robust, out)
+    out["success"] = True
+    return out
+
+
+def _iteration_record(out: dict, flown: dict) -> dict:
+    """One design of the rate-bound iteration: its bounds, γ, doublets and the bounds its
+    own flights give (and their largest relative move)."""
+    new = rate_bounds(flown)
+    change = max(abs(n[1] / b[1] - 1) for n, b in zip(new, out["rate_bounds"], strict=True))
+    med = out["simulation"]["median"]
+    return {"rate_bounds": out["rate_bounds"], "rates_source": out["rates_source"],
+            "gamma_design": out["gamma_design"], "rms_error": med["rms_error"],
+            "overshoot": med["overshoot"], "n_departed": out["simulation"]["n_departed"],
+            "rates_flown": dict(flown), "next_bounds": [list(b) for b in new],
+            "change": float(change)}
+
+
+def _design_and_fly(ctx, gp, plant, seen: dict, source: str, gamma_star: float,
+                    refine: int):
+    """One design with the bounds from ``seen`` on the grid of ``gp``, refined up to
+    ``refine`` times (`weak_point_check`): nominal γ*, Algorithm 1, the controller and
+    P(20), the doublets. Returns its data, controller (None where a step failed) and the
+    gridded plant it was designed on."""
     cfg = ctx.config
     bounds = rate_bounds(seen)
-    lyap = rl.lpv.lyapunov_basis(lyapunov_basis_functions(), bounds, gp.points, gp.names)
     out: dict[str, Any] = {
         "basis": ["1", f"(V − {V_MID:g})/{V_HALF:g}", f"(α − {A_MID:g})/{A_HALF:g}"],
         "rate_bounds": [list(b) for b in bounds], "rate_margin": RATE_MARGIN,
-        "rates_seen": dict(seen), "rates_source": "simulation stage, robust controller",
+        "rates_seen": dict(seen), "rates_source": source,
         "gamma_nominal_constant": gamma_star, "gamma_factor": float(cfg.gamma_factor),
-        "success": False,
+        "success": False, "refinement": [],
     }
-    nom = _nominal_with_basis(gp, cfg, lyap, out)
-    if nom.gamma is None or not nom.verified:
-        out["failed"] = "nominal"
-        return out
-    gamma = cfg.gamma_factor * float(nom.gamma)
-    out["gamma_design"] = gamma
-    rob, res = _robust_with_basis(ctx, gp, gamma, lyap, nom, out)
-    if not res.success:
-        out["failed"] = "ellipsoid"
-        return out
-    ctrl = _controller_with_basis(ctx, gp, gamma, lyap, *rob.unpack(res.x), out)
-    _frozen_loops_with_basis(ctx, gp, ctrl, gamma, robust, out)
+    for rnd in range(refine + 1):
+        lyap = rl.lpv.lyapunov_basis(lyapunov_basis_functions(), bounds, gp.points, gp.names)
+        nom = _nominal_with_basis(gp, cfg, lyap, out)
+        if nom.gamma is None or not nom.verified:
+            out["failed"] = "nominal"
+            return out, None, gp
+        gamma = cfg.gamma_factor * float(nom.gamma)
+        out["gamma_design"] = gamma
+        rob, res = _robust_with_basis(ctx, gp, gamma, lyap, nom, out)
+        if not res.success:
+            out["failed"] = "ellipsoid"
+            return out, None, gp
+        R, S = rob.unpack(res.x)
+        weak = weak_point_check(plant, gp.points, R, S, gamma, bounds)
+        out["refinement"].append({"n_points": int(gp.n_points), "gamma_design": gamma,
+                                  **{k: v for k, v in weak.items() if k != "add"}})
+        if rnd == refine or weak["add"].shape[0] == 0:
+            break
+        gp = plant.grid(np.vstack([gp.points, weak["add"]]))
+    ctrl = _controller_with_basis(ctx, gp, gamma, lyap, R, S, out)
     _doublets_with_basis(ctx, gp, ctrl, gamma, out)
     out["n_sim"] = int(cfg.n_sim)
-    out["success"] = True
-    return out
+    out["grid_points"] = gp.points
+    return out, ctrl, gp
+
+
+def weak_point_check(plant, points, R, S, gamma: float, bounds,
+                     deltas=(-1.0, 0.0, 1.0)) -> dict[str, Any]:
+    """(13)-(15) of a design at the weak points of its grid, where gridding promises least.
+
+    The cell centres and edge midpoints of the grid's interpolation cells
+    (`robustlmi.lpv.LPVController.cell_centres`, ``edge_midpoints``), the plant there
+    from ``plant`` (one trim each), (13) and (14) at every rate vertex and (15), at the
+    Cmq factors ``deltas`` (`robustlmi.lpv.lmi_max_eigenvalues`, NumPy eigenvalues).
+
+    Returns
+    -------
+    dict
+        ``n_weak``, ``n_violating`` (weak points with a positive eigenvalue), ``worst`` (the
+        largest eigenvalue over all), ``worst_point``, ``add`` (the violating points, worst
+        first, at most `REFINE_ADD`, shape (k, 2)) and ``seconds``.
+    """
+    t0 = time.perf_counter()
+    m = np.asarray(points).shape[0]
+    cells = rl.lpv.LPVController(points, np.zeros((m, 1, 1)), np.zeros((m, 1, 1)),
+                                 np.zeros((m, 1, 1)))
+    weak = np.vstack([cells.cell_centres(), cells.edge_midpoints()])
+    worst = np.empty(weak.shape[0])
+    for q, rho in enumerate(weak):
+        one = plant.grid(rho[None])
+        lyap = rl.lpv.lyapunov_basis(lyapunov_basis_functions(), bounds, rho[None], one.names)
+        worst[q] = max(float(np.max(rl.lpv.lmi_max_eigenvalues(one, R, S, gamma, delta=[d],
+                                                                basis=lyap))) for d in deltas)
+    order = np.argsort(-worst)
+    bad = order[worst[order] > 0][:REFINE_ADD]
+    j = int(order[0])
+    return {"n_weak": int(weak.shape[0]), "n_violating": int(np.sum(worst > 0)),
+            "worst": float(worst[j]), "worst_point": weak[j].tolist(), "add": weak[bad],
+            "seconds": time.perf_counter() - t0}
 
 
 def _stage_inputs(nominal: NominalStage, simulation: SimulationStage,
@@ -333,14 +473,31 @@ def _robust_with_basis(ctx, gp, gamma: float, lyap, nom, out: dict):
 
 
 def _controller_with_basis(ctx, gp, gamma: float, lyap, R, S, out: dict):
-    """3. The controller (every grid point, every rate vertex) and P(20) with its own P(ρ)."""
+    """3. The controller and P(20) with its own P(ρ).
+
+    The closed form (16)-(18) at R(ρ), S(ρ) and the plant at ρ (`parametric_model`):
+    at the grid points (``rl.lpv.synthesize_controller(method="formulas")``), at any ρ
+    (its `robustlmi.lpv.ControllerFormula`: one trim per new ρ) and, for flight, fed by
+    the plant table on `table_points` (`robustlmi.lpv.FormulaTable`), whose error
+    against the exact plant is measured (`_table_accuracy`)."""
     cfg = ctx.config
+    t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        ctrl = rl.lpv.synthesize_controller(gp, R, S, gamma, basis=lyap)
+        grid_ctrl = rl.lpv.synthesize_controller(gp, R, S, gamma, basis=lyap, method="formulas")
     out["controller_warnings"] = len(caught)
     for w in caught:  # passed on: the stage records them like every other warning
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    ref = gp.nominal()[0]
+    formula = rl.lpv.ControllerFormula.from_design(
+        parametric_model(), R, S, gamma, rl.lpv.Conditioning.identity(ref.n_x, ref.n_u, ref.n_y),
+        basis=lyap)
+    step = TABLE_STEP if not cfg.quick else QUICK_TABLE_STEP
+    table = formula.tabulate(table_points(step=step), gp.names)
+    ctrl = dataclasses.replace(grid_ctrl, formula=formula, table=table)
+    out["controller"] = {"method": "formulas", "evaluated": "at rho (closed form)",
+                         "table_points": int(table.points.shape[0]), "table_step": list(step),
+                         "seconds": time.perf_counter() - t0}
     uniform = rl.Uniform(-1.0, 1.0)
     cl_samples = uniform.sample(cfg.n_mc, cfg.rng("closed_loop")).reshape(cfg.n_mc, -1)
     cl_lmi = rl.lpv.closed_loop_lmi_problem(gp, ctrl, R, S, uniform, gamma, basis=lyap)
@@ -354,10 +511,43 @@ def _controller_with_basis(ctx, gp, gamma: float, lyap, R, S, out: dict):
     return ctrl
 
 
-def _frozen_loops_with_basis(ctx, gp, ctrl, gamma: float, c: ClosedLoopDesign,
+TABLE_ACCURACY_SAMPLES = 40
+"""Centres of the plant table's own cells (drawn at random) at which its error is measured,
+besides the design grid's cell centres and edge midpoints."""
+
+QUICK_TABLE_STEP = (5.0, 2.5)
+"""The plant table's spacing (ΔV ft/s, Δα deg) in ``--quick`` (48 trims instead of 171)."""
+
+
+def _table_accuracy(ctrl, rng) -> dict:
+    """The plant table's interpolation error against the exact plant
+    (`robustlmi.lpv.formula_table_accuracy`): at the design grid's cell centres and edge
+    midpoints (where the interpolated controller was unstable) and at
+    `TABLE_ACCURACY_SAMPLES` centres of the table's own cells (where it is largest)."""
+    t0 = time.perf_counter()
+    from robustlmi.lpv.interpolation import Interpolator
+
+    table = ctrl.table
+    own = Interpolator(table.points, table.names).centres()
+    pick = rng.choice(own.shape[0], min(TABLE_ACCURACY_SAMPLES, own.shape[0]), replace=False)
+    sets = {"cell_centres": ctrl.cell_centres(), "edge_midpoints": ctrl.edge_midpoints(),
+            "table_cells": own[np.sort(pick)]}
+    out: dict[str, Any] = {}
+    for name, pts in sets.items():
+        acc = rl.lpv.formula_table_accuracy(table, pts)
+        out[name] = {"n": int(pts.shape[0]), "plant_rel_max": acc["plant_rel_max"],
+                     "controller_rel_max": acc["controller_rel_max"],
+                     "plant_rel_median": float(np.median(acc["plant_rel"])),
+                     "controller_rel_median": float(np.median(acc["controller_rel"]))}
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def _frozen_loops_with_basis(ctx, gp, gp0, ctrl, gamma: float, c: ClosedLoopDesign,
                              out: dict) -> None:
-    """4. Frozen loops (ρ̇ = 0) at Δ = −1, 0, 1 by independent H∞ norms, beside the constant
-    robust controller ``c`` (the closed_loop stage's); the same between the grid points."""
+    """4. Frozen loops (ρ̇ = 0) at Δ = −1, 0, 1 by independent H∞ norms at the design's grid
+    points (``gp``), beside the constant robust controller ``c`` (the closed_loop stage's, on
+    the reproduction's grid ``gp0``); the same between the reproduction's grid points."""
     deltas = np.array([-1.0, 0.0, 1.0])
     frozen = list(zip(ctrl.A, ctrl.B, ctrl.C, ctrl.D, strict=True))
     norms = np.array(rl.parallel.map_tasks(
@@ -370,29 +560,80 @@ def _frozen_loops_with_basis(ctx, gp, ctrl, gamma: float, c: ClosedLoopDesign,
                      "all_below_gamma": bool(np.all(norms <= gamma)),
                      "constant_norms": const, "constant_worst": float(const.max()),
                      "constant_gamma": float(c.gamma)}
-    const = rl.lpv.LPVController(gp.points, np.asarray(c.A), np.asarray(c.B),
-                                 np.asarray(c.C), gp.names)
-    out["between"] = between_grid_points({"constant": const, "rate_bounded": ctrl},
-                                         executor=ctx.executor)
+    const = rl.lpv.LPVController(gp0.points, np.asarray(c.A), np.asarray(c.B),
+                                 np.asarray(c.C), gp0.names)
+    interpolated = dataclasses.replace(ctrl, formula=None, table=None)
+    out["between"] = between_grid_points(
+        {"constant": const, "rate_bounded": ctrl, "rate_bounded_table": ctrl.table,
+         "rate_bounded_interpolated": interpolated}, executor=ctx.executor)
 
 
 def _doublets_with_basis(ctx, gp, ctrl, gamma: float, out: dict) -> None:
     """5. The doublet campaign (the same samples): the controller given the measured ρ̇ (the
     design as meant), and beside it the frozen one (ρ̇ = 0: its rate terms dropped)."""
     cmq, doublet = doublet_campaign(ctx.config)
-    frozen_rate = rl.lpv.LPVController(gp.points, ctrl.A, ctrl.B, ctrl.C, gp.names,
-                                       gamma=gamma, D=ctrl.D)
+    frozen_rate = dataclasses.replace(ctrl, rate_A=None)  # the same table, ρ̇ = 0
+    t0 = time.perf_counter()
     flight = SimulationSettings(doublet=doublet, scheduling_rate="measured")
-    run, run_frozen = simulate_controllers([ctrl, frozen_rate], cmq=cmq, settings=flight,
-                                           progress=ctx.progress, executor=ctx.executor)
+    run, run_frozen, run_lti = simulate_controllers(
+        [ctrl, frozen_rate, _unscheduled(ctrl)], cmq=cmq, settings=flight,
+        progress=ctx.progress, executor=ctx.executor)
     out["simulation"] = doublet_summary(run)
     out["simulation_frozen"] = doublet_summary(run_frozen)
+    out["simulation_unscheduled"] = doublet_summary(run_lti)
+    out["simulation_seconds"] = time.perf_counter() - t0
     if np.all(run.departed):  # nothing completed: no rates, no rate term to measure
         out["simulation"]["rates"] = None
         out["dropped_rate_term"] = None
     else:
         out["simulation"]["rates"] = doublet_rates(run)
         out["dropped_rate_term"] = dropped_rate_term(ctrl, run)
+
+
+class _PinnedTable(rl.lpv.FormulaTable):
+    """Diagnostic: a plant table that holds one scheduling variable at a fixed value (the
+    controller scheduled on the other one only). Not a design: its frozen loops away from
+    the pinned value are not what the LMIs were imposed on."""
+
+    def __init__(self, table, axis: int, value: float) -> None:
+        super().__init__(table.formula, table.points, table.plant, table.R, table.S,
+                         table.dR, table.names)
+        object.__setattr__(self, "axis", int(axis))
+        object.__setattr__(self, "value", float(value))
+
+    def __reduce__(self):
+        base = rl.lpv.FormulaTable(self.formula, self.points, self.plant, self.R, self.S,
+                                   self.dR, self.names)
+        return (_PinnedTable, (base, self.axis, self.value))
+
+    def data(self, rho):
+        r = np.array(np.atleast_2d(rho), dtype=float)
+        r[:, self.axis] = self.value
+        return super().data(r)
+
+
+def _scheduling_split(ctx, ctrl) -> dict:
+    """Diagnostic doublets (measured ρ̇): the controller scheduled on V only (α held at
+    the trim's) and on α only (V held at the trim's), to see which scheduling variable
+    costs the tracking."""
+    cmq, doublet = doublet_campaign(ctx.config)
+    v0, a0 = (float(v) for v in DESIGN_POINT)
+    pinned = [dataclasses.replace(ctrl, table=_PinnedTable(ctrl.table, 1, a0)),
+              dataclasses.replace(ctrl, table=_PinnedTable(ctrl.table, 0, v0))]
+    runs = simulate_controllers(pinned, cmq=cmq, settings=SimulationSettings(
+        doublet=doublet, scheduling_rate="measured"), progress=ctx.progress,
+        executor=ctx.executor)
+    return {"V_only": doublet_summary(runs[0]), "alpha_only": doublet_summary(runs[1])}
+
+
+def _unscheduled(ctrl):
+    """Diagnostic: the controller at the trim point `f16.DESIGN_POINT` (exact, ρ̇ = 0) held at
+    every ρ: what the design gives there without scheduling (as the simulation stage's
+    "robust, frozen at" line does for the constant design)."""
+    A, B, C, D = ctrl.evaluate(np.asarray(DESIGN_POINT, dtype=float), feedthrough=True)
+    m = ctrl.points.shape[0]
+    return rl.lpv.LPVController(ctrl.points, *(np.repeat(M[None], m, axis=0) for M in (A, B, C)),
+                                ctrl.names, D=np.repeat(D[None], m, axis=0))
 
 
 def stage_status(rb: RateBoundedStage) -> str:
@@ -410,6 +651,6 @@ def report_entry(rb: RateBoundedStage) -> dict:
 
 
 __all__ = ["A_HALF", "A_MID", "FALLBACK_GAP_REL", "RATE_MARGIN", "V_HALF", "V_MID",
-           "between_grid_points", "doublet_rates",
-           "dropped_rate_term", "lyapunov_basis_functions", "rate_bounded_stage", "rate_bounds",
-           "report_entry", "stage_status"]
+           "between_grid_points", "doublet_rates", "dropped_rate_term",
+           "lyapunov_basis_functions", "rate_bounded_stage", "rate_bounds", "report_entry",
+           "stage_status", "weak_point_check"]

@@ -183,7 +183,10 @@ class RateBoundedStage(StageRecord):
     OPTIONAL = ("failed", "gamma_design", "n", "n_blocks", "ellipsoid", "x", "p13_15",
                 "controller_warnings", "p20_at_zero_max_eigenvalue", "p20", "p20_blocks",
                 "pole_max", "frozen", "between", "simulation", "simulation_frozen",
-                "dropped_rate_term", "n_sim")
+                "dropped_rate_term", "n_sim", "controller", "table_accuracy",
+                "simulation_seconds", "rate_iterations", "rate_tolerance",
+                "refinement", "grid_points", "simulation_unscheduled",
+                "simulation_split")
     basis: list
     rate_bounds: list
     rate_margin: float
@@ -211,6 +214,15 @@ class RateBoundedStage(StageRecord):
     simulation_frozen: dict = ABSENT
     dropped_rate_term: dict | None = ABSENT
     n_sim: int = ABSENT
+    controller: dict = ABSENT
+    table_accuracy: dict = ABSENT
+    simulation_seconds: float = ABSENT
+    rate_iterations: list = ABSENT
+    rate_tolerance: float = ABSENT
+    refinement: list = ABSENT
+    grid_points: np.ndarray = ABSENT
+    simulation_unscheduled: dict = ABSENT
+    simulation_split: dict = ABSENT
 
 
 __all__ = ["ClosedLoopDesign", "ClosedLoopStage", "EllipsoidStage", "NominalStage",
