@@ -607,22 +607,7 @@ def _rate_bounded_lines(report: dict) -> list[str]:
         ("largest controller pole [rad/s]", _num(cl.get("pole_max"), ".3e"),
          _num(rb.get("pole_max"), ".3e")),
     ]
-    btw = rb.get("between")
-    if btw:
-        n_c = len(btw["points"])
-        rows += [
-            (f"between the grid points ({n_c} cell centres), ρ̇ = 0, Δ ∈ {{−1, 0, 1}}: worst "
-             "‖T‖∞", _between_cell(btw["constant"]["worst"]),
-             _between_cell(btw["rate_bounded"]["worst"])),
-            ("between the grid points: largest closed-loop pole real part [1/s]",
-             _num(btw["constant"]["pole_real_max"], ".3g"),
-             _num(btw["rate_bounded"]["pole_real_max"], ".3g")),
-        ]
-        for key, label in (("rate_bounded_table", "as flown (from the plant table)"),
-                           ("rate_bounded_interpolated", "its grid matrices interpolated")):
-            if key in btw:
-                rows.append((f"between the grid points, {label}: largest pole real part [1/s]",
-                             "–", _num(btw[key]["pole_real_max"], ".3g")))
+    rows += _between_rows(rb.get("between"))
     rows.append(("stage seconds (all designs of the rate-bound iteration)", "–",
                  _num((report.get("timings") or {}).get("rate_bounded"), ".0f")))
     rows = [(*r, "") for r in rows]
@@ -638,6 +623,26 @@ def _rate_bounded_lines(report: dict) -> list[str]:
     lines += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in rows]
     lines += ["", *_rate_bounded_text(report, rb)]
     return lines
+
+
+def _between_rows(btw: dict | None) -> list[tuple[str, str, str]]:
+    """The rate-bounded table's rows at the cell centres (none without that check)."""
+    if not btw:
+        return []
+    rows = [
+        (f"between the grid points ({len(btw['points'])} cell centres), ρ̇ = 0, "
+         "Δ ∈ {−1, 0, 1}: worst ‖T‖∞", _between_cell(btw["constant"]["worst"]),
+         _between_cell(btw["rate_bounded"]["worst"])),
+        ("between the grid points: largest closed-loop pole real part [1/s]",
+         _num(btw["constant"]["pole_real_max"], ".3g"),
+         _num(btw["rate_bounded"]["pole_real_max"], ".3g")),
+    ]
+    for key, label in (("rate_bounded_table", "as flown (from the plant table)"),
+                       ("rate_bounded_interpolated", "its grid matrices interpolated")):
+        if key in btw:
+            rows.append((f"between the grid points, {label}: largest pole real part [1/s]",
+                         "–", _num(btw[key]["pole_real_max"], ".3g")))
+    return rows
 
 
 def _between_cell(worst) -> str:
