@@ -41,7 +41,7 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cvxpy as cp
 import numpy as np
@@ -306,21 +306,93 @@ def _certify_loose(gp, results: list, opts, basis=None) -> None:
             return
 
 
-def _min_gamma(gp: GriddedPlant, radius, opts, basis=None) -> tuple[list, int | None, list[str]]:
-    """The min-γ passes; returns (passes, index of the best certified pass, notes).
+_SCALE_STEPS = (1e-6, 1e-5, 1e-4)  # relative raises c - 1 of the scaled certificate
+_TIGHT_STEP = 1e-6  # a certificate this close to the solver's point: the point is accurate
+_SMALL_GAMMA = 1e-3  # pass 1 below this times the gain scale: balance (an infimum 0?)
 
-    Pass 1 in the plant's coordinates (states balanced); then (only without a radius) up
-    to three passes, each in balanced coordinates of the previous pair, while they lower
-    γ by more than 1e-4. The best uncertified point, when lower than every certified one,
-    is certified at a slightly higher level (`_certify`).
+
+def _scaled_pairs(R, S, c: float):
+    """The pairs certified at ``c γ`` (c > 1) from a pair at γ: (cR, cS), (R, cS), (cR, S)."""
+    return ((c * R, c * S), (R, c * S), (c * R, S))
+
+
+def _scaled_certificate(gp, res: NominalHinfResult, basis=None, max_step=_SCALE_STEPS[-1]):
+    """``res``, or where its pair fails the check, a scaled pair at ``c γ`` that passes it.
+
+    For ``c > 1``, at level ``c γ``: (13) at R is (13) at (R, γ) plus ``-(c - 1) γ I`` in
+    its e- and d-blocks, and at ``c R`` it is congruent (by ``diag(I/√c, I/√c, √c I)``,
+    which commutes with N_R) to (13) at (R, γ) plus ``-(c² - 1) γ I`` in its d-block; (14)
+    alike (at ``c S`` by ``diag(I/√c, I/√c, √c I)`` on its x-, d-, e-blocks, which adds
+    ``-(c² - 1) γ I`` to the e-block); and (15) only gains: ``[[cR, I], [I, S]] ⪰ [[R, I],
+    [I, S]]``. So each of the pairs of `_scaled_pairs` satisfies every LMI the solver's
+    point satisfies, and small violations (its tolerance) in those directions disappear.
+    Tried for c - 1 in `_SCALE_STEPS` up to ``max_step`` (NumPy only, no SDP); γ rises by at
+    most that. The LMIs are linear in the coefficients of a parameter-dependent pair, so
+    the same holds for them.
+    """
+    if res.R is None or res.verified:
+        return res
+    for step in (s for s in _SCALE_STEPS if s <= max_step):
+        c = 1.0 + step
+        for R, S in _scaled_pairs(res.R, res.S, c):
+            lam = lmi_max_eigenvalues(gp, R, S, c * res.gamma, basis=basis)
+            if np.all(lam < 0):
+                return replace(
+                    res,
+                    gamma=c * res.gamma,
+                    R=R,
+                    S=S,
+                    status=res.sdp.status if res.sdp is not None else st.OPTIMAL_INACCURATE,
+                    success=True,
+                    message=res.message + f"; certified at γ·(1 + {step:.0e}) by a scaled pair",
+                    verified=True,
+                    lmi_max_eigenvalues=lam,
+                )
+    return res
+
+
+def _certified(gp, res: NominalHinfResult, basis=None) -> tuple[NominalHinfResult, bool]:
+    """A pass's result certified where scaling allows, and whether min γ may stop there.
+
+    It may stop (no further balanced pass: the measured check that saves those SDPs) when
+    the pair passes the check of (13)-(15) in the plant's coordinates, or a scaled pair
+    does at ``γ (1 + 1e-6)`` at most (the solver's point is then accurate), or Clarabel met
+    its full tolerances (``optimal``) and a scaled pair passes at ``γ (1 + 1e-4)`` at
+    most; and γ is not small against the plant's gain scale (an infimum 0 is recognised
+    only after the balanced passes drive γ to zero). Singular plants whose optimum is
+    approached as R → 0 or S → ∞ (COMPleib HE1, AC7, ROT) stall short of it
+    (``optimal_inaccurate``) with a point that fails the check by far more.
+    """
+    tight = _scaled_certificate(gp, res, basis, max_step=_TIGHT_STEP)
+    if tight.verified:
+        out, accurate = tight, True
+    else:
+        out = _scaled_certificate(gp, res, basis)
+        accurate = bool(out.verified) and out.status == st.OPTIMAL
+    small = out.gamma is None or out.gamma <= _SMALL_GAMMA * _gain_scale(gp)
+    return out, accurate and not small
+
+
+def _first_pass(gp, radius, opts, basis, every_pass: bool):
+    """Pass 1 of min γ in the plant's coordinates (states balanced); returns (result, notes).
+
+    Without a radius, and where that ends with no point, again with the radii of
+    `_FIRST_RADII`. One SDP at margin 1e-9 (checked afterwards in the plant's coordinates)
+    except with ``every_pass`` or a user's radius: then re-solved with raised margins until
+    its check passes (`nominal_hinf`'s ``verify``).
     """
     notes: list[str] = []
-    ref = gp.plants[0].nominal
     first, tried = None, []
     for trial in (radius,) if radius is not None else _FIRST_RADII:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", InaccurateSolutionWarning)
-            first = nominal_hinf(gp, radius=trial, solver_options=opts, basis=basis)
+            first = nominal_hinf(
+                gp,
+                radius=trial,
+                solver_options=opts,
+                basis=basis,
+                verify=every_pass or radius is not None,  # a user's radius: no balanced pass
+            )
         tried.append(f"{'no radius' if trial is None else f'radius {trial:g}'}: {first.status}")
         if first.R is not None:
             if trial != radius:
@@ -336,29 +408,67 @@ def _min_gamma(gp: GriddedPlant, radius, opts, basis=None) -> tuple[list, int | 
             f"min γ subject to (13)-(15) found no solution ({'; '.join(tried)}): "
             + diagnose_infeasible(gp)
         )
+    return first, notes
+
+
+def _balanced_pass(gp, last: NominalHinfResult, opts, basis, notes):
+    """min γ in balanced coordinates of ``last``'s pair, checked in the plant's; or None."""
+    try:
+        pair = _representative(last.R, last.S, basis)
+        cond = Conditioning.build(gp, balancing_transform(*pair), last.gamma)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", InaccurateSolutionWarning)
+            res = nominal_hinf(
+                cond.gridded(gp),
+                radius=None,
+                scale=False,
+                solver_options=opts,
+                basis=basis,
+                verify=_RESOLVE_MARGINS,
+            )
+    except (InputError, np.linalg.LinAlgError) as exc:
+        notes.append(f"balanced pass skipped ({exc})")
+        return None
+    return _in_plant_coordinates(gp, res, cond, basis)
+
+
+def _min_gamma(
+    gp: GriddedPlant, radius, opts, basis=None, *, every_pass: bool = False
+) -> tuple[list, int | None, list[str]]:
+    """The min-γ passes; returns (passes, index of the best certified pass, notes).
+
+    Pass 1 (`_first_pass`); a pass whose pair fails the check in the plant's coordinates
+    is certified by scaling where that works (`_scaled_certificate`, no SDP). Where pass 1
+    may stop (`_certified`) it is the answer: one SDP. Otherwise (and only without a
+    radius) up to three passes follow, each in balanced coordinates of the previous pair,
+    while they lower γ by more than 1e-4, and until one may stop at full accuracy
+    (``optimal``: on COMPleib ROT a stalled pass 2 is 8e-4 above the optimum, pass 4
+    1e-4). The best uncertified point, when lower than every certified one, is certified
+    at a slightly higher level (`_certify`, an SDP). ``every_pass=True`` is the path this
+    replaced (pass 1 re-solved with raised margins until its check passes, no scaled
+    certificates, the balanced passes until they stop gaining), kept for the tests that
+    compare the two.
+    """
+    first, notes = _first_pass(gp, radius, opts, basis, every_pass)
+    ref = gp.plants[0].nominal
     identity = Conditioning.identity(ref.n_x, ref.n_u, ref.n_y)
     results = [_in_plant_coordinates(gp, first, identity, basis)]
-    while radius is None and len(results) < _MAX_PASSES and results[-1].R is not None:
+    done = radius is not None
+    if not every_pass:
+        results[0], stop = _certified(gp, results[0], basis)
+        done = done or stop
+    while not done and len(results) < _MAX_PASSES and results[-1].R is not None:
         last = results[-1]
-        try:
-            pair = _representative(last.R, last.S, basis)
-            cond = Conditioning.build(gp, balancing_transform(*pair), last.gamma)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", InaccurateSolutionWarning)
-                res = nominal_hinf(
-                    cond.gridded(gp),
-                    radius=None,
-                    scale=False,
-                    solver_options=opts,
-                    basis=basis,
-                    verify=_RESOLVE_MARGINS,
-                )
-        except (InputError, np.linalg.LinAlgError) as exc:
-            notes.append(f"balanced pass {len(results) + 1} skipped ({exc})")
+        res = _balanced_pass(gp, last, opts, basis, notes)
+        if res is None:
             break
-        results.append(_in_plant_coordinates(gp, res, cond, basis))
-        if res.gamma is None or results[-1].gamma > last.gamma * (1.0 - _PASS_GAIN):
-            break  # no worthwhile improvement: balancing has converged
+        stop = False
+        if not every_pass:
+            res, stop = _certified(gp, res, basis)
+            stop = stop and res.status == st.OPTIMAL  # a stalled pass may gain in the next
+        results.append(res)
+        gain = res.gamma is not None and res.gamma <= last.gamma * (1.0 - _PASS_GAIN)
+        done = stop or not gain  # converged, or balancing has stopped gaining
     _certify_loose(gp, results, opts, basis)
     ok = [i for i, r in enumerate(results) if r.verified]
     best = min(ok, key=lambda i: results[i].gamma) if ok else None
