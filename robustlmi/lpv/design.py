@@ -309,6 +309,13 @@ def _certify_loose(gp, results: list, opts, basis=None) -> None:
 _SCALE_STEPS = (1e-6, 1e-5, 1e-4)  # relative raises c - 1 of the scaled certificate
 _TIGHT_STEP = 1e-6  # a certificate this close to the solver's point: the point is accurate
 _SMALL_GAMMA = 1e-3  # pass 1 below this times the gain scale: balance (an infimum 0?)
+_WELL_CONDITIONED = 1e5  # largest cond(R), cond(S) with which a stalled pass may stop
+
+
+def _condition(res: NominalHinfResult) -> float:
+    """The largest condition number of R and S (of their coefficients with a basis)."""
+    mats = np.concatenate([np.reshape(M, (-1, *M.shape[-2:])) for M in (res.R, res.S)])
+    return max(float(np.linalg.cond(M)) for M in mats)
 
 
 def _scaled_pairs(R, S, c: float):
@@ -355,16 +362,19 @@ def _certified(gp, res: NominalHinfResult, basis=None) -> tuple[NominalHinfResul
     """A pass's result certified where scaling allows, and whether min γ may stop there.
 
     It may stop (no further balanced pass: the measured check that saves those SDPs) when
-    the pair passes the check of (13)-(15) in the plant's coordinates, or a scaled pair
-    does at ``γ (1 + 1e-6)`` at most (the solver's point is then accurate), or Clarabel met
-    its full tolerances (``optimal``) and a scaled pair passes at ``γ (1 + 1e-4)`` at
-    most; and γ is not small against the plant's gain scale (an infimum 0 is recognised
-    only after the balanced passes drive γ to zero). Singular plants whose optimum is
-    approached as R → 0 or S → ∞ (COMPleib HE1, AC7, ROT) stall short of it
-    (``optimal_inaccurate``) with a point that fails the check by far more.
+    Clarabel met its full tolerances (``optimal``) and the pair, or a scaled pair at
+    ``γ (1 + 1e-4)`` at most, passes the check of (13)-(15) in the plant's coordinates; or,
+    where it stalled (``optimal_inaccurate``), when the pair or a scaled pair at
+    ``γ (1 + 1e-6)`` at most passes it and R and S are well conditioned (condition numbers
+    ≤ 1e5); and γ is not small against the plant's gain scale (an infimum 0 is recognised
+    only after the balanced passes drive γ to zero). Singular plants, whose optimum is
+    approached as R → 0 or S → ∞ along some directions, stall short of it: COMPleib HE1,
+    AC7 and ROT with a point that fails the check by far more, a D21 = 0 plant of the
+    tests (seed 2) with one that passes it but has cond(R) = 6e7, 1.7e-4 above the
+    balanced pass.
     """
     tight = _scaled_certificate(gp, res, basis, max_step=_TIGHT_STEP)
-    if tight.verified:
+    if tight.verified and _condition(tight) <= _WELL_CONDITIONED:
         out, accurate = tight, True
     else:
         out = _scaled_certificate(gp, res, basis)
