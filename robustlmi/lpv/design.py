@@ -245,13 +245,15 @@ _CERTIFY_STEPS = (1e-6, 1e-5, 1e-4, 1e-3, 3e-3)  # relative raises of γ tried t
 
 
 def _certify(
-    gp, res: NominalHinfResult, limit: float, opts, basis=None
+    gp, res: NominalHinfResult, limit: float, opts, basis=None, scaled: bool = True
 ) -> NominalHinfResult | None:
     """A certified pair at ``γ (1 + δ)`` for the smallest δ that works, below ``limit``.
 
     The solver's point at γ may violate (13)-(15) by its tolerance; a feasibility solve
     at a slightly higher level, in balanced coordinates of that point, returns an
-    interior pair that passes the check in the plant's coordinates.
+    interior pair that passes the check in the plant's coordinates. Where it fails the
+    check by a little, a scaled pair (`_scaled_certificate`, γ higher by at most 1e-4
+    relative, no SDP) is tried before the next δ (``scaled=False``: not).
     """
     try:
         pair = _representative(res.R, res.S, basis)
@@ -271,23 +273,26 @@ def _certify(
             continue
         R, S = cond.pair_to_original(*lmis.values(sdp.variables))
         lam = lmi_max_eigenvalues(gp, R, S, gamma, basis=basis)
-        if np.all(lam < 0):
-            return NominalHinfResult(
-                gamma=gamma,
-                R=R,
-                S=S,
-                status=st.OPTIMAL_INACCURATE,  # a certified upper bound, not the optimum
-                success=True,
-                message=f"certified at γ·(1 + {step:.0e}) by a feasibility solve",
-                verified=True,
-                lmi_max_eigenvalues=lam,
-                margin=1e-9,
-                sdp=sdp,
-            )
+        found = NominalHinfResult(
+            gamma=gamma,
+            R=R,
+            S=S,
+            status=st.OPTIMAL_INACCURATE,  # a certified upper bound, not the optimum
+            success=True,
+            message=f"certified at γ·(1 + {step:.0e}) by a feasibility solve",
+            verified=bool(np.all(lam < 0)),
+            lmi_max_eigenvalues=lam,
+            margin=1e-9,
+        )
+        if scaled and not found.verified:
+            found = _scaled_certificate(gp, found, basis)
+        if found.verified and found.gamma < limit:
+            found.sdp = sdp
+            return found
     return None
 
 
-def _certify_loose(gp, results: list, opts, basis=None) -> None:
+def _certify_loose(gp, results: list, opts, basis=None, scaled: bool = True) -> None:
     """Certify the uncertified passes below every certified one, lowest γ first.
 
     The first that `_certify` turns into a certified pair is appended to
@@ -300,7 +305,7 @@ def _certify_loose(gp, results: list, opts, basis=None) -> None:
     limit = min(certified) if certified else np.inf
     loose = [r for r in results if r.R is not None and not r.verified and r.gamma < limit]
     for candidate in sorted(loose, key=lambda r: r.gamma):
-        extra = _certify(gp, candidate, limit, opts, basis)
+        extra = _certify(gp, candidate, limit, opts, basis, scaled)
         if extra is not None:
             results.append(extra)
             return
@@ -479,7 +484,7 @@ def _min_gamma(
         results.append(res)
         gain = res.gamma is not None and res.gamma <= last.gamma * (1.0 - _PASS_GAIN)
         done = stop or not gain  # converged, or balancing has stopped gaining
-    _certify_loose(gp, results, opts, basis)
+    _certify_loose(gp, results, opts, basis, scaled=not every_pass)
     ok = [i for i, r in enumerate(results) if r.verified]
     best = min(ok, key=lambda i: results[i].gamma) if ok else None
     return results, best, notes

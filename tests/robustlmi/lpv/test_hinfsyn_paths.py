@@ -267,9 +267,9 @@ def test_he1_when_every_pass_fails_its_check(monkeypatch):
         res.verified, res.status, res.success = False, rl.status.VERIFICATION_FAILED, False
         return res
 
-    def first_refused(gp, res, limit, opts, basis=None):
+    def first_refused(gp, res, limit, opts, *rest):
         calls.append(res.gamma)
-        return None if len(calls) == 1 else real_certify(gp, res, limit, opts, basis)
+        return None if len(calls) == 1 else real_certify(gp, res, limit, opts, *rest)
 
     monkeypatch.setattr(design, "_in_plant_coordinates", unverified)
     monkeypatch.setattr(design, "_certify", first_refused)
