@@ -1,0 +1,154 @@
+"""The LMI path's min-γ passes: one SDP where pass 1 converged, tested equal to the path
+it replaced (issue 23, item 2).
+
+The replaced path (``design._min_gamma(..., every_pass=True)``) re-solved pass 1 with raised
+margins until its pair passed the check of (13)-(15) and always ran the balanced passes.
+The new one solves pass 1 once, certifies a pair that misses the check by the solver's
+tolerance with a scaled pair (no SDP), and runs the balanced passes only where pass 1 did
+not converge. Both are compared on the benchmark plants: the same γ_min to the verify
+tolerance (1e-3; measured within 1e-4), every pair checked by eigenvalues, every
+controller by an independent closed-loop H∞ norm (python-control's ``lft``).
+"""
+
+import functools
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from lpv_helpers import gridded_family, independent_norms, random_plant
+
+import robustlmi as rl
+from robustlmi.lpv import design, hinfsyn
+from robustlmi.lpv import example_plants as ex
+
+pytest.importorskip("control")
+
+STEPS = (1e-6, 1e-3, 0.5)
+
+
+def quiet(fn, *args, **kwargs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return fn(*args, **kwargs)
+
+
+def replaced(monkeypatch):
+    """hinfsyn with the min-γ passes of the path this replaced."""
+    monkeypatch.setattr(design, "_min_gamma", functools.partial(design._min_gamma, every_pass=True))
+
+
+def assert_checked(res, plant):
+    """Every controller verified independently, the optimum's pair by eigenvalues."""
+    assert res.success, res.message
+    norms = independent_norms(plant, res.controller)
+    assert np.all(np.isfinite(norms)) and np.all(norms <= res.gamma * (1 + res.check.rtol))
+    lam = rl.lpv.lmi_max_eigenvalues(plant, res.R_min, res.S_min, res.gamma_min)
+    assert np.all(lam < 0)
+
+
+# ------------------------------------------------------------------ the scaled certificate
+@given(
+    seed=st.integers(0, 10_000),
+    singular=st.sampled_from(["", "12", "21"]),
+    d11=st.sampled_from([0.0, 0.4]),
+)
+@settings(max_examples=8, deadline=None, derandomize=True)
+def test_scaled_pairs_keep_every_lmi_they_satisfy(seed, singular, d11):
+    # (cR, cS), (R, cS), (cR, S) at c γ: each of (13)-(15) that holds at (R, S, γ) holds
+    # there too; (15) and (13) at an unscaled R only gain (Loewner order).
+    plant = random_plant(seed, 4, 3, 2, 3, 2, unstable=True, d11=d11, singular=singular)
+    opt = quiet(rl.lpv.nominal_hinf, plant, radius=None)
+    if opt.R is None or not opt.verified or opt.gamma <= 1e-6:
+        return
+    base = rl.lpv.lmi_max_eigenvalues(plant, opt.R, opt.S, opt.gamma)
+    for step in STEPS:
+        c = 1.0 + step
+        for R, S in design._scaled_pairs(opt.R, opt.S, c):
+            lam = rl.lpv.lmi_max_eigenvalues(plant, R, S, c * opt.gamma)
+            assert np.all(lam < 0)
+            assert lam[2] <= base[2] + 1e-12 * max(1.0, abs(base[2]))
+            if R is opt.R:
+                assert lam[0] <= base[0] + 1e-12 * max(1.0, abs(base[0]))
+
+
+def test_scaled_pairs_on_a_gridded_plant_with_a_basis():
+    gp = gridded_family((0.0, 0.5, 1.0))
+    lyap = rl.lpv.lyapunov_basis(
+        [(lambda r: 1.0, lambda r: np.zeros(1)), (lambda r: r[0], lambda r: np.ones(1))],
+        [(-0.5, 0.5)],
+        gp.points,
+        gp.names,
+    )
+    opt = quiet(rl.lpv.nominal_hinf, gp, radius=None, basis=lyap)
+    assert opt.verified, opt.message
+    for R, S in design._scaled_pairs(opt.R, opt.S, 1.001):
+        assert np.all(rl.lpv.lmi_max_eigenvalues(gp, R, S, 1.001 * opt.gamma, basis=lyap) < 0)
+
+
+@pytest.mark.parametrize("shrink", [1e-9, 1e-7, 1e-5, 1e-2])
+def test_scaled_certificate_passes_the_check_or_changes_nothing(shrink):
+    # A pair pushed just outside (15): the certificate is either certified by eigenvalues
+    # at most 1e-4 above γ, or the point itself, unverified.
+    plant = ex.benchmark_plant("SCHERER")
+    opt = quiet(rl.lpv.nominal_hinf, plant, radius=None)
+    assert opt.verified, opt.message
+    R = opt.R - (np.linalg.eigvalsh(opt.R)[0] * shrink) * np.eye(plant.n_x)
+    lam = rl.lpv.lmi_max_eigenvalues(plant, R, opt.S, opt.gamma)
+    point = rl.lpv.NominalHinfResult(
+        gamma=opt.gamma, R=R, S=opt.S, status="optimal", success=True, message="",
+        verified=bool(np.all(lam < 0)), lmi_max_eigenvalues=lam,
+    )
+    out = design._scaled_certificate(plant, point)
+    if out.verified:
+        assert out.gamma <= opt.gamma * (1 + 1e-4) * (1 + 1e-15)
+        assert np.all(rl.lpv.lmi_max_eigenvalues(plant, out.R, out.S, out.gamma) < 0)
+    else:
+        assert out is point
+
+
+# ------------------------------------------------------------------ one SDP where it converged
+@pytest.mark.parametrize("name", ["REA1", "AC17"])
+def test_one_min_gamma_sdp_where_pass_one_converges(name, monkeypatch):
+    plant = ex.benchmark_plant(name)
+    new = quiet(hinfsyn, plant, path="lmi")
+    assert len(new.passes) == 1 and new.status == rl.status.OPTIMAL
+    assert "interior" not in new.seconds  # the scaled optimum pair built the controller
+    assert_checked(new, plant)
+    replaced(monkeypatch)
+    old = quiet(hinfsyn, plant, path="lmi")
+    assert len(old.passes) >= 2
+    assert_checked(old, plant)
+    assert new.gamma_min == pytest.approx(old.gamma_min, rel=1e-5)
+
+
+# ------------------------------------------------------------------ equal to the replaced path
+EQUAL = ["AC1", "AC2", "AC4", "AC6", "HE1", "HE2", "DIS2", "SCHERER", "MIXSENS", "ROT"]
+
+
+@pytest.mark.parametrize("name", EQUAL)
+def test_passes_equal_to_the_replaced_path(name, monkeypatch):
+    plant = ex.benchmark_plant(name)
+    ref, _ = ex.REFERENCE_GAMMA[name]
+    new = quiet(hinfsyn, plant, path="lmi")
+    replaced(monkeypatch)
+    old = quiet(hinfsyn, plant, path="lmi")
+    if ref == 0.0:  # infimum 0: both say so
+        for res in (new, old):
+            assert res.status == rl.status.NOT_RUN and res.gamma_min == 0.0
+        return
+    for res in (new, old):
+        assert_checked(res, plant)
+        assert res.gamma_min >= ref * (1 - 1e-6)  # a certified level is above the optimum
+    assert new.gamma_min == pytest.approx(old.gamma_min, rel=new.check.rtol)
+    assert new.gamma_min == pytest.approx(ref, rel=1e-3)
+
+
+def test_a_user_radius_keeps_the_margin_resolves():
+    # With radius= there are no balanced passes: pass 1 is re-solved with raised margins
+    # until its check passes, as before.
+    plant = ex.benchmark_plant("HE1")
+    res = quiet(hinfsyn, plant, radius=1e4)
+    assert len(res.passes) == 1 and res.passes[0].verified
+    assert_checked(res, plant)
