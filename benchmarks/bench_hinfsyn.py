@@ -25,7 +25,9 @@ orders (3 disturbances, 2 controls, 3 controlled outputs, 2 measurements, one un
 benchmark plants by name too, e.g. ``--paths SCHERER,AC4``) against ``control.hinfsyn``
 and, where installed, dkpy's ``HinfSynLmi`` (a benchmark-only
 dependency: ``pip install --no-deps dkpy``), all in one run; the LMI path and dkpy only up
-to ``--lmi-max`` states, python-control up to ``--control-max``. Each γ is checked by an
+to ``--lmi-max`` states (dkpy up to ``--dkpy-max``), python-control up to ``--control-max``;
+the LMI path's row also records its min-γ passes and the seconds of each step. Each γ is
+checked by an
 independent closed-loop norm of its controller; ``--singular also`` (or ``only``) adds
 plants with D21's second row zero (the LMI path and dkpy).
 """
@@ -116,7 +118,13 @@ def _ours(plant, path: str) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         res = rl.lpv.hinfsyn(plant, path=path)
-    return {"status": res.status, "gamma": res.gamma_min, "verified": bool(res.verified)}
+    return {
+        "status": res.status,
+        "gamma": res.gamma_min,
+        "verified": bool(res.verified),
+        "passes": len(res.passes),
+        "steps": {k: round(v, 3) for k, v in res.seconds.items()},
+    }
 
 
 def _python_control(plant) -> dict:
@@ -145,11 +153,15 @@ def _dkpy(plant) -> dict:
     }
 
 
-def paths_case(orders, lmi_max: int, singular: str, control_max: int) -> list[dict]:
+def paths_case(
+    orders, lmi_max: int, singular: str, control_max: int, dkpy_max: int | None = None
+) -> list[dict]:
     """Both hinfsyn paths, python-control and dkpy on random plants, one run.
 
     ``singular``: "no" (regular plants only), "also" or "only" (D21's second row zero).
+    dkpy runs up to ``dkpy_max`` states (default ``lmi_max``).
     """
+    dkpy_max = lmi_max if dkpy_max is None else dkpy_max
     import importlib.util
 
     has_dkpy = importlib.util.find_spec("dkpy") is not None
@@ -167,7 +179,7 @@ def paths_case(orders, lmi_max: int, singular: str, control_max: int) -> list[di
                 row["control"] = _timed(lambda p=plant: _python_control(p))
         if n <= lmi_max:
             row["lmi"] = _timed(lambda p=plant: _ours(p, "lmi"))
-            if has_dkpy:
+            if has_dkpy and n <= dkpy_max:
                 row["dkpy"] = _timed(lambda p=plant: _dkpy(p))
         rows.append(row)
         print(
@@ -197,7 +209,8 @@ def print_paths(rows: list[dict]) -> None:
         if "gamma" not in v:
             return f"{v['status']} ({v['seconds']:.2f} s)"
         loop = f" ({fmt(v['achieved'])})" if "achieved" in v else ""
-        return f"{fmt(v['gamma'])}{loop} ({v['seconds']:.2f} s)"
+        passes = f", {v['passes']} pass{'es' if v['passes'] > 1 else ''}" if "passes" in v else ""
+        return f"{fmt(v['gamma'])}{loop} ({v['seconds']:.2f} s{passes})"
 
     def ratio(r, a, b):
         if a not in r or b not in r or "gamma" not in r[a] or "gamma" not in r[b]:
@@ -230,10 +243,13 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--control-max", type=int, default=100, help="largest n for control.hinfsyn"
     )
+    parser.add_argument(
+        "--dkpy-max", type=int, default=None, help="largest n for dkpy (default: --lmi-max)"
+    )
     args = parser.parse_args(argv)
     if args.paths:
         orders = [int(n) if n.isdigit() else n for n in args.paths.split(",")]
-        rows = paths_case(orders, args.lmi_max, args.singular, args.control_max)
+        rows = paths_case(orders, args.lmi_max, args.singular, args.control_max, args.dkpy_max)
         print(f"machine: {json.dumps(machine())}\n")
         print_paths(rows)
         if args.out:
