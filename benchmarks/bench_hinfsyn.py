@@ -24,7 +24,8 @@ it prints Markdown tables for ``docs/benchmarks.md``.
 orders (3 disturbances, 2 controls, 3 controlled outputs, 2 measurements, one unstable mode;
 benchmark plants by name too, e.g. ``--paths SCHERER,AC4``) against ``control.hinfsyn``
 and, where installed, dkpy's ``HinfSynLmi`` (a benchmark-only
-dependency: ``pip install --no-deps dkpy``), all in one run; the LMI path and dkpy only up
+dependency: ``pip install --no-deps dkpy``), all in one run after one untimed warm-up call
+of each (imports, first calls); the LMI path and dkpy only up
 to ``--lmi-max`` states (dkpy up to ``--dkpy-max``), python-control up to ``--control-max``;
 the LMI path's row also records its min-γ passes and the seconds of each step. Each γ is
 checked by an
@@ -165,6 +166,10 @@ def paths_case(
     import importlib.util
 
     has_dkpy = importlib.util.find_spec("dkpy") is not None
+    warm = ex.benchmark_plant("SCHERER")  # imports and first calls, untimed
+    _ours(warm, "lmi")
+    if has_dkpy:
+        _dkpy(warm)
     cases = [(n, False) for n in orders] if singular != "only" else []
     cases += [(n, True) for n in orders] if singular != "no" else []
     rows = []
@@ -209,7 +214,8 @@ def print_paths(rows: list[dict]) -> None:
         if "gamma" not in v:
             return f"{v['status']} ({v['seconds']:.2f} s)"
         loop = f" ({fmt(v['achieved'])})" if "achieved" in v else ""
-        passes = f", {v['passes']} pass{'es' if v['passes'] > 1 else ''}" if "passes" in v else ""
+        k = v.get("passes", 0)
+        passes = f", {k} min-γ pass{'es' if k > 1 else ''}" if k else ""
         return f"{fmt(v['gamma'])}{loop} ({v['seconds']:.2f} s{passes})"
 
     def ratio(r, a, b):
