@@ -71,6 +71,7 @@ from .reconstruction import CouplingFactors, is_regular, quiet_solve
 from .synthesis import (
     DEFAULT_SOLVER_OPTIONS,
     NominalHinfResult,
+    clarabel_nominal,
     diagnose_infeasible,
     hinf_lmis,
     lmi_max_eigenvalues,
@@ -266,9 +267,7 @@ def _certify(
         if gamma >= limit:
             return None
         lmis = hinf_lmis(gp_c, cond.gamma_to_conditioned(gamma), uncertain=False, basis=basis)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", InaccurateSolutionWarning)
-            sdp = RobustLMI(lmis.blocks).solve_nominal(margin=1e-9, solver_options=opts)
+        sdp = clarabel_nominal(RobustLMI(lmis.blocks), None, 1e-9, opts)
         if not sdp.success:
             continue
         R, S = cond.pair_to_original(*lmis.values(sdp.variables))
@@ -497,9 +496,7 @@ def _feasible_pair(gp: GriddedPlant, gamma: float, opts, fallback, basis=None):
     """A pair feasible for (13)-(15) at γ (states balanced, no objective), else ``fallback``."""
     t = state_scaling(gp)
     lmis = hinf_lmis(gp, gamma, uncertain=False, scaling=t, basis=basis)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", InaccurateSolutionWarning)
-        sdp = RobustLMI(lmis.blocks).solve_nominal(margin=1e-9, solver_options=opts)
+    sdp = clarabel_nominal(RobustLMI(lmis.blocks), None, 1e-9, opts)
     if not sdp.success:
         return fallback
     R, S = lmis.unscale(*lmis.values(sdp.variables))

@@ -22,16 +22,19 @@ the LMIs are then affine in Δ for fixed (R, S, γ) and are stated with one
 
 from __future__ import annotations
 
+import time
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
+import clarabel
 import cvxpy as cp
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sp
 
 from .. import status as st
-from ..affine import AffineLMI
+from ..affine import AffineLMI, unpack_values
 from ..checks import as_matrix, check_size, positive_float
 from ..errors import InputError, NotAffineError
 from ..problem import InaccurateSolutionWarning, RobustLMI, SDPResult
@@ -600,18 +603,100 @@ _MARGIN_STEPS = 100.0  # factor by which the margin grows when the self-check fa
 _MARGIN_MAX = 1e-5  # largest margin tried
 
 
-def _solve_min_gamma(gp, t, radius, margin, opts, basis=None) -> tuple[SDPResult, HinfLMIs]:
+def _solve_min_gamma(
+    gp, t, radius, margin, opts, basis=None, direct: bool = True
+) -> tuple[SDPResult, HinfLMIs]:
+    """min γ subject to (13)-(15) (and the radius): Clarabel on the compiled data.
+
+    Without a radius (and with ``direct``) the compiled affine data go to Clarabel as
+    they are (`clarabel_nominal`); else through CVXPY (`robustlmi.RobustLMI.solve_nominal`,
+    the same blocks and margin). The two are tested equal.
+    """
     lmis = hinf_lmis(gp, None, uncertain=False, scaling=t, basis=basis)
     blocks, names = list(lmis.blocks), list(lmis.names)
     if radius is not None:
         blocks.append(_radius_block(lmis, radius))
         names.append("radius")
     problem = RobustLMI(blocks, names=names)
+    if direct and radius is None:
+        return clarabel_nominal(problem, lmis.gamma, margin, opts), lmis
     with warnings.catch_warnings():
         # The inaccurate case is reported once, by the caller, with what it means for γ.
         warnings.simplefilter("ignore", InaccurateSolutionWarning)
         sdp = problem.solve_nominal(cp.Minimize(lmis.gamma), margin=margin, solver_options=opts)
     return sdp, lmis
+
+
+_CLARABEL_STATUS = {  # Clarabel's words as CVXPY (and so robustlmi.status) names them
+    "Solved": st.OPTIMAL,
+    "AlmostSolved": st.OPTIMAL_INACCURATE,
+    "PrimalInfeasible": st.INFEASIBLE,
+    "AlmostPrimalInfeasible": st.INFEASIBLE_INACCURATE,
+    "DualInfeasible": st.UNBOUNDED,
+    "AlmostDualInfeasible": st.UNBOUNDED_INACCURATE,
+    "MaxIterations": st.USER_LIMIT,
+    "MaxTime": st.USER_LIMIT,
+}
+
+
+def _psd_rows(H: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, b)`` of ``-(H[0] + Σ x_i H[i]) - margin I ⪰ 0`` in Clarabel's PSD triangle cone.
+
+    ``s = b - A x`` is the upper triangle of the matrix, column by column, off-diagonal
+    entries times √2 (Clarabel's ``PSDTriangleConeT``).
+    """
+    m = H.shape[-1]
+    rows, cols = np.tril_indices(m)
+    i, j = cols, rows  # (i, j), i ≤ j, ordered by column j
+    w = np.where(i == j, 1.0, np.sqrt(2.0))
+    A = H[1:, i, j].T * w[:, None]
+    b = -(H[0, i, j] + margin * (i == j)) * w
+    return A, b
+
+
+def clarabel_nominal(
+    problem: RobustLMI, minimize: cp.Variable | None, margin: float, opts: Mapping
+) -> SDPResult:
+    """The blocks of ``problem`` at Δ = 0, each ``≼ -margin I``, solved by Clarabel directly.
+
+    What ``problem.solve_nominal(cp.Minimize(minimize), margin=margin,
+    solver_options=opts)`` solves (its size guard first; ``minimize=None``: feasibility),
+    without CVXPY's canonicalisation of the compiled data, most of the time of a small
+    SDP. ``minimize`` must be a scalar variable of the blocks. Clarabel's status is mapped
+    as CVXPY maps it; a status without a solution is a failure (``success`` False).
+    """
+    t0 = time.perf_counter()
+    problem.check_sdp_size("nominal SDP", 1)
+    aff = problem.compile()
+    parts = [_psd_rows(c[0], margin) for c in aff.coeffs]
+    A = sp.csc_matrix(np.vstack([a for a, _ in parts]))
+    b = np.concatenate([v for _, v in parts])
+    q = np.zeros(aff.n)
+    if minimize is not None:
+        q[next(s for s in aff.slots if s.variable is minimize).start] = 1.0
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    for key, value in opts.items():
+        setattr(settings, key, value)
+    cones = [clarabel.PSDTriangleConeT(m) for m in aff.sizes]
+    result = SDPResult(method="nominal", status="", success=False, message="", value=None,
+                       n_scenarios=1, n_blocks=len(cones))
+    t1 = time.perf_counter()
+    result.compile_time = t1 - t0
+    solution = clarabel.DefaultSolver(sp.csc_matrix((aff.n, aff.n)), q, A, b, cones,
+                                      settings).solve()
+    result.solve_time = time.perf_counter() - t1
+    result.status = _CLARABEL_STATUS.get(str(solution.status), st.SOLVER_ERROR)
+    result.iterations = int(solution.iterations)
+    result.success = st.is_success(result.status)
+    if not result.success:
+        result.message = f"nominal: {result.status} (Clarabel: {solution.status}); no solution"
+        return result
+    result.x = np.asarray(solution.x, dtype=float)
+    result.value = float(solution.obj_val)
+    result.variables = unpack_values(aff.slots, result.x)
+    result.message = f"nominal: {result.status}, {result.n_blocks} LMI blocks"
+    return result
 
 
 def _failure_message(gp, sdp: SDPResult) -> str:

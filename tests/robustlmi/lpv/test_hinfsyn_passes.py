@@ -13,6 +13,7 @@ controller by an independent closed-loop H∞ norm (python-control's ``lft``).
 import functools
 import warnings
 
+import cvxpy as cp
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -152,3 +153,62 @@ def test_a_user_radius_keeps_the_margin_resolves():
     res = quiet(hinfsyn, plant, radius=1e4)
     assert len(res.passes) == 1 and res.passes[0].verified
     assert_checked(res, plant)
+
+
+# ------------------------------------------------------------------ Clarabel without CVXPY
+def _both(gp, gamma=None, basis=None):
+    """(direct, through CVXPY) solves of min γ, or of feasibility at a fixed γ."""
+    from robustlmi.lpv import synthesis as sy
+
+    t = rl.lpv.state_scaling(gp)
+    opts = dict(sy.DEFAULT_SOLVER_OPTIONS)
+    lmis = sy.hinf_lmis(gp, gamma, uncertain=False, scaling=t, basis=basis)
+    minimize = lmis.gamma if gamma is None else None
+    direct = sy.clarabel_nominal(rl.RobustLMI(lmis.blocks), minimize, 1e-9, opts)
+    objective = None if minimize is None else cp.Minimize(minimize)
+    generic = quiet(rl.RobustLMI(lmis.blocks).solve_nominal, objective, margin=1e-9,
+                    solver_options=opts)
+    return lmis, direct, generic
+
+
+CASES = ["AC2", "REA1", "AC17", "MIXSENS", "grid", "basis"]
+
+
+def _case(name):
+    if name == "grid":
+        return gridded_family((0.0, 0.5, 1.0)), None
+    if name == "basis":
+        gp = gridded_family((0.0, 0.5, 1.0))
+        return gp, rl.lpv.lyapunov_basis(
+            [(lambda r: 1.0, lambda r: np.zeros(1)), (lambda r: r[0], lambda r: np.ones(1))],
+            [(-0.5, 0.5)], gp.points, gp.names)
+    return rl.lpv.as_gridded(ex.benchmark_plant(name)), None
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_direct_clarabel_min_gamma_equals_the_cvxpy_solve(name):
+    gp, basis = _case(name)
+    lmis, direct, generic = _both(gp, basis=basis)
+    # On the grid CVXPY's solve ends optimal_inaccurate at the same γ (to 2e-7)
+    assert direct.status == rl.status.OPTIMAL and generic.success
+    g_direct, g_generic = direct.variables[lmis.gamma], generic.variables[lmis.gamma]
+    assert g_direct == pytest.approx(g_generic, rel=1e-6)
+    for sdp in (direct, generic):  # both points satisfy the blocks to the solver's tolerance
+        R, S = lmis.unscale(*lmis.values(sdp.variables))
+        lam = rl.lpv.lmi_max_eigenvalues(gp, R, S, float(sdp.variables[lmis.gamma]) * (1 + 1e-4),
+                                         basis=basis)
+        assert np.all(lam < 1e-6)
+
+
+@pytest.mark.parametrize("name", ["AC2", "grid"])
+@pytest.mark.parametrize("factor", [0.5, 1.5])
+def test_direct_clarabel_feasibility_equals_the_cvxpy_solve(name, factor):
+    gp, _ = _case(name)
+    opt = quiet(rl.lpv.nominal_hinf, gp, radius=None)
+    lmis, direct, generic = _both(gp, gamma=factor * opt.gamma)
+    assert direct.status == generic.status
+    assert direct.success == (factor > 1)
+    if direct.success:
+        for sdp in (direct, generic):
+            R, S = lmis.unscale(*lmis.values(sdp.variables))
+            assert np.all(rl.lpv.lmi_max_eigenvalues(gp, R, S, factor * opt.gamma) < 0)

@@ -273,6 +273,8 @@ def test_he1_when_every_pass_fails_its_check(monkeypatch):
 
     monkeypatch.setattr(design, "_in_plant_coordinates", unverified)
     monkeypatch.setattr(design, "_certify", first_refused)
+    # ... and where no scaled pair passes it either (design._scaled_certificate)
+    monkeypatch.setattr(design, "_scaled_certificate", lambda gp, res, *rest, **kw: res)
     plant = rl.lpv.example_plants.compleib("HE1")
     res = quiet(hinfsyn, plant)
     assert len(calls) == 2 and calls[0] < calls[1]
