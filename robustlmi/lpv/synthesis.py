@@ -37,7 +37,7 @@ from .. import status as st
 from ..affine import AffineLMI, unpack_values
 from ..checks import as_matrix, check_size, positive_float
 from ..errors import InputError, NotAffineError
-from ..problem import InaccurateSolutionWarning, RobustLMI, SDPResult
+from ..problem import CLARABEL_SETTINGS, InaccurateSolutionWarning, RobustLMI, SDPResult
 from ..uncertainty import Derived, Distribution
 from . import assembly as asm
 from .conditioning import scaled_matrices, state_scaling
@@ -654,6 +654,20 @@ def _psd_rows(H: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
     return A, b
 
 
+def _clarabel_settings(opts: Mapping):
+    """Clarabel's settings from ``opts`` (InputError for a name or value it refuses)."""
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    for key, value in opts.items():
+        if key not in CLARABEL_SETTINGS:
+            raise InputError(f"solver_options: {key!r} is not a Clarabel setting")
+        try:
+            setattr(settings, key, value)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"solver_options[{key!r}]: {value!r} is not accepted ({exc})") from exc
+    return settings
+
+
 def clarabel_nominal(
     problem: RobustLMI, minimize: cp.Variable | None, margin: float, opts: Mapping
 ) -> SDPResult:
@@ -666,6 +680,7 @@ def clarabel_nominal(
     as CVXPY maps it; a status without a solution is a failure (``success`` False).
     """
     t0 = time.perf_counter()
+    settings = _clarabel_settings(opts)
     problem.check_sdp_size("nominal SDP", 1)
     aff = problem.compile()
     parts = [_psd_rows(c[0], margin) for c in aff.coeffs]
@@ -674,10 +689,6 @@ def clarabel_nominal(
     q = np.zeros(aff.n)
     if minimize is not None:
         q[next(s for s in aff.slots if s.variable is minimize).start] = 1.0
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    for key, value in opts.items():
-        setattr(settings, key, value)
     cones = [clarabel.PSDTriangleConeT(m) for m in aff.sizes]
     result = SDPResult(method="nominal", status="", success=False, message="", value=None,
                        n_scenarios=1, n_blocks=len(cones))

@@ -212,3 +212,9 @@ def test_direct_clarabel_feasibility_equals_the_cvxpy_solve(name, factor):
         for sdp in (direct, generic):
             R, S = lmis.unscale(*lmis.values(sdp.variables))
             assert np.all(rl.lpv.lmi_max_eigenvalues(gp, R, S, factor * opt.gamma) < 0)
+
+
+@pytest.mark.parametrize("options", [{"tol_gapp_rel": 1e-8}, {"max_iter": "many"}])
+def test_direct_clarabel_refuses_bad_solver_options(options):
+    with pytest.raises(rl.InputError, match="solver_options"):
+        rl.lpv.nominal_hinf(ex.benchmark_plant("AC2"), radius=None, solver_options=options)
