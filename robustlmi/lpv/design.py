@@ -9,12 +9,17 @@ fails a check, the **LMI path** runs (``result.path`` says which answered).
 
 The LMI path, for a single plant or a gridded LPV plant (one Lyapunov pair (R, S)):
 
-1. **min γ** subject to (13)-(15) (`robustlmi.lpv.nominal_hinf`, states balanced),
-   then again in *balanced coordinates* of that first pair (``R̃ = S̃ = Σ``,
-   `robustlmi.lpv.balancing_transform`) with the level brought to about 1. Singular
-   problems, whose infimum is approached as R → 0 or S → ∞ along some directions,
-   reach the optimum only in such coordinates. ``gamma_min`` is the smallest level
-   whose pair passes the NumPy check of (13)-(15) in the plant's coordinates.
+1. **min γ** subject to (13)-(15) (`robustlmi.lpv.nominal_hinf`, states balanced; one
+   Clarabel solve of the compiled data), its pair checked in the plant's coordinates and,
+   where it misses the check by the solver's tolerance, certified by a scaled pair at a
+   level at most 1e-4 higher (no SDP). Where that pass has not converged (Clarabel
+   stalled with ill-conditioned R, S, or the pair fails the check), again in *balanced
+   coordinates* of the previous pair (``R̃ = S̃ = Σ``, `robustlmi.lpv.balancing_transform`)
+   with the level brought to about 1: singular problems, whose infimum is approached as
+   R → 0 or S → ∞ along some directions, reach the optimum only in such coordinates.
+   ``gamma_min`` is the smallest level whose pair passes the NumPy check of (13)-(15) in
+   the plant's coordinates (a feasibility solve slightly above the best uncertified
+   point certifies it where no pass passed).
 2. **back-off**: at ``γ = backoff · gamma_min`` first the optimum pair scaled by
    ``γ / gamma_min`` (strictly feasible there, no SDP); where its controllers fail the
    check or are stiff, an interior pair is found (largest common margin of (13)-(15)
