@@ -1078,7 +1078,8 @@ def hinfsyn(
         and not attained (see Notes).
     radius : float or None
         Feasibility radius of the min-γ SDP in the plant's coordinates (as in
-        `nominal_hinf`); None (default) = unbounded, with the balanced second pass.
+        `nominal_hinf`); None (default) = unbounded, with balanced passes where pass 1 has
+        not converged (see the module docstring).
     method : {"auto", "formulas", "lmi", "explicit"}
         Controller reconstruction (see `synthesize_controller`). "auto" builds
         every one that applies (the formulas only for regular plants with D11 = 0),
