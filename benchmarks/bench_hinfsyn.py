@@ -27,7 +27,9 @@ and, where installed, dkpy's ``HinfSynLmi`` (a benchmark-only
 dependency: ``pip install --no-deps dkpy``), all in one run after one untimed warm-up call
 of each (imports, first calls); the LMI path and dkpy only up
 to ``--lmi-max`` states (dkpy up to ``--dkpy-max``), python-control up to ``--control-max``;
-the LMI path's row also records its min-γ passes and the seconds of each step. Each γ is
+the LMI path's row also records its min-γ passes and the seconds of each step;
+``--repeat k`` times the LMI path and dkpy k times each (interleaved) and keeps the
+fastest. Each γ is
 checked by an
 independent closed-loop norm of its controller; ``--singular also`` (or ``only``) adds
 plants with D21's second row zero (the LMI path and dkpy).
@@ -155,12 +157,19 @@ def _dkpy(plant) -> dict:
 
 
 def paths_case(
-    orders, lmi_max: int, singular: str, control_max: int, dkpy_max: int | None = None
+    orders,
+    lmi_max: int,
+    singular: str,
+    control_max: int,
+    dkpy_max: int | None = None,
+    repeat: int = 1,
 ) -> list[dict]:
     """Both hinfsyn paths, python-control and dkpy on random plants, one run.
 
-    ``singular``: "no" (regular plants only), "also" or "only" (D21's second row zero).
-    dkpy runs up to ``dkpy_max`` states (default ``lmi_max``).
+    ``singular``: "no" (regular plants only), "also" or "only" (D21's second row zero of
+    the random plants; benchmark plants by name run once). dkpy runs up to ``dkpy_max``
+    states (default ``lmi_max``); the LMI path and dkpy are timed ``repeat`` times each
+    (interleaved), the fastest kept.
     """
     dkpy_max = lmi_max if dkpy_max is None else dkpy_max
     import importlib.util
@@ -171,7 +180,7 @@ def paths_case(
     if has_dkpy:
         _dkpy(warm)
     cases = [(n, False) for n in orders] if singular != "only" else []
-    cases += [(n, True) for n in orders] if singular != "no" else []
+    cases += [(n, True) for n in orders if isinstance(n, int)] if singular != "no" else []
     rows = []
     for n, sing in cases:
         plant = ex.benchmark_plant(n) if isinstance(n, str) else random_regular(n, singular=sing)
@@ -183,9 +192,14 @@ def paths_case(
             if n <= control_max:
                 row["control"] = _timed(lambda p=plant: _python_control(p))
         if n <= lmi_max:
-            row["lmi"] = _timed(lambda p=plant: _ours(p, "lmi"))
-            if has_dkpy and n <= dkpy_max:
-                row["dkpy"] = _timed(lambda p=plant: _dkpy(p))
+            for _ in range(repeat):
+                lmi = _timed(lambda p=plant: _ours(p, "lmi"))
+                if lmi["seconds"] < row.get("lmi", {"seconds": np.inf})["seconds"]:
+                    row["lmi"] = lmi
+                if has_dkpy and n <= dkpy_max:
+                    dk = _timed(lambda p=plant: _dkpy(p))
+                    if dk["seconds"] < row.get("dkpy", {"seconds": np.inf})["seconds"]:
+                        row["dkpy"] = dk
         rows.append(row)
         print(
             f"n={n} singular={sing}: "
@@ -252,10 +266,15 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--dkpy-max", type=int, default=None, help="largest n for dkpy (default: --lmi-max)"
     )
+    parser.add_argument(
+        "--repeat", type=int, default=1, help="time the LMI path and dkpy this often, keep best"
+    )
     args = parser.parse_args(argv)
     if args.paths:
         orders = [int(n) if n.isdigit() else n for n in args.paths.split(",")]
-        rows = paths_case(orders, args.lmi_max, args.singular, args.control_max, args.dkpy_max)
+        rows = paths_case(
+            orders, args.lmi_max, args.singular, args.control_max, args.dkpy_max, args.repeat
+        )
         print(f"machine: {json.dumps(machine())}\n")
         print_paths(rows)
         if args.out:
