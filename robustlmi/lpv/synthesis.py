@@ -603,14 +603,12 @@ _MARGIN_STEPS = 100.0  # factor by which the margin grows when the self-check fa
 _MARGIN_MAX = 1e-5  # largest margin tried
 
 
-def _solve_min_gamma(
-    gp, t, radius, margin, opts, basis=None, direct: bool = True
-) -> tuple[SDPResult, HinfLMIs]:
+def _solve_min_gamma(gp, t, radius, margin, opts, basis=None) -> tuple[SDPResult, HinfLMIs]:
     """min γ subject to (13)-(15) (and the radius): Clarabel on the compiled data.
 
-    Without a radius (and with ``direct``) the compiled affine data go to Clarabel as
-    they are (`clarabel_nominal`); else through CVXPY (`robustlmi.RobustLMI.solve_nominal`,
-    the same blocks and margin). The two are tested equal.
+    Without a radius the compiled affine data go to Clarabel as they are
+    (`clarabel_nominal`); with one through CVXPY (`robustlmi.RobustLMI.solve_nominal`, the
+    same blocks and margin, and the radius's cone). The two are tested equal.
     """
     lmis = hinf_lmis(gp, None, uncertain=False, scaling=t, basis=basis)
     blocks, names = list(lmis.blocks), list(lmis.names)
@@ -618,7 +616,7 @@ def _solve_min_gamma(
         blocks.append(_radius_block(lmis, radius))
         names.append("radius")
     problem = RobustLMI(blocks, names=names)
-    if direct and radius is None:
+    if radius is None:
         return clarabel_nominal(problem, lmis.gamma, margin, opts), lmis
     with warnings.catch_warnings():
         # The inaccurate case is reported once, by the caller, with what it means for γ.
@@ -741,7 +739,8 @@ def nominal_hinf(
         taken at Δ = 0.
     radius : float or None
         Feasibility radius: ``‖(svec R, svec S, γ)‖₂ ≤ radius`` in the plant's
-        coordinates, like LMI Lab's (the paper's 10⁴ gave γ = 48.47). None = unbounded.
+        coordinates, like LMI Lab's (the paper's 10⁴ gave γ = 48.47). None = unbounded (the
+        SDP then goes to Clarabel directly from the compiled data: `clarabel_nominal`).
     margin : float
         Strictness margin of the LMIs (in the scaled coordinates). When the returned
         (R, S, γ) fails the self-check (the solver's tolerance exceeded the margin),
