@@ -145,7 +145,8 @@ class HinfsynResult:
     backoff : float
         The back-off factor.
     passes : list of NominalHinfResult
-        The min-γ solves (plant coordinates, then balanced coordinates).
+        The min-γ solves (plant coordinates, then balanced coordinates where pass 1 had not
+        converged), and the certification solve's result where one ran.
     conditioning : Conditioning or None
         The coordinates of steps 2-3.
     check : ControllerCheck or None
