@@ -378,10 +378,10 @@ def _certified(gp, res: NominalHinfResult, basis=None) -> tuple[NominalHinfResul
     ``γ (1 + 1e-6)`` at most passes it and R and S are well conditioned (condition numbers
     ≤ 1e5); and γ is not small against the plant's gain scale (an infimum 0 is recognised
     only after the balanced passes drive γ to zero). Singular plants, whose optimum is
-    approached as R → 0 or S → ∞ along some directions, stall short of it: COMPleib HE1,
-    AC7 and ROT with a point that fails the check by far more, a D21 = 0 plant of the
-    tests (seed 2) with one that passes it but has cond(R) = 6e7, 1.7e-4 above the
-    balanced pass.
+    approached as R → 0 or S → ∞ along some directions, stall short of it: COMPleib HE1
+    and AC7 (and the badly scaled ROT) with a point that fails the check by far more, a
+    D21 = 0 plant of the tests (seed 2) with one that passes it but has cond(R) = 6e7,
+    1.7e-4 above the balanced pass.
     """
     tight = _scaled_certificate(gp, res, basis, max_step=_TIGHT_STEP)
     if tight.verified and _condition(tight) <= _WELL_CONDITIONED:
