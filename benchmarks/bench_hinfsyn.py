@@ -24,8 +24,13 @@ it prints Markdown tables for ``docs/benchmarks.md``.
 orders (3 disturbances, 2 controls, 3 controlled outputs, 2 measurements, one unstable mode;
 benchmark plants by name too, e.g. ``--paths SCHERER,AC4``) against ``control.hinfsyn``
 and, where installed, dkpy's ``HinfSynLmi`` (a benchmark-only
-dependency: ``pip install --no-deps dkpy``), all in one run; the LMI path and dkpy only up
-to ``--lmi-max`` states, python-control up to ``--control-max``. Each γ is checked by an
+dependency: ``pip install --no-deps dkpy``), all in one run after one untimed warm-up call
+of each (imports, first calls); the LMI path and dkpy only up
+to ``--lmi-max`` states (dkpy up to ``--dkpy-max``), python-control up to ``--control-max``;
+the LMI path's row also records its min-γ passes and the seconds of each step;
+``--repeat k`` times the LMI path and dkpy k times each (interleaved) and keeps the
+fastest. Each γ is
+checked by an
 independent closed-loop norm of its controller; ``--singular also`` (or ``only``) adds
 plants with D21's second row zero (the LMI path and dkpy).
 """
@@ -116,7 +121,13 @@ def _ours(plant, path: str) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         res = rl.lpv.hinfsyn(plant, path=path)
-    return {"status": res.status, "gamma": res.gamma_min, "verified": bool(res.verified)}
+    return {
+        "status": res.status,
+        "gamma": res.gamma_min,
+        "verified": bool(res.verified),
+        "passes": len(res.passes),
+        "steps": {k: round(v, 3) for k, v in res.seconds.items()},
+    }
 
 
 def _python_control(plant) -> dict:
@@ -145,16 +156,31 @@ def _dkpy(plant) -> dict:
     }
 
 
-def paths_case(orders, lmi_max: int, singular: str, control_max: int) -> list[dict]:
+def paths_case(
+    orders,
+    lmi_max: int,
+    singular: str,
+    control_max: int,
+    dkpy_max: int | None = None,
+    repeat: int = 1,
+) -> list[dict]:
     """Both hinfsyn paths, python-control and dkpy on random plants, one run.
 
-    ``singular``: "no" (regular plants only), "also" or "only" (D21's second row zero).
+    ``singular``: "no" (regular plants only), "also" or "only" (D21's second row zero of
+    the random plants; benchmark plants by name run once). dkpy runs up to ``dkpy_max``
+    states (default ``lmi_max``); the LMI path and dkpy are timed ``repeat`` times each
+    (interleaved), the fastest kept.
     """
+    dkpy_max = lmi_max if dkpy_max is None else dkpy_max
     import importlib.util
 
     has_dkpy = importlib.util.find_spec("dkpy") is not None
+    warm = ex.benchmark_plant("SCHERER")  # imports and first calls, untimed
+    _ours(warm, "lmi")
+    if has_dkpy:
+        _dkpy(warm)
     cases = [(n, False) for n in orders] if singular != "only" else []
-    cases += [(n, True) for n in orders] if singular != "no" else []
+    cases += [(n, True) for n in orders if isinstance(n, int)] if singular != "no" else []
     rows = []
     for n, sing in cases:
         plant = ex.benchmark_plant(n) if isinstance(n, str) else random_regular(n, singular=sing)
@@ -166,9 +192,14 @@ def paths_case(orders, lmi_max: int, singular: str, control_max: int) -> list[di
             if n <= control_max:
                 row["control"] = _timed(lambda p=plant: _python_control(p))
         if n <= lmi_max:
-            row["lmi"] = _timed(lambda p=plant: _ours(p, "lmi"))
-            if has_dkpy:
-                row["dkpy"] = _timed(lambda p=plant: _dkpy(p))
+            for _ in range(repeat):
+                lmi = _timed(lambda p=plant: _ours(p, "lmi"))
+                if lmi["seconds"] < row.get("lmi", {"seconds": np.inf})["seconds"]:
+                    row["lmi"] = lmi
+                if has_dkpy and n <= dkpy_max:
+                    dk = _timed(lambda p=plant: _dkpy(p))
+                    if dk["seconds"] < row.get("dkpy", {"seconds": np.inf})["seconds"]:
+                        row["dkpy"] = dk
         rows.append(row)
         print(
             f"n={n} singular={sing}: "
@@ -197,7 +228,9 @@ def print_paths(rows: list[dict]) -> None:
         if "gamma" not in v:
             return f"{v['status']} ({v['seconds']:.2f} s)"
         loop = f" ({fmt(v['achieved'])})" if "achieved" in v else ""
-        return f"{fmt(v['gamma'])}{loop} ({v['seconds']:.2f} s)"
+        k = v.get("passes", 0)
+        passes = f", {k} min-γ pass{'es' if k > 1 else ''}" if k else ""
+        return f"{fmt(v['gamma'])}{loop} ({v['seconds']:.2f} s{passes})"
 
     def ratio(r, a, b):
         if a not in r or b not in r or "gamma" not in r[a] or "gamma" not in r[b]:
@@ -230,10 +263,18 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--control-max", type=int, default=100, help="largest n for control.hinfsyn"
     )
+    parser.add_argument(
+        "--dkpy-max", type=int, default=None, help="largest n for dkpy (default: --lmi-max)"
+    )
+    parser.add_argument(
+        "--repeat", type=int, default=1, help="time the LMI path and dkpy this often, keep best"
+    )
     args = parser.parse_args(argv)
     if args.paths:
         orders = [int(n) if n.isdigit() else n for n in args.paths.split(",")]
-        rows = paths_case(orders, args.lmi_max, args.singular, args.control_max)
+        rows = paths_case(
+            orders, args.lmi_max, args.singular, args.control_max, args.dkpy_max, args.repeat
+        )
         print(f"machine: {json.dumps(machine())}\n")
         print_paths(rows)
         if args.out:
