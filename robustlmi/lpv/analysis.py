@@ -252,7 +252,15 @@ def lpvnorm(
     notes = []
     for margin in _MARGINS:
         result = _solve(scaled, lyap, vertices, margin, opts)
+        if result.status == st.SOLVER_ERROR and "static_regularization_constant" not in opts:
+            # seen on LPVTools' rotation loop: Clarabel's KKT factorisation fails at its
+            # default static regularisation (1e-8) and succeeds at 1e-7
+            notes.append(f"margin {margin:.0e}: {result.message}; solved again with "
+                         f"static_regularization_constant = {_RETRY_REGULARIZATION:g}")
+            opts = {**opts, "static_regularization_constant": _RETRY_REGULARIZATION}
+            result = _solve(scaled, lyap, vertices, margin, opts)
         if result.P is None:
+            result.message = "; ".join([*notes, result.message])
             result.frozen_norms = frozen
             return result
         P = result.P / t[None, :, None] / t[None, None, :]  # back to the loop's coordinates
@@ -267,6 +275,11 @@ def lpvnorm(
     return LPVNormResult(
         result.gamma, st.VERIFICATION_FAILED, False, "; ".join(notes), P, lam, frozen
     )
+
+
+_RETRY_REGULARIZATION = 1e-7
+"""Clarabel's ``static_regularization_constant`` of `lpvnorm`'s second try after a
+``solver_error`` (its default is 1e-8)."""
 
 
 def _rate_derivative(lyap: LyapunovBasis, coeffs, j: int, v: np.ndarray):
