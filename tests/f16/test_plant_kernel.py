@@ -47,8 +47,11 @@ def test_plant_rows_equals_state_derivative(seed, model, elevator_factor, xcg):
     out = np.empty((x.shape[0], 6))
     plant_rows(x, u, d, xcg, MODEL_CODES[model], out)
     ref = state_derivative(x, u, delta=d, xcg=xcg, model=model)
-    scale = np.abs(ref).max(axis=0)  # state 3 (θ' = q) and the others: relative to their size
-    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=0)
+    # equal to rounding, relative to each state's size over the rows: an entry that is a
+    # cancellation (7.6e-4 out of terms of ~10) differs from the reference by ~1e-14, which
+    # is 3e-11 of itself (seed 2,147,483,647, tables, found by CI): an entrywise rtol cannot
+    # hold there
+    scale = np.abs(ref).max(axis=0)
     assert np.all(np.abs(out - ref) <= 1e-12 * scale)
 
 
