@@ -1090,7 +1090,9 @@ def hinfsyn(
         rebuilt on a finer grid without an SDP (see `synthesize_controller`). Which
         behaves better between grid points depends on the plant: on LPVTools' rotation
         example the formulas on 37 points keep the loop where the interpolated LMI
-        controllers lose it; on the F-16 the formulas controller departs in flight.
+        controllers lose it; on the F-16 the formulas controller interpolated entry by
+        entry loses the loop at the cell centres, while the same formulas evaluated at ρ
+        (`FormulaTable`) keep it there and fly without departing.
     verify_rtol : float
         Slack of the closed-loop check ``norm ≤ γ (1 + verify_rtol)``.
     solver_options : mapping, optional
