@@ -424,13 +424,14 @@ def _groups(n: int, k: int) -> list[tuple[int, int]]:
 
 def _balanced_groups(costs: Sequence[float], k: int) -> list[list[int]]:
     """``min(n, k)`` groups of task indices, longest task first into the group with the least
-    summed cost (ties: the lower group); each group in task order."""
+    summed cost (ties: the one with fewer tasks, then the lower group, so that tasks of zero
+    cost still spread); each group in task order."""
     n = len(costs)
     k = max(1, min(n, k))
     groups: list[list[int]] = [[] for _ in range(k)]
     load = [0.0] * k
     for i in sorted(range(n), key=lambda i: (-costs[i], i)):
-        g = min(range(k), key=lambda g: (load[g], g))
+        g = min(range(k), key=lambda g: (load[g], len(groups[g]), g))
         groups[g].append(i)
         load[g] += costs[i]
     return [sorted(g) for g in groups if g]

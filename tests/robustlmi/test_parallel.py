@@ -15,7 +15,7 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import cvxpy as cp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as hs
 
 import robustlmi as rl
@@ -514,6 +514,8 @@ def test_an_interrupted_process_pool_ends_its_running_workers(tmp_path):
 
 @settings(max_examples=60, deadline=None)
 @given(costs=hs.lists(hs.floats(0, 1e3), min_size=1, max_size=30), k=hs.integers(1, 6))
+@example(costs=[0.0, 0.0], k=2)  # found by CI: zero-cost tasks must still spread
+@example(costs=[0.0, 0.0, 0.0, 5.0], k=3)
 def test_balanced_groups_partition_the_tasks_within_the_greedy_bound(costs, k):
     groups = rl.parallel._balanced_groups(costs, k)
     flat = sorted(i for g in groups for i in g)
