@@ -430,11 +430,7 @@ class AffineLMI(PackedVariables):
         that have already passed every other block are tested.
         """
         x = self.check_x(x)
-        deltas = self.uncertainty.check_deltas(deltas)
-        phi = self.uncertainty.phi(deltas)
-        if not np.all(np.isfinite(phi)):
-            raise InputError("the uncertainty's φ(Δ) has NaN or infinite entries (check the "
-                             "Derived functions and the samples)")
+        deltas, phi = self._finite_phi(deltas)
         if self._cache_x is None or not np.array_equal(self._cache_x, x):
             self._fixed_x(x)
         if self._cache_sign is None:
@@ -457,6 +453,16 @@ class AffineLMI(PackedVariables):
                 ok &= negative_definite(phi, self._cache_H[b].reshape(-1, m, m), ok)
         return ok
 
+    def _finite_phi(self, deltas) -> tuple[np.ndarray, np.ndarray]:
+        """The checked samples and their φ(Δ), refusing non-finite φ (a sign test would
+        read NaN as a verdict)."""
+        deltas = self.uncertainty.check_deltas(deltas)
+        phi = self.uncertainty.phi(deltas)
+        if not np.all(np.isfinite(phi)):
+            raise InputError("the uncertainty's φ(Δ) has NaN or infinite entries (check the "
+                             "Derived functions and the samples)")
+        return deltas, phi
+
     def block_feasible(self, x, deltas, below: float = 0.0) -> np.ndarray:
         """Whether F_b(x, Δ_s) ≺ ``below``·I for every sample and block, shape (S, n_blocks).
 
@@ -466,11 +472,7 @@ class AffineLMI(PackedVariables):
         than `block_max_eigenvalues` when only the sign against a threshold is wanted.
         """
         x = self.check_x(x)
-        deltas = self.uncertainty.check_deltas(deltas)
-        phi = self.uncertainty.phi(deltas)
-        if not np.all(np.isfinite(phi)):
-            raise InputError("the uncertainty's φ(Δ) has NaN or infinite entries (check the "
-                             "Derived functions and the samples)")
+        deltas, phi = self._finite_phi(deltas)
         below = float(below)
         ok = np.ones((deltas.shape[0], len(self.sizes)), dtype=bool)
         everyone = np.ones(deltas.shape[0], dtype=bool)

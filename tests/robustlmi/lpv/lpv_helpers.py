@@ -1,6 +1,8 @@
-"""Random generalized plants (test helper)."""
+"""Random generalized plants and small helpers shared by the LPV tests."""
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 
@@ -85,3 +87,10 @@ def independent_norms(plants, controller):
         loop = plant.to_statespace().lft(K, nu=plant.n_u, ny=plant.n_y)
         norms.append(rl.lpv.hinf_norm(loop))
     return np.array(norms)
+
+
+def quiet(fn, *args, **kwargs):
+    """``fn(*args, **kwargs)`` with its UserWarnings (solver-accuracy notes) silenced."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return fn(*args, **kwargs)

@@ -14,6 +14,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
+from lpv_helpers import quiet
 
 import robustlmi as rl
 from robustlmi.lpv import (
@@ -104,12 +105,6 @@ BASIS = [harmonic(0, "cos"), harmonic(2, "cos"), harmonic(2, "sin")]
 RATES = [(-0.5, 2.0)]
 TURNED = ParametricPlant(turned, [(0.0, 0.6)], names=("rho",))
 BUMP = ParametricPlant(bump, [(0.0, 1.0)])
-
-
-def quiet(fn, *args, **kwargs):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        return fn(*args, **kwargs)
 
 
 @pytest.fixture(scope="module")

@@ -9,10 +9,10 @@ is not, its reported error is the true one and shrinks as h² with the spacing.
 """
 
 import pickle
-import warnings
 
 import numpy as np
 import pytest
+from lpv_helpers import quiet
 
 import robustlmi as rl
 from robustlmi.lpv import (
@@ -68,12 +68,6 @@ def _dlin(r):
 TURNED = ParametricPlant(turned, [(0.0, 0.6)], names=("rho",))
 AFFINE = ParametricPlant(affine, [(0.0, 1.0), (0.0, 1.0)], names=("a", "b"))
 BASIS = [(_one, _zero), (_lin, _dlin)]
-
-
-def quiet(fn, *args, **kwargs):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        return fn(*args, **kwargs)
 
 
 @pytest.fixture(scope="module")

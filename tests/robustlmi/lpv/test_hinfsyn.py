@@ -7,13 +7,12 @@ closed-loop H∞ norm (our Hamiltonian-certified norm on a loop built by python-
 ``lft``, not by the library's own closed-loop code).
 """
 
-import warnings
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, assume, given, settings
 from hypothesis import strategies as st
-from lpv_helpers import dual, gridded_family, independent_norms, random_plant, scalar_plant
+from lpv_helpers import dual, gridded_family, independent_norms, quiet, random_plant, scalar_plant
 from references import regularised, riccati_gamma, slicot_achieved
 
 import robustlmi as rl
@@ -34,12 +33,6 @@ def assert_verified(res, plants, rtol=1e-3):
     assert np.all(norms <= res.gamma * (1 + rtol))
     assert np.allclose(norms, res.closed_loop_norms, rtol=1e-6)
     assert res.controller_pole_max == pytest.approx(res.controller.pole_magnitude_max())
-
-
-def quiet(fn, *args, **kwargs):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        return fn(*args, **kwargs)
 
 
 DIMS = [(3, 2, 1, 2, 1), (4, 3, 2, 3, 2), (2, 2, 1, 2, 1)]

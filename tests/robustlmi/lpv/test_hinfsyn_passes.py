@@ -11,14 +11,13 @@ controller by an independent closed-loop H∞ norm (python-control's ``lft``).
 """
 
 import functools
-import warnings
 
 import cvxpy as cp
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from lpv_helpers import gridded_family, independent_norms, random_plant
+from lpv_helpers import gridded_family, independent_norms, quiet, random_plant
 
 import robustlmi as rl
 from robustlmi.lpv import design, hinfsyn
@@ -27,12 +26,6 @@ from robustlmi.lpv import example_plants as ex
 pytest.importorskip("control")
 
 STEPS = (1e-6, 1e-3, 0.5)
-
-
-def quiet(fn, *args, **kwargs):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        return fn(*args, **kwargs)
 
 
 def replaced(monkeypatch):

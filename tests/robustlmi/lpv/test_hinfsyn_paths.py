@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from lpv_helpers import gridded_family, independent_norms, random_plant
+from lpv_helpers import gridded_family, independent_norms, quiet, random_plant
 from references import riccati_gamma
 
 import robustlmi as rl
@@ -27,12 +27,6 @@ def assert_verified(res, plants, rtol=1e-3):
     assert np.all(np.isfinite(norms))
     assert np.all(norms <= res.gamma * (1 + rtol))
     assert np.allclose(norms, res.closed_loop_norms, rtol=1e-6)
-
-
-def quiet(fn, *args, **kwargs):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        return fn(*args, **kwargs)
 
 
 # ------------------------------------------------------------------ the Riccati path

@@ -9,12 +9,12 @@ independent closed-loop H∞ norm at the grid points and by the closed-loop boun
 LMI with its own P(ρ) and Ṗ from finite differences of the basis.
 """
 
-import warnings
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
+from lpv_helpers import quiet
 
 import robustlmi as rl
 from robustlmi.lpv import (
@@ -72,12 +72,6 @@ def harmonic(k: int, phase: str):
 
 BASIS = [harmonic(0, "cos"), harmonic(2, "cos"), harmonic(2, "sin")]
 RATES = [(-0.5, 2.0)]  # not symmetric: a sign error in ±ρ̇ terms would not cancel
-
-
-def quiet(fn, *args, **kwargs):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        return fn(*args, **kwargs)
 
 
 @pytest.fixture(scope="module")
