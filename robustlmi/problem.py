@@ -517,8 +517,9 @@ class RobustLMI(PackedVariables):
             Confidence parameter of ``risk_bound`` (default
             `robustlmi.scenario.DEFAULT_BETA` = 1e-6).
         initial, add, max_rounds : int
-            Constraint generation's first working set, samples added per round, and cap on
-            the rounds (None: until all N hold).
+            Constraint generation's first working set (every block of the first ``initial``
+            samples), the most violated samples whose violated blocks are added per round,
+            and cap on the rounds (None: until all N hold).
         prune : bool
             Re-solve on the samples active at the solution (one more, small SDP) and keep
             that smaller support sub-sample if its solution holds at all N and has the same
