@@ -27,6 +27,7 @@ import numpy as np
 from numba.core import event as numba_event
 
 import robustlmi as rl
+from robustlmi.precompile import Precompile
 
 from .store import OlderStageError, StageStore, claim_folder, write_text_atomic
 
@@ -64,6 +65,14 @@ class Context:
         Per stage, the seconds this process spent JIT-compiling numba kernels inside it
         (`compiling`): a one-off cost, included in ``timings``, that a later run with
         numba's disk cache does not pay (for a reused stage: that of the run that computed it).
+    precompile : robustlmi.precompile.Precompile or None
+        The background compile of the run's kernels (the first run after install), or None.
+    warmers : dict
+        Per stage, the warmers (`robustlmi.precompile`) whose kernels it calls: the stage
+        waits for them before it starts.
+    compile_wait : dict
+        Per stage, the seconds it waited for the background compile (`warmers`): a one-off
+        cost like ``compile_seconds``, included in ``timings``.
     """
 
     config: Any
@@ -77,6 +86,9 @@ class Context:
     warnings: dict[str, list[dict]] = field(default_factory=dict)
     executor: Any = None
     compile_seconds: dict[str, float] = field(default_factory=dict)
+    precompile: Any = None
+    warmers: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    compile_wait: dict[str, float] = field(default_factory=dict)
 
     def cached(self, name: str, compute: Callable[[], Any], record: type | None = None) -> Any:
         """Stage ``name``: loaded from the store, or computed (see `run`) and saved.
@@ -92,13 +104,14 @@ class Context:
             seconds = float(data.pop("__seconds__", 0.0))
             warned = list(data.pop("__warnings__", []))
             compiled = float(data.pop("__compile_seconds__", 0.0))
+            waited = float(data.pop("__compile_wait_seconds__", 0.0))
             try:
                 value = data if record is None else record.from_json(data)
             except OlderStageError as exc:
                 self.store.older(name, str(exc))
             else:
                 self.timings[name], self.warnings[name] = seconds, warned
-                self.compile_seconds[name] = compiled
+                self.compile_seconds[name], self.compile_wait[name] = compiled, waited
                 self.reused.append(name)
                 self.say(f"stage {name}: reused from {self.store.path(name)} (computed in "
                          f"{self.timings[name]:.1f} s by an earlier run)")
@@ -107,20 +120,25 @@ class Context:
         data = value if record is None else value.to_json()
         self.store.save(name, data | {"__seconds__": self.timings[name],
                                       "__warnings__": self.warnings[name],
-                                      "__compile_seconds__": self.compile_seconds[name]})
+                                      "__compile_seconds__": self.compile_seconds[name],
+                                      "__compile_wait_seconds__": self.compile_wait[name]})
         return value
 
     def run(self, name: str, compute: Callable[[], Any]) -> Any:
         """Run stage ``name``: its lines, its time and the warnings it raised are recorded."""
         self.say(f"stage {name} ...")
         t0 = time.perf_counter()
+        waited = 0.0 if self.precompile is None else self.precompile.wait(
+            self.warmers.get(name, ()))
         (data, self.warnings[name]), jit = compiling(lambda: recording_warnings(compute))
         self.timings[name] = time.perf_counter() - t0
-        self.compile_seconds[name] = jit
+        self.compile_seconds[name], self.compile_wait[name] = jit, waited
         n = sum(w["count"] for w in self.warnings[name])
         extra = f" ({n} warning{'s' if n > 1 else ''}, listed in the report)" if n else ""
         if jit >= 0.05:
             extra += f" (including a one-off {jit:.1f} s JIT compile)"
+        if waited >= 0.05:
+            extra += f" (including {waited:.1f} s waiting for the background JIT compile)"
         self.say(f"stage {name}: done in {self.timings[name]:.1f} s{extra}")
         return data
 
@@ -169,25 +187,34 @@ def recording_warnings(compute: Callable[[], Any]) -> tuple[Any, list[dict]]:
 
 
 def run_command(config, stages, render, stage_format: int, *, command: str, out,
-                resume: bool, progress: bool, verbose: bool, workers, scheduler) -> dict:
+                resume: bool, progress: bool, verbose: bool, workers, scheduler,
+                warmers: Mapping[str, tuple[str, ...]] | None = None) -> dict:
     """The driver shared by ``reproduce`` and ``study``: open the executor, run ``stages(ctx)``
     with a resumable `StageStore` keyed by ``config`` and ``stage_format``, write
     ``report.json`` (strict JSON) and ``render(report)`` as ``report.md``; return the report.
 
     ``out`` is refused (`OutputFolderError`) if another command wrote
     it (its ``manifest.json``), and nothing is written there before the executor is open (a
-    scheduler that does not answer leaves no empty ``stages/`` behind)."""
+    scheduler that does not answer leaves no empty ``stages/`` behind).
+
+    ``warmers`` (per stage, in run order, the `robustlmi.precompile` warmers of the kernels
+    it calls) starts a serial run's background compile (`robustlmi.precompile.Precompile`:
+    only those not in numba's disk cache, only with a spare core); each stage waits for its
+    own before it starts. A run on an executor compiles in its workers as before."""
     spec = rl.parallel.executor_spec(workers, scheduler)
     out = Path(out)
     claim_folder(out, command, write=False)
     key = (config.stage_key() if hasattr(config, "stage_key") else asdict(config)) | {
         "stage_format": stage_format}
     t0 = time.perf_counter()
-    with rl.parallel.open_executor(spec) as executor:
+    warmers = dict(warmers or {}) if spec.kind == "serial" else {}
+    order = list(dict.fromkeys(w for ws in warmers.values() for w in ws))
+    with Precompile(order) as background, rl.parallel.open_executor(spec) as executor:
         out.mkdir(parents=True, exist_ok=True)
         claim_folder(out, command)
         ctx = Context(config, StageStore(out, key, resume=resume), out, progress=progress,
-                      verbose=verbose, executor=executor)
+                      verbose=verbose, executor=executor, precompile=background,
+                      warmers=warmers)
         ctx.store.log = ctx.say
         report = stages(ctx)
     ctx.timings["total"] = time.perf_counter() - t0

@@ -114,7 +114,18 @@ def reproduce(config: ReproduceConfig | None = None, *, out=DEFAULT_OUT, resume:
     """
     return run_command(config or ReproduceConfig(), run_stages, render_markdown, STAGE_FORMAT,
                        command="reproduce", out=out, resume=resume, progress=progress,
-                       verbose=verbose, workers=workers, scheduler=scheduler)
+                       verbose=verbose, workers=workers, scheduler=scheduler,
+                       warmers=WARMERS)
+
+
+WARMERS: dict[str, tuple[str, ...]] = {
+    "ellipsoid": ("robustlmi.precompile:ellipsoid",),
+    "closed_loop": ("robustlmi.precompile:definiteness",),
+    "simulation": ("robustlmi.precompile:interpolation", "f16.sim.precompile:simulation"),
+}
+"""Per stage, the `robustlmi.precompile` warmers of the numba kernels it is the first to
+call, in run order: a serial first run after install compiles them in a background process
+while the stages before run (`f16.driver.run_command`)."""
 
 
 def run_stages(ctx: Context) -> dict:
@@ -235,9 +246,10 @@ def _coupling_sigma_min(R, S) -> float:
 
 
 def _stage_records(ctx: Context, statuses: dict[str, str]) -> dict[str, dict]:
-    """Per stage, in run order: seconds (with the one-off JIT compile inside them), stored /
-    reused, solver status, warnings."""
+    """Per stage, in run order: seconds (with the one-off JIT compile inside them, and the
+    wait for the background compile), stored / reused, solver status, warnings."""
     return {name: {"seconds": seconds, "compile_seconds": ctx.compile_seconds.get(name, 0.0),
+                   "compile_wait_seconds": ctx.compile_wait.get(name, 0.0),
                    "stored": name in ctx.stored,
                    "reused": name in ctx.reused, "status": statuses.get(name),
                    "warnings": ctx.warnings.get(name, [])}

@@ -435,13 +435,24 @@ def _controller_lines(report: dict) -> list[str]:
     ]
 
 
+def _one_off(stage: dict) -> str:
+    """``"1.2 s compile, 3.0 s waiting for the background compile"``: the one-off JIT
+    seconds inside a stage's time (empty where there are none)."""
+    jit = stage.get("compile_seconds") or 0.0
+    wait = stage.get("compile_wait_seconds") or 0.0
+    parts = ([f"{jit:.1f} s compile"] if jit >= 0.05 else []) + (
+        [f"{wait:.1f} s waiting for the background compile"] if wait >= 0.05 else [])
+    return ", ".join(parts)
+
+
 def _compile_note(report: dict, stage: str) -> str:
-    """``", including a one-off 7.0 s JIT compile"`` where the stage's time includes one."""
-    jit = ((report.get("stages") or {}).get(stage) or {}).get("compile_seconds") or 0.0
-    if jit < 0.05:
+    """``", including a one-off 7.0 s numba compile ..."`` where the stage's time includes
+    one (its own, or its wait for the background compile)."""
+    one_off = _one_off((report.get("stages") or {}).get(stage) or {})
+    if not one_off:
         return ""
-    return (f", including a one-off {jit:.1f} s numba compile of the kernels, which later runs "
-            "load from numba's disk cache")
+    return (f", including a one-off {one_off} of the numba kernels, which later runs load "
+            "from numba's disk cache")
 
 
 def _stage_lines(report: dict) -> list[str]:
@@ -452,16 +463,17 @@ def _stage_lines(report: dict) -> list[str]:
              "|---|---|---|---|---|---|"]
     for name, s in stages.items():
         n = sum(w["count"] for w in s["warnings"])
-        jit = s.get("compile_seconds") or 0.0
-        sec = f"{s['seconds']:.2f}" + (f" (incl. {jit:.1f} compile)" if jit >= 0.05 else "")
+        one_off = _one_off(s)
+        sec = f"{s['seconds']:.2f}" + (f" (incl. {one_off})" if one_off else "")
         lines.append(f"| {name} | {sec} | {'yes' if s['stored'] else 'no'} | "
                      f"{'yes' if s['reused'] else 'no'} | {s['status'] or '–'} | {n} |")
     if "total" in timings:
         lines.append(f"| total (this run's wall time) | {timings['total']:.2f} | | | | |")
     reused = [n for n, s in stages.items() if s["reused"]]
-    if any((s.get("compile_seconds") or 0.0) >= 0.05 for s in stages.values()):
+    if any(_one_off(s) for s in stages.values()):
         lines += ["", "\"incl. … compile\": a one-off numba JIT compile inside the stage's time "
-                  "(this process; the next run loads the kernels from numba's disk cache)."]
+                  "(in this process, or in the background process the stage waited for; the "
+                  "next run loads the kernels from numba's disk cache)."]
     lines += ["", ("Reused from an earlier run (their seconds are that run's): "
                    + ", ".join(reused) + ".") if reused else "No stage was reused."]
     caught = [(name, w) for name, s in stages.items() for w in s["warnings"]]

@@ -242,9 +242,14 @@ def test_a_stage_line_and_the_report_say_when_a_time_includes_a_compile(tmp_path
     report["stages"]["ellipsoid"] = {"seconds": 7.66, "compile_seconds": 6.9, "stored": True,
                                      "reused": False, "status": "feasible", "warnings": []}
     text = render_markdown(report)
-    assert "| ellipsoid | 7.66 (incl. 6.9 compile) |" in text
+    assert "| ellipsoid | 7.66 (incl. 6.9 s compile) |" in text
     assert "one-off numba JIT compile" in text
+    report["stages"]["ellipsoid"]["compile_wait_seconds"] = 0.5
+    assert ("| ellipsoid | 7.66 (incl. 6.9 s compile, 0.5 s waiting for the background "
+            "compile) |") in render_markdown(report)
     report["stages"]["ellipsoid"]["compile_seconds"] = 0.0
+    assert "(incl. 0.5 s waiting for the background compile)" in render_markdown(report)
+    report["stages"]["ellipsoid"]["compile_wait_seconds"] = 0.0
     assert "compile" not in render_markdown(report)
 
 

@@ -1,0 +1,250 @@
+"""Compile numba kernels in a second process while this one works (the first run after install).
+
+numba compiles a kernel the first time it is called and keeps the machine code in its disk
+cache (``cache=True``), so a run with an empty cache (the first after install, a fresh
+``NUMBA_CACHE_DIR``) pays every compile inside the step that first calls the kernel. Where a
+core is spare, `Precompile` takes that work off the critical path:
+
+* it starts one more Python process (``python -m robustlmi.precompile WARMER ...``) that runs
+  each *warmer* in the order the run will need them, and reports each one as it finishes;
+* a warmer is a tiny workload through the same public functions as the real work (a few
+  ellipsoid iterations, one interpolation, ...), so numba compiles the same type
+  specialisations and writes them to the disk cache;
+* before a step that calls a warmer's kernels, `Precompile.wait` blocks until that warmer has
+  finished; the step then loads the kernels from the cache instead of compiling them.
+
+The machine code is the same either way, and so are the results. `Precompile` starts nothing
+(every `wait` returns at once) where it cannot help: when every warmer's kernels are already
+in the disk cache, on a single core, with numba's JIT disabled, or with the environment
+variable ``ROBUSTLMI_PRECOMPILE=0``. A warmer that fails is reported and skipped: the step
+then compiles its kernels itself, as without `Precompile`.
+
+The warmers of this package are `ellipsoid` (Algorithm 1's kernels), `definiteness` (the
+Monte Carlo's sign test) and `interpolation` (scattered-grid LPV interpolation); other
+packages declare their own with `warmer` and name them ``"module:function"``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+ENV_SWITCH = "ROBUSTLMI_PRECOMPILE"
+"""Environment variable: ``0`` turns background compilation off."""
+
+
+def warmer(*kernels) -> Callable:
+    """Mark a function as a warmer of the numba ``kernels`` it compiles (their dispatchers).
+
+    The kernels tell `Precompile` whether the warmer is needed: it is skipped when every
+    one of them already has an entry in numba's disk cache.
+    """
+    def mark(fn: Callable) -> Callable:
+        fn.kernels = tuple(kernels)
+        return fn
+    return mark
+
+
+def resolve(name: str) -> Callable:
+    """The warmer named ``"module:function"``.
+
+    Raises
+    ------
+    InputError
+        When ``name`` is not of that form, or names no function marked by `warmer`.
+    """
+    module, _, attr = str(name).partition(":")
+    try:
+        fn = getattr(importlib.import_module(module), attr, None) if module and attr else None
+    except ImportError:
+        fn = None
+    if fn is None or not hasattr(fn, "kernels"):
+        raise InputError(f"warmers: expected 'module:function' names of functions marked "
+                         f"by robustlmi.precompile.warmer; got {name!r}")
+    return fn
+
+
+def in_disk_cache(kernel) -> bool:
+    """Whether numba's disk cache holds an index for ``kernel`` (a ``cache=True`` dispatcher).
+
+    An index means an earlier process compiled and cached at least one specialisation; a
+    kernel without ``cache=True``, or a numba without this layout, counts as not cached.
+    """
+    try:
+        return Path(kernel._cache._cache_file._index_path).exists()
+    except AttributeError:
+        return False
+
+
+def _spare_core() -> bool:
+    """True when this process may use more than one core and numba's JIT is on."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        cores = os.cpu_count() or 1
+    from numba.core import config
+
+    return cores > 1 and not config.DISABLE_JIT and os.environ.get(ENV_SWITCH, "1") != "0"
+
+
+class Precompile:
+    """Warmers run in a background process, in order; `wait` for one before using its kernels.
+
+    Parameters
+    ----------
+    warmers : sequence of str
+        ``"module:function"`` names of `warmer` functions, in the order the run needs them.
+        Checked here (`resolve`); those whose kernels are all in the disk cache are dropped.
+
+    Attributes
+    ----------
+    started : tuple of str
+        The warmers given to the background process (empty: nothing to do, or no spare core).
+    waited : float
+        Seconds this process has spent in `wait` so far.
+    failed : dict
+        Warmers that failed in the background: ``{name: message}``.
+
+    Use it as a context manager: leaving the block ends the background process if it is
+    still running (an interrupted run leaves no compiler behind).
+    """
+
+    def __init__(self, warmers: Sequence[str]) -> None:
+        needed = [w for w in warmers if not all(in_disk_cache(k) for k in resolve(w).kernels)]
+        self.started: tuple[str, ...] = tuple(needed) if needed and _spare_core() else ()
+        self.waited = 0.0
+        self.failed: dict[str, str] = {}
+        self._done: set[str] = set()
+        self._proc: subprocess.Popen | None = None
+        if self.started:
+            self._proc = subprocess.Popen(
+                [sys.executable, "-m", "robustlmi.precompile", *self.started],
+                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
+                text=True)
+
+    def wait(self, names: Sequence[str]) -> float:
+        """Block until each of the warmers ``names`` has finished (or failed); seconds waited.
+
+        Names that were not started (cached already, or no background process) return at
+        once, as do all of them once the background process has ended.
+        """
+        pending = [n for n in names if n in self.started and n not in self._done]
+        if not pending or self._proc is None:
+            return 0.0
+        t0 = time.perf_counter()
+        while any(n not in self._done for n in pending):
+            line = self._proc.stdout.readline()
+            if not line:  # the process ended: whatever it did not report is not done
+                self._done.update(self.started)
+                break
+            word, _, rest = line.rstrip("\n").partition(" ")
+            name, _, message = rest.partition(" ")
+            self._done.add(name)
+            if word == "failed":
+                self.failed[name] = message
+        seconds = time.perf_counter() - t0
+        self.waited += seconds
+        return seconds
+
+    def close(self) -> None:
+        """End the background process (if still running) and release its pipe."""
+        if self._proc is not None:
+            if self._proc.poll() is None:
+                self._proc.terminate()
+            self._proc.wait()
+            self._proc.stdout.close()
+            self._proc = None
+
+    def __enter__(self) -> Precompile:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# ---- this package's warmers: tiny workloads through the public functions
+
+def _tiny_problem():
+    """A 2-variable, 2-block robust LMI in one uncertain scalar, compiled (CVXPY)."""
+    import cvxpy as cp
+
+    from .problem import RobustLMI
+    from .uncertainty import Uniform
+
+    x, d = cp.Variable(2, name="x"), cp.Parameter(name="d")
+    blocks = [cp.bmat([[x[0] - 1.0 + 0.1 * d, 0.0], [0.0, x[1] - 1.0]]) << 0,
+              cp.bmat([[-x[0] - 2.0, 0.1 * d], [0.1 * d, -x[1] - 2.0]]) << 0]
+    return RobustLMI(blocks, {d: Uniform(-1.0, 1.0)}).compile()
+
+
+def _kernels():
+    from . import kernels
+
+    return kernels.fill_h, kernels.run_batch
+
+
+@warmer(*_kernels())
+def ellipsoid() -> None:
+    """Algorithm 1's kernels (`robustlmi.kernels.run_batch`, `fill_h`): a few iterations."""
+    from .ellipsoid import ellipsoid as run
+
+    run(_tiny_problem(), np.zeros(2), 10.0, eps=0.5, delta=0.5, mu=1.0, rng=0, max_iter=20)
+
+
+def _classify():
+    from .definiteness import classify
+
+    return (classify,)
+
+
+@warmer(*_classify())
+def definiteness() -> None:
+    """The Monte Carlo's sign test (`robustlmi.definiteness.classify`): two samples."""
+    from .definiteness import negative_definite
+
+    H = np.stack([-np.eye(2), 0.1 * np.eye(2)])
+    negative_definite(np.array([[1.0, 0.5], [1.0, -0.5]]), H, np.ones(2, dtype=bool))
+
+
+def _interp():
+    from .lpv.interpolation import _scattered
+
+    return (_scattered,)
+
+
+@warmer(*_interp())
+def interpolation() -> None:
+    """Scattered-grid LPV interpolation (`robustlmi.lpv.interpolation`): one controller
+    evaluated inside and outside a triangle of points."""
+    from .lpv.controller import LPVController
+
+    k = LPVController([[0.0, 0.0], [1.0, 0.0], [0.3, 1.0]], -np.ones((3, 1, 1)),
+                      np.zeros((3, 1, 1)), np.zeros((3, 1, 1)))
+    k.evaluate_batch(np.array([[0.4, 0.3], [2.0, 2.0]]), clip=True)
+
+
+def main(argv: Sequence[str]) -> int:
+    """Run the warmers ``argv`` in order; print ``done NAME SECONDS`` or ``failed NAME WHY``
+    for each as soon as it ends (the protocol `Precompile.wait` reads)."""
+    for name in argv:
+        t0 = time.perf_counter()
+        try:
+            resolve(name)()
+        except Exception as exc:  # reported to the waiting process, not raised
+            print(f"failed {name} {type(exc).__name__}: {exc}".replace("\n", " "), flush=True)
+        else:
+            print(f"done {name} {time.perf_counter() - t0:.3f}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover - run as a subprocess
+    sys.exit(main(sys.argv[1:]))

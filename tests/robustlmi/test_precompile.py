@@ -1,0 +1,137 @@
+"""The background compile (`robustlmi.precompile`): its warmers compile, into numba's disk
+cache, the same type specialisations as the real work, and the waiting side of its protocol.
+
+The cache tests run real subprocesses on a fresh ``NUMBA_CACHE_DIR``: one runs the warmers,
+the next runs different real work (other sizes, other problems) and must compile nothing.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from robustlmi import precompile as pc
+from robustlmi.errors import InputError
+
+WARMERS = ("robustlmi.precompile:ellipsoid", "robustlmi.precompile:definiteness",
+           "robustlmi.precompile:interpolation")
+
+# Real work unlike the warmers' (an LPV bounded-real problem, 200 Monte Carlo samples, a sign
+# test of 5 × 5 blocks, a 5-point scattered controller), then what was compiled rather than
+# loaded from the cache.
+REAL_WORK = textwrap.dedent("""
+    import json
+    import numpy as np
+    import robustlmi as rl
+    from robustlmi import definiteness, kernels, precompile, testproblems
+    from robustlmi.lpv import LPVController, interpolation
+    tp = testproblems.lpv_bounded_real(p=2, rng=1)
+    aff = tp.problem.compile()
+    res = rl.ellipsoid(aff, np.zeros(aff.n), 100.0, eps=0.2, delta=0.2, mu=0.5, rng=3, max_iter=50)
+    rl.probability_of_feasibility(aff, res.x, 200, rng=4)
+    H = np.random.default_rng(5).normal(size=(4, 5, 5))
+    definiteness.negative_definite(np.ones((3, 4)), H + H.transpose(0, 2, 1), np.ones(3, bool))
+    pts = [[0.0, 0.0], [2.0, 0.1], [1.0, 3.0], [2.5, 2.0], [0.2, 1.5]]
+    k = LPVController(pts, -np.ones((5, 3, 3)), np.ones((5, 3, 2)), np.ones((5, 1, 3)))
+    k.evaluate_batch(np.array([[1.0, 1.0], [9.0, 9.0]]), clip=True)
+    misses = {d.py_func.__name__: sum(d.stats.cache_misses.values()) for d in (
+        kernels.fill_h, kernels.run_batch, definiteness.classify, interpolation._scattered)}
+    started = precompile.Precompile(%r).started
+    print(json.dumps({"misses": misses, "started": list(started)}))
+""")
+
+
+def _python(code_or_args, cache, **kw):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    args = ["-c", code_or_args] if isinstance(code_or_args, str) else list(code_or_args)
+    return subprocess.run([sys.executable, *args], env=env, capture_output=True, text=True,
+                          check=True, timeout=600, **kw)
+
+
+def test_warmers_compile_what_real_work_then_loads(tmp_path):
+    """After the warmers ran in one process, different real work in the next compiles none
+    of their kernels (all loaded from the disk cache), and a new `Precompile` of the same
+    warmers has nothing left to start."""
+    warm = _python(["-m", "robustlmi.precompile", *WARMERS], tmp_path)
+    lines = warm.stdout.split("\n")
+    assert [ln.split(" ")[:2] for ln in lines if ln] == [["done", w] for w in WARMERS]
+    out = _python(REAL_WORK % (WARMERS,), tmp_path)
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert result["misses"] == {"fill_h": 0, "run_batch": 0, "classify": 0, "_scattered": 0}
+    assert result["started"] == []
+
+
+def test_without_warmers_the_same_work_compiles(tmp_path):
+    """The check above can fail: on a fresh cache, the real work compiles every kernel."""
+    out = _python(REAL_WORK % ((),), tmp_path)
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert all(v == 1 for v in result["misses"].values()), result
+
+
+def test_main_reports_each_warmer_in_order(capsys):
+    """The protocol `Precompile.wait` reads: one line per warmer, a failure reported, not
+    raised, and the next warmer still run."""
+    assert pc.main(["robustlmi.precompile:nothing_here", "robustlmi.precompile:definiteness"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("failed robustlmi.precompile:nothing_here InputError: warmers:")
+    assert lines[1].split(" ")[:2] == ["done", "robustlmi.precompile:definiteness"]
+
+
+@pytest.mark.parametrize("name", ["robustlmi.precompile", "no_such_module:f",
+                                  "robustlmi.precompile:main", "", 3])
+def test_resolve_refuses_what_is_not_a_warmer(name):
+    with pytest.raises(InputError, match="warmers: expected 'module:function'"):
+        pc.resolve(name)
+
+
+def test_unknown_warmer_is_refused_before_anything_starts():
+    with pytest.raises(InputError, match="no_such"):
+        pc.Precompile(["robustlmi.precompile:ellipsoid", "robustlmi.precompile:no_such"])
+
+
+def test_switched_off_or_cached_starts_nothing(monkeypatch):
+    monkeypatch.setenv(pc.ENV_SWITCH, "0")
+    monkeypatch.setattr(pc, "in_disk_cache", lambda kernel: False)
+    with pc.Precompile(WARMERS) as background:
+        assert background.started == ()
+        assert background.wait(WARMERS) == 0.0
+    monkeypatch.delenv(pc.ENV_SWITCH)
+    monkeypatch.setattr(pc, "in_disk_cache", lambda kernel: True)
+    assert pc.Precompile(WARMERS).started == ()
+
+
+def test_wait_reads_done_and_failed_lines_and_the_end(tmp_path, monkeypatch):
+    """`wait` returns when its warmers are reported, records failures, and does not hang
+    when the process ends without reporting the rest."""
+    monkeypatch.setattr(pc, "in_disk_cache", lambda kernel: False)
+    monkeypatch.setattr(pc, "_spare_core", lambda: True)
+    script = ("import time; print('failed robustlmi.precompile:ellipsoid Boom: no', flush=True);"
+              "print('done robustlmi.precompile:definiteness 0.1', flush=True); time.sleep(0.5)")
+    real_popen = subprocess.Popen
+    monkeypatch.setattr(pc.subprocess, "Popen", lambda args, **kw: real_popen(
+        [sys.executable, "-c", script], **kw))
+    with pc.Precompile(WARMERS) as background:
+        assert background.started == WARMERS
+        assert background.wait(WARMERS[:2]) >= 0.0
+        assert background.failed == {WARMERS[0]: "Boom: no"}
+        background.wait(WARMERS[2:])  # never reported: returns when the process ends
+    assert background._proc is None
+
+
+def test_close_ends_a_running_compile(tmp_path, monkeypatch):
+    """Leaving the block ends a background compile that is still running (a real one, on a
+    fresh cache), at once."""
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(pc, "in_disk_cache", lambda kernel: False)
+    monkeypatch.setattr(pc, "_spare_core", lambda: True)
+    with pc.Precompile(["robustlmi.precompile:ellipsoid"]) as background:
+        proc = background._proc
+        assert proc.poll() is None
+    t0 = time.perf_counter()
+    assert proc.poll() is not None and time.perf_counter() - t0 < 5.0
+    assert not np.isnan(background.waited)
