@@ -1,10 +1,13 @@
 """The first ``f16-robust reproduce --quick`` after install against the second, in one run.
 
-Each round runs the reproduction twice in fresh interpreters: once with an empty
-``NUMBA_CACHE_DIR`` (every compiled kernel is compiled: the first run after install) and once
-more with the cache it filled (the warm run).  It prints both wall times, their ratio and the
-stage times of both runs (from each run's ``report.json``), so that the stages that carry the
-one-off compile show.  Run ``python benchmarks/bench_cold_start.py [--rounds 1] [--json out]``.
+Each round runs the reproduction three times in fresh interpreters: with an empty
+``NUMBA_CACHE_DIR`` (every kernel is compiled: the first run after install; the background
+compile of `robustlmi.precompile` on), again with another empty cache and the background
+compile off (``ROBUSTLMI_PRECOMPILE=0``: every kernel compiled inside its stage), and once
+more with the first run's cache (the warm run).  It prints the wall times, the ratios to the
+warm run and the stage times (from each run's ``report.json``), so that the stages that carry
+the one-off compile show.  Run
+``python benchmarks/bench_cold_start.py [--rounds 1] [--json out]``.
 """
 
 from __future__ import annotations
@@ -23,9 +26,11 @@ from machine_info import machine
 REPO = Path(__file__).resolve().parent.parent
 
 
-def _run(cache: str, out: Path, repo: Path = REPO) -> tuple[float, dict]:
+def _run(cache: str, out: Path, repo: Path = REPO, background: bool = True
+         ) -> tuple[float, dict]:
     """Wall seconds of one ``reproduce --quick`` of the tree ``repo`` and its stage seconds."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=str(repo))
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=str(repo),
+               ROBUSTLMI_PRECOMPILE="1" if background else "0")
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "f16", "reproduce", "--quick", "--quiet", "--out",
                     str(out)], env=env, check=True, cwd=repo)
@@ -54,14 +59,20 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             cache = str(Path(tmp) / "numba")
             cold, cold_stages = _run(cache, Path(tmp) / "cold", args.repo)
+            plain, plain_stages = _run(str(Path(tmp) / "numba2"), Path(tmp) / "plain",
+                                       args.repo, background=False)
             warm, warm_stages = _run(cache, Path(tmp) / "warm", args.repo)
-        row = {"cold_s": cold, "warm_s": warm, "ratio": cold / warm,
-               "cold_stages": cold_stages, "warm_stages": warm_stages}
+        row = {"cold_s": cold, "cold_no_background_s": plain, "warm_s": warm,
+               "ratio": cold / warm, "ratio_no_background": plain / warm,
+               "cold_stages": cold_stages, "cold_no_background_stages": plain_stages,
+               "warm_stages": warm_stages}
         info["rounds"].append(row)
-        print(f"cold {cold:.1f} s, warm {warm:.1f} s: ratio {cold / warm:.2f}", flush=True)
+        print(f"cold {cold:.1f} s, cold without the background compile {plain:.1f} s, warm "
+              f"{warm:.1f} s: ratios {cold / warm:.2f} and {plain / warm:.2f}", flush=True)
         for stage, sec in cold_stages.items():
-            w = warm_stages.get(stage)
-            print(f"  {stage:18s} cold {sec:6.1f} s  warm {w if w is None else round(w, 1)} s")
+            w, p = warm_stages.get(stage), plain_stages.get(stage)
+            print(f"  {stage:18s} cold {sec:6.1f} s  without background "
+                  f"{p if p is None else round(p, 1)} s  warm {w if w is None else round(w, 1)} s")
     info["load_end"] = os.getloadavg()
     print(f"load at end {info['load_end']}")
     if args.json:
