@@ -216,9 +216,9 @@ def definiteness() -> None:
 
 
 def _interp():
-    from .lpv.interpolation import _scattered
+    from .lpv.interpolation import ENTRY_KERNELS
 
-    return (_scattered,)
+    return ENTRY_KERNELS
 
 
 @warmer(*_interp())

@@ -501,6 +501,11 @@ def _output_pass(idx, w, C, D, n, x, zk, cmd, ref, u):  # pragma: no cover - com
     _output(idx, w, C, D, n, zk, y, u)
 
 
+ENTRY_KERNELS = (_output_pass, _explicit_pass, _implicit_pass)
+"""The compiled passes (numba dispatchers) `ClosedLoop` calls from Python: what
+`f16.sim.precompile`'s warmer compiles."""
+
+
 def _limit(v: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
     """``numpy.clip(v, *bounds)`` (same values, NaN kept) without its per-call overhead."""
     return np.minimum(np.maximum(v, bounds[0]), bounds[1])

@@ -235,3 +235,8 @@ def _stage_sum(base, h, a, f, out):  # pragma: no cover - compiled
             out[k] = out[k] + aj * fj[k]
     for k in range(n):
         out[k] = base[k] + h * out[k]
+
+
+
+ENTRY_KERNELS = (_stage_sum,)
+"""The compiled function (numba dispatcher) the integrator calls from Python."""

@@ -16,8 +16,7 @@ from . import closedloop, imex
 from .simulate import Doublet, SimulationSettings, simulate
 
 
-@warmer(closedloop._output_pass, closedloop._explicit_pass, closedloop._implicit_pass,
-        imex._stage_sum)
+@warmer(*closedloop.ENTRY_KERNELS, *imex.ENTRY_KERNELS)
 def simulation() -> None:
     """The closed loop's passes (`f16.sim.closedloop`) and the integrator's stage sum: one
     sample of a 0.06-s doublet with a first-order controller on a triangle of (V, α)."""

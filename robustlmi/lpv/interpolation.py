@@ -155,6 +155,11 @@ def _scattered(rho, low, span, active, T, simplices, origin, basis, pinv, size, 
             zp[q, j] = z[j]
 
 
+ENTRY_KERNELS = (_scattered,)
+"""The compiled entry points (numba dispatchers) this module calls from Python: what
+`robustlmi.precompile`'s ``interpolation`` warmer compiles."""
+
+
 class Interpolator:
     """Interpolation weights and hull projection for a fixed set of points.
 

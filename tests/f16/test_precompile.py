@@ -29,8 +29,7 @@ REAL_CAMPAIGN = textwrap.dedent("""
                              0.01 * np.ones((5, 2, n)), D=np.zeros((5, 2, 4)))
     settings = SimulationSettings(doublet=Doublet(start=0.05, width=0.05, duration=0.2))
     simulate_controllers([k(3), k(2)], 3, settings=settings, rng=1, deltas=None)
-    kernels = (closedloop._output_pass, closedloop._explicit_pass, closedloop._implicit_pass,
-               imex._stage_sum)
+    kernels = closedloop.ENTRY_KERNELS + imex.ENTRY_KERNELS
     print(json.dumps({d.py_func.__name__: sum(d.stats.cache_misses.values()) for d in kernels}))
 """)
 
