@@ -134,11 +134,11 @@ class Context:
         self.timings[name] = time.perf_counter() - t0
         self.compile_seconds[name], self.compile_wait[name] = jit, waited
         n = sum(w["count"] for w in self.warnings[name])
-        extra = f" ({n} warning{'s' if n > 1 else ''}, listed in the report)" if n else ""
-        if jit >= 0.05:
-            extra += f" (including a one-off {jit:.1f} s JIT compile)"
-        if waited >= 0.05:
-            extra += f" (including {waited:.1f} s waiting for the background JIT compile)"
+        one_off = ([f"a one-off {jit:.1f} s JIT compile"] if jit >= 0.05 else []) + (
+            [f"{waited:.1f} s waiting for the background JIT compile"] if waited >= 0.05 else [])
+        notes = ([f"{n} warning{'s' if n > 1 else ''}, listed in the report"] if n else []) + (
+            ["including " + " and ".join(one_off)] if one_off else [])
+        extra = f" ({'; '.join(notes)})" if notes else ""
         self.say(f"stage {name}: done in {self.timings[name]:.1f} s{extra}")
         return data
 

@@ -82,6 +82,17 @@ def test_a_stage_waits_for_its_warmers_and_says_so(tmp_path, capsys, resume):
     assert background.asked == [("f16.sim.precompile:simulation",), ()]
     assert ctx.compile_wait["sim"] == 0.3 and ctx.timings["sim"] >= 0.3
     assert "(including 0.3 s waiting for the background JIT compile)" in capsys.readouterr().err
+    def noisy():
+        import warnings
+
+        warnings.warn("inaccurate", UserWarning, stacklevel=1)
+        return {"v": 3}
+
+    ctx.warmers = {"noisy": ("f16.sim.precompile:simulation",)}
+    ctx.cached("noisy", noisy)
+    line = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("stage noisy:")]
+    assert line[0].endswith(" s (1 warning, listed in the report; including 0.3 s waiting for "
+                            "the background JIT compile)")  # one parenthesis, as the CLI test reads
     if resume:
         again = Context(cfg, StageStore(tmp_path, {"k": 0}, resume=True), tmp_path,
                         progress=False)
