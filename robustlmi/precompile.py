@@ -234,15 +234,20 @@ def interpolation() -> None:
 
 def main(argv: Sequence[str]) -> int:
     """Run the warmers ``argv`` in order; print ``done NAME SECONDS`` or ``failed NAME WHY``
-    for each as soon as it ends (the protocol `Precompile.wait` reads)."""
+    for each as soon as it ends (the protocol `Precompile.wait` reads). Stops when the
+    process that reads the lines has gone (its pipe is closed)."""
     for name in argv:
         t0 = time.perf_counter()
         try:
             resolve(name)()
         except Exception as exc:  # reported to the waiting process, not raised
-            print(f"failed {name} {type(exc).__name__}: {exc}".replace("\n", " "), flush=True)
+            line = f"failed {name} {type(exc).__name__}: {exc}".replace("\n", " ")
         else:
-            print(f"done {name} {time.perf_counter() - t0:.3f}", flush=True)
+            line = f"done {name} {time.perf_counter() - t0:.3f}"
+        try:
+            print(line, flush=True)
+        except BrokenPipeError:
+            return 0
     return 0
 
 
