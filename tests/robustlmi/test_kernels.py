@@ -176,6 +176,55 @@ def test_block_search_gives_the_eigenvalue_maximum(seed, sizes, early, tie, shif
     assert 1 <= n_eig <= len(sizes)
 
 
+def _spectrum_case(rng, m, kind, scale):
+    """A symmetric m × m matrix of a given kind: random, with a repeated top eigenvalue,
+    diagonal (no reflector needed), zero, or with eigenvalues spread over 12 decades."""
+    U, _ = np.linalg.qr(rng.standard_normal((m, m)))
+    w = rng.standard_normal(m)
+    if kind == "repeated" and m > 1:
+        w[np.argsort(w)[-2]] = w.max()
+    elif kind == "diagonal":
+        return np.diag(w * scale)
+    elif kind == "zero":
+        return np.zeros((m, m))
+    elif kind == "graded":
+        w = np.sign(w) * 10.0 ** rng.uniform(-12, 0, m)
+    A = (U * (w * scale)) @ U.T
+    return 0.5 * (A + A.T)
+
+
+@given(st.integers(0, 10_000), st.integers(1, 24),
+       st.sampled_from(["random", "repeated", "diagonal", "zero", "graded"]),
+       st.sampled_from([1e-300, 1e-8, 1.0, 1e8, 1e300]))
+def test_top_eigenpair_equals_lapack(seed, m, kind, scale):
+    """The compiled top eigenpair (tridiagonalisation, Sturm/Newton, inverse iteration)
+    against LAPACK's eigh: the same largest eigenvalue to a few ε‖Y‖, a unit vector with a
+    residual of a few ε‖Y‖, and where the top eigenvalue is separated the same eigenvector."""
+    rng = np.random.default_rng(seed)
+    A = _spectrum_case(rng, m, kind, scale)
+    ws = K.new_workspace(24)
+    v = np.full(m + 3, 7.0)
+    lam = K.top_eigenpair(np.triu(A).ravel(), 0, m, v, 3, ws)
+    w, V = np.linalg.eigh(A)
+    eps, norm = np.finfo(float).eps, max(np.linalg.norm(A, 2), np.finfo(float).tiny)
+    assert abs(lam - w[-1]) <= 16 * m * eps * norm
+    x = v[3:]
+    assert np.all(v[:3] == 7.0) and np.linalg.norm(x) == pytest.approx(1.0, abs=1e-12)
+    assert np.linalg.norm((A / norm) @ x - (lam / norm) * x) <= 64 * m * eps
+    gap = w[-1] - w[-2] if m > 1 else np.inf
+    if gap > 1e-6 * norm:
+        # sin θ ≤ ‖r‖ / gap; the cosine itself is computed to about m·ε
+        assert 1.0 - abs(x @ V[:, -1]) <= (64 * m * eps * norm / gap) ** 2 + 8 * m * eps
+
+
+def test_top_eigenpair_of_a_non_finite_block_is_nan():
+    ws = K.new_workspace(4)
+    for bad in (np.nan, np.inf):
+        A = np.eye(4)
+        A[1, 3] = bad
+        assert np.isnan(K.top_eigenpair(A.ravel(), 0, 4, np.zeros(4), 0, ws))
+
+
 def test_cleared_blocks_are_proved_below_the_level():
     """The Cholesky test clears a block only if its largest eigenvalue is below the level."""
     rng = np.random.default_rng(0)
