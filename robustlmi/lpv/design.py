@@ -72,7 +72,7 @@ from .plant import (
     check_distinct_points,
     check_synthesis_plant,
 )
-from .reconstruction import CouplingFactors, is_regular, quiet_solve
+from .reconstruction import CouplingFactors, is_regular
 from .synthesis import (
     DEFAULT_SOLVER_OPTIONS,
     NominalHinfResult,
@@ -81,6 +81,7 @@ from .synthesis import (
     hinf_lmis,
     lmi_max_eigenvalues,
     nominal_hinf,
+    solve_psd,
 )
 
 
@@ -514,62 +515,71 @@ def _feasible_pair(gp: GriddedPlant, gamma: float, opts, fallback, basis=None):
 _COUPLING_WEIGHT = 10.0  # relative coupling margin c - 1 per unit of LMI margin t
 
 
-def _interior_pair(gp_c: GriddedPlant, gamma_c: float, bound: float, opts, basis=None):
+def _interior_pair(
+    gp_c: GriddedPlant, gamma_c: float, bound: float, opts, basis=None, through_cvxpy=False
+):
     """A pair well inside (13)-(15) at γ̃, with R̃, S̃ ≼ bound·I (conditioned coordinates).
 
     First the largest t with (13), (14) ≼ -t I and ``[[R, c I], [c I, S]] ⪰ 0`` for
     ``c = 1 + 10 t`` (so that ``R S ⪰ c² I``: I - RS stays far from singular in relative
     terms); then, at half those margins, the pair of least trace (moderate R, S give
     moderate controller gains). With a parameter-dependent pair, the coupling and the
-    bound hold at every grid point and the trace is summed over the grid.
+    bound hold at every grid point and the trace is summed over the grid. Both SDPs go to
+    Clarabel directly from their compiled blocks (`clarabel_nominal`);
+    ``through_cvxpy=True`` solves the same blocks and objectives through CVXPY (the path
+    this replaced, kept for the tests).
     """
     lmis = hinf_lmis(gp_c, gamma_c, uncertain=False, basis=basis)
-    nx = lmis.R.shape[0]
-    eye = np.eye(nx)
-    blocks = [  # each block is expr ⪰ 0, expr = -F
-        blk.args[0]
-        for blk, name in zip(lmis.blocks, lmis.names, strict=True)
-        if not name.startswith("(15)")
-    ]
-    if basis is None:
-        pairs = [(lmis.R, lmis.S)]
-    else:
-        pairs = [
-            (basis.combine(lmis.Rs, j), basis.combine(lmis.Ss, j)) for j in range(basis.n_points)
-        ]
-
-    def coupling(c):
-        return [cp.bmat([[R, c * eye], [c * eye, S]]) >> 0 for R, S in pairs]
-
+    parts = _InteriorParts.build(lmis, basis)
     t = cp.Variable(name="t")
-    first = cp.Problem(
-        cp.Maximize(t),
-        [e >> t * np.eye(e.shape[0]) for e in blocks]
-        + coupling(1.0 + _COUPLING_WEIGHT * t)
-        + [M << bound * eye for pair in pairs for M in pair]
-        + [t <= 1.0],
-    )
-    _solve_or_raise(first, opts, "interior pair")
-    t_best = float(t.value) if t.value is not None else -np.inf
-    if first.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or t_best <= 0:
-        raise SolverError(f"no interior pair at the backed-off level ({first.status})")
-    values = lmis.values
-    R_best, S_best = (np.array(v) for v in values({v: v.value for v in (*lmis.Rs, *lmis.Ss)}))
+    first = parts.margin_blocks(t) + [M << bound * parts.eye for pair in parts.pairs for M in pair]
+    first.append(cp.reshape(t, (1, 1), order="F") << 1.0)
+    status, values = solve_psd(first, -t, opts, "interior pair", through_cvxpy=through_cvxpy)
+    t_best = float(values[t]) if values is not None else -np.inf
+    if not st.is_success(status) or t_best <= 0:
+        raise SolverError(f"no interior pair at the backed-off level ({status})")
+    R_best, S_best = lmis.values(values)
     half = 0.5 * t_best
-    second = cp.Problem(
-        cp.Minimize(sum(cp.trace(R) + cp.trace(S) for R, S in pairs)),
-        [e >> half * np.eye(e.shape[0]) for e in blocks] + coupling(1.0 + _COUPLING_WEIGHT * half),
-    )
+    trace = sum(cp.trace(R) + cp.trace(S) for R, S in parts.pairs)
     try:
-        _solve_or_raise(second, opts, "interior pair")
-        if second.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            R_best, S_best = (
-                np.array(v) for v in values({v: v.value for v in (*lmis.Rs, *lmis.Ss)})
-            )
+        status, values = solve_psd(parts.margin_blocks(half), trace, opts, "interior pair",
+                                   through_cvxpy=through_cvxpy)
+        if st.is_success(status):
+            R_best, S_best = lmis.values(values)
     except SolverError:
         pass  # keep the first pair (larger margins)
     sym = lambda M: 0.5 * (M + np.swapaxes(M, -1, -2))  # noqa: E731
-    return sym(R_best), sym(S_best), t_best
+    return sym(np.asarray(R_best)), sym(np.asarray(S_best)), t_best
+
+
+@dataclass(frozen=True)
+class _InteriorParts:
+    """What the interior-pair SDPs share: (13), (14) as ``expr ⪰ 0`` and the pairs per point."""
+
+    blocks: list
+    pairs: list
+    eye: np.ndarray
+
+    @classmethod
+    def build(cls, lmis, basis) -> _InteriorParts:
+        blocks = [  # each block is expr ⪰ 0, expr = -F
+            blk.args[0]
+            for blk, name in zip(lmis.blocks, lmis.names, strict=True)
+            if not name.startswith("(15)")
+        ]
+        if basis is None:
+            pairs = [(lmis.R, lmis.S)]
+        else:
+            pairs = [(basis.combine(lmis.Rs, j), basis.combine(lmis.Ss, j))
+                     for j in range(basis.n_points)]
+        return cls(blocks, pairs, np.eye(lmis.R.shape[0]))
+
+    def margin_blocks(self, t) -> list:
+        """(13), (14) ⪰ t I and the coupling ``[[R, c I], [c I, S]] ⪰ 0``, c = 1 + 10 t."""
+        c = 1.0 + _COUPLING_WEIGHT * t
+        return [e >> t * np.eye(e.shape[0]) for e in self.blocks] + [
+            cp.bmat([[R, c * self.eye], [c * self.eye, S]]) >> 0 for R, S in self.pairs
+        ]
 
 
 def _design_pair(gp, cond, gamma, bound, opts, fallback, basis=None):
@@ -603,10 +613,6 @@ def _design_pair(gp, cond, gamma, bound, opts, fallback, basis=None):
     except (SolverError, InputError):
         R, S = feasible
         return R, S, f"{first}; a feasible pair at γ is used"
-
-
-def _solve_or_raise(problem, opts, what: str) -> None:
-    quiet_solve(problem, {"solver": cp.CLARABEL, **opts}, what)
 
 
 def _controller(gp, cond, R, S, gamma, method, basis=None) -> LPVController:

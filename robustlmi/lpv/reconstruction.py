@@ -28,7 +28,6 @@ D22 (the loop is unchanged). The Lyapunov matrix P of the closed loop is
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -38,6 +37,7 @@ import numpy as np
 from ..checks import as_matrix, positive_float
 from ..errors import InputError, SolverError
 from .plant import GeneralizedPlant, check_regular
+from .synthesis import quiet_solve, solve_psd
 
 _EPS = float(np.finfo(float).eps)
 
@@ -415,13 +415,16 @@ def controller_matrices_lmi(
     *,
     solver_options: Mapping | None = None,
     rates: Sequence[tuple[np.ndarray, np.ndarray]] = (),
+    through_cvxpy: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Controller at one grid point from the closed-loop LMI (20) with P fixed (any plant).
 
     (20) in the congruent form ``Θ + Γ G Λ + (Γ G Λ)ᵀ ≺ 0`` (see the module notes) is
     affine in ``G = [[Â, B̂], [Ĉ, D̂]]``. First the largest t with ``... ≼ -t I`` is found
-    (‖G‖_F ≤ 10⁸), then the smallest ‖G‖_F with margin t/2: a controller satisfying (20)
-    strictly with moderate gains.
+    (‖G‖_F ≤ 10⁸; where the explicit central solution has a margin, it gives t without
+    an SDP), then the smallest ‖G‖_F with margin t/2: a controller satisfying (20)
+    strictly with moderate gains. The second SDP goes to Clarabel directly from its
+    compiled blocks (`robustlmi.lpv.synthesis.solve_psd`).
 
     For a parameter-dependent pair, ``rates`` lists ``(Ṙ, Ṡ)`` at the vertices of the
     rate box; the congruence of ``A_clᵀP + P A_cl + Ṗ`` adds ``diag(-Ṙ, Ṡ, 0, 0)`` to Θ and
@@ -442,6 +445,9 @@ def controller_matrices_lmi(
         Factors of I - RS (shared by all grid points; the controller state follows them).
     solver_options : mapping, optional
         Clarabel settings.
+    through_cvxpy : bool
+        Solve the least-‖G‖_F SDP through CVXPY (the path the direct solve replaced,
+        kept for the tests).
 
     Returns
     -------
@@ -495,13 +501,12 @@ def controller_matrices_lmi(
                 f"{first.status})"
             )
         G_best = np.array(G.value)
-    second = cp.Problem(
-        cp.Minimize(cp.norm(G, "fro")), [lmi << -0.5 * t_best * eye for lmi in lmis]
-    )
-    try:
-        _solve(second, opts)
-        if second.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and margin(np.array(G.value)) < 0:
-            G_best = np.array(G.value)
+    try:  # the least ‖G‖_F with margin t/2, Clarabel on the compiled blocks
+        _, values = solve_psd([lmi << -0.5 * t_best * eye for lmi in lmis], None,
+                              dict(solver_options or {}), "controller LMI", least_norm=G,
+                              through_cvxpy=through_cvxpy)
+        if values is not None and margin(np.asarray(values[G])) < 0:
+            G_best = np.asarray(values[G])
     except SolverError:
         pass  # keep the feasible G found first
     design = plant.replace(D22=np.zeros_like(plant.D22))
@@ -573,26 +578,6 @@ def _explicit_hats(Theta, Gamma, Lam, rho_factor: float) -> np.ndarray:
 
 def _solve(problem: cp.Problem, opts: dict) -> None:
     quiet_solve(problem, opts, "controller LMI")
-
-
-def quiet_solve(problem: cp.Problem, opts: dict, what: str) -> None:
-    """Solve with CVXPY, its status left to the caller: no raw "Solution may be inaccurate".
-
-    CVXPY's generic warning is dropped because every caller reads ``problem.status``
-    (``optimal_inaccurate`` included) and checks the point it uses; `hinfsyn`
-    reports an inaccurate optimum with its own warning and advice.
-
-    Raises
-    ------
-    SolverError
-        If Clarabel fails (naming ``what``).
-    """
-    try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
-            problem.solve(**opts)
-    except cp.error.SolverError as exc:
-        raise SolverError(f"Clarabel failed on the {what}: {exc}") from exc
 
 
 def loop_shift(Ak, Bk, Ck, Dk, D22) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -34,9 +34,9 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from .. import status as st
-from ..affine import AffineLMI, unpack_values
+from ..affine import AffineLMI, canonical_coefficients, unpack_values
 from ..checks import as_matrix, check_size, positive_float
-from ..errors import InputError, NotAffineError
+from ..errors import InputError, NotAffineError, SolverError
 from ..problem import CLARABEL_SETTINGS, InaccurateSolutionWarning, RobustLMI, SDPResult
 from ..uncertainty import Derived, Distribution
 from . import assembly as asm
@@ -666,16 +666,65 @@ def _clarabel_settings(opts: Mapping):
     return settings
 
 
+def _objective_vector(aff: AffineLMI, minimize) -> np.ndarray:
+    """``q`` with ``qᵀx = minimize(x) - minimize(0)`` in the packing of ``aff`` (zeros for None).
+
+    ``minimize`` is a scalar variable of the blocks or an affine scalar expression of their
+    variables (e.g. ``-t`` or ``trace(R) + trace(S)``), read off CVXPY's canonicalisation
+    as the blocks are (`robustlmi.affine.canonical_coefficients`).
+    """
+    q = np.zeros(aff.n)
+    if minimize is None:
+        return q
+    if isinstance(minimize, cp.Variable) and minimize.size == 1:
+        slot = next((s for s in aff.slots if s.variable is minimize), None)
+        if slot is not None:
+            q[slot.start] = 1.0
+            return q
+    ids = {s.variable.id for s in aff.slots}
+    if (minimize.size != 1 or not minimize.is_affine() or minimize.parameters()
+            or any(v.id not in ids for v in minimize.variables())):
+        raise InputError("minimize must be a scalar affine expression of the blocks' variables "
+                         f"(no parameters); got {minimize}")
+    coeffs = canonical_coefficients(cp.reshape(minimize, (1, 1), order="F"), aff.slots, [], [])
+    return coeffs[0, 1:, 0, 0]
+
+
+def _least_norm_rows(aff: AffineLMI, least_norm, minimize):
+    """``(A, b, q)`` of min ``w`` with ``‖vec least_norm‖₂ ≤ w`` (w appended to x): SOC rows."""
+    slot = next((s for s in aff.slots if s.variable is least_norm), None)
+    if slot is None or slot.symmetric or minimize is not None:
+        raise InputError("least_norm must be a plain (non-symmetric) variable of the blocks, "
+                         f"with minimize=None; got {least_norm}")
+    size = slot.stop - slot.start
+    rows = np.arange(size + 1)
+    cols = np.concatenate([[aff.n], np.arange(slot.start, slot.stop)])
+    A = sp.csc_matrix((-np.ones(size + 1), (rows, cols)), shape=(size + 1, aff.n + 1))
+    q = np.zeros(aff.n + 1)
+    q[aff.n] = 1.0
+    return A, np.zeros(size + 1), q
+
+
 def clarabel_nominal(
-    problem: RobustLMI, minimize: cp.Variable | None, margin: float, opts: Mapping
+    problem: RobustLMI,
+    minimize: cp.Expression | None,
+    margin: float,
+    opts: Mapping,
+    *,
+    least_norm: cp.Variable | None = None,
 ) -> SDPResult:
     """The blocks of ``problem`` at Δ = 0, each ``≼ -margin I``, solved by Clarabel directly.
 
     What ``problem.solve_nominal(cp.Minimize(minimize), margin=margin,
     solver_options=opts)`` solves (its size guard first; ``minimize=None``: feasibility),
     without CVXPY's canonicalisation of the compiled data, most of the time of a small
-    SDP. ``minimize`` must be a scalar variable of the blocks. Clarabel's status is mapped
-    as CVXPY maps it; a status without a solution is a failure (``success`` False).
+    SDP. ``minimize`` is a scalar variable of the blocks or an affine scalar expression
+    of their variables (`_objective_vector`; ``result.value`` then omits its constant
+    term). ``least_norm``, a variable of the blocks: minimise ``‖least_norm‖_F`` instead
+    (``minimize`` None; a second-order cone, as CVXPY states
+    ``cp.Minimize(cp.norm(least_norm, "fro"))``). 1 × 1 blocks are Clarabel's
+    nonnegative cone. Clarabel's status is mapped as CVXPY maps it; a status without a
+    solution is a failure (``success`` False).
     """
     t0 = time.perf_counter()
     settings = _clarabel_settings(opts)
@@ -684,15 +733,19 @@ def clarabel_nominal(
     parts = [_psd_rows(c[0], margin) for c in aff.coeffs]
     A = sp.csc_matrix(np.vstack([a for a, _ in parts]))
     b = np.concatenate([v for _, v in parts])
-    q = np.zeros(aff.n)
-    if minimize is not None:
-        q[next(s for s in aff.slots if s.variable is minimize).start] = 1.0
-    cones = [clarabel.PSDTriangleConeT(m) for m in aff.sizes]
+    q = _objective_vector(aff, minimize)
+    cones = [clarabel.NonnegativeConeT(1) if m == 1 else clarabel.PSDTriangleConeT(m)
+             for m in aff.sizes]
+    if least_norm is not None:
+        A_soc, b_soc, q = _least_norm_rows(aff, least_norm, minimize)
+        A = sp.vstack([sp.hstack([A, sp.csc_matrix((A.shape[0], 1))]), A_soc], format="csc")
+        b = np.concatenate([b, b_soc])
+        cones.append(clarabel.SecondOrderConeT(A_soc.shape[0]))
     result = SDPResult(method="nominal", status="", success=False, message="", value=None,
                        n_scenarios=1, n_blocks=len(cones))
     t1 = time.perf_counter()
     result.compile_time = t1 - t0
-    solution = clarabel.DefaultSolver(sp.csc_matrix((aff.n, aff.n)), q, A, b, cones,
+    solution = clarabel.DefaultSolver(sp.csc_matrix((q.size, q.size)), q, A, b, cones,
                                       settings).solve()
     result.solve_time = time.perf_counter() - t1
     result.status = _CLARABEL_STATUS.get(str(solution.status), st.SOLVER_ERROR)
@@ -701,11 +754,64 @@ def clarabel_nominal(
     if not result.success:
         result.message = f"nominal: {result.status} (Clarabel: {solution.status}); no solution"
         return result
-    result.x = np.asarray(solution.x, dtype=float)
+    result.x = np.asarray(solution.x, dtype=float)[: aff.n]
     result.value = float(solution.obj_val)
     result.variables = unpack_values(aff.slots, result.x)
     result.message = f"nominal: {result.status}, {result.n_blocks} LMI blocks"
     return result
+
+
+def solve_psd(
+    blocks: list,
+    minimize: cp.Expression | None,
+    opts: Mapping,
+    what: str,
+    *,
+    least_norm: cp.Variable | None = None,
+    through_cvxpy: bool = False,
+) -> tuple[str, dict | None]:
+    """``(status, {variable: value} or None)`` of min ``minimize`` subject to PSD ``blocks``.
+
+    Clarabel on the compiled blocks (`clarabel_nominal`, margin 0; ``least_norm``: min
+    ``‖least_norm‖_F`` as there), or, with ``through_cvxpy``, the same problem through
+    CVXPY (the path this replaced, for the tests).
+    The values are None unless the status is a success.
+
+    Raises
+    ------
+    SolverError
+        If Clarabel fails (naming ``what``), on both paths.
+    """
+    if through_cvxpy:
+        objective = cp.norm(least_norm, "fro") if least_norm is not None else minimize
+        problem = cp.Problem(cp.Minimize(0 if objective is None else objective), blocks)
+        quiet_solve(problem, {"solver": cp.CLARABEL, **opts}, what)
+        ok = st.is_success(problem.status)
+        return problem.status, {v: v.value for v in problem.variables()} if ok else None
+    sdp = clarabel_nominal(RobustLMI(blocks), minimize, 0.0, opts, least_norm=least_norm)
+    if sdp.status == st.SOLVER_ERROR:
+        raise SolverError(f"Clarabel failed on the {what}: {sdp.message}")
+    return sdp.status, sdp.variables if sdp.success else None
+
+
+def quiet_solve(problem: cp.Problem, opts: dict, what: str) -> None:
+    """Solve with CVXPY, its status left to the caller: no raw "Solution may be inaccurate".
+
+    CVXPY's generic warning is dropped because every caller reads ``problem.status``
+    (``optimal_inaccurate`` included) and checks the point it uses; `hinfsyn`
+    reports an inaccurate optimum with its own warning and advice.
+
+    Raises
+    ------
+    SolverError
+        If Clarabel fails (naming ``what``).
+    """
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
+            problem.solve(**opts)
+    except cp.error.SolverError as exc:
+        raise SolverError(f"Clarabel failed on the {what}: {exc}") from exc
 
 
 def _failure_message(gp, sdp: SDPResult) -> str:

@@ -211,3 +211,125 @@ def test_direct_clarabel_feasibility_equals_the_cvxpy_solve(name, factor):
 def test_direct_clarabel_refuses_bad_solver_options(options):
     with pytest.raises(rl.InputError, match="solver_options"):
         rl.lpv.nominal_hinf(ex.benchmark_plant("AC2"), radius=None, solver_options=options)
+
+
+# ------------------------------------ the interior pair and the controller LMI without CVXPY
+BASIS_ARGS = {
+    "basis": [(lambda r: 1.0, lambda r: np.zeros(1)), (lambda r: r[0], lambda r: np.ones(1))],
+    "rate_bounds": [(-0.5, 0.5)],
+}
+INTERIOR = ["MIXSENS", "AC2", "SCHERER", "HE1", "grid", "basis"]
+
+
+def _interior_inputs(name, monkeypatch):
+    """The arguments of ``design._interior_pair`` in hinfsyn's call on a case.
+
+    MIXSENS computes its interior pair (the scaled optimum pair's controllers are stiff);
+    on the others it is forced (no controller counts as non-stiff).
+    """
+    plant = gridded_family((0.0, 0.5, 1.0)) if name in ("grid", "basis") else \
+        ex.benchmark_plant(name)
+    calls = []
+    original = design._interior_pair
+    monkeypatch.setattr(design, "_interior_pair",
+                        lambda *a, **k: calls.append(a) or original(*a, **k))
+    if name != "MIXSENS":
+        monkeypatch.setattr(design, "_STIFF", 0.0)
+    quiet(hinfsyn, plant, path="lmi", **(BASIS_ARGS if name == "basis" else {}))
+    monkeypatch.undo()
+    return calls[0]  # (gp_c, gamma_c, bound, opts, basis)
+
+
+def _trace_problem(gp_c, gamma_c, basis, margin):
+    """The second interior-pair SDP: min Σ tr R + tr S with (13), (14) ⪰ margin I, coupling."""
+    from robustlmi.lpv import synthesis as sy
+
+    lmis = sy.hinf_lmis(gp_c, gamma_c, uncertain=False, basis=basis)
+    parts = design._InteriorParts.build(lmis, basis)
+    trace = sum(cp.trace(R) + cp.trace(S) for R, S in parts.pairs)
+    return lmis, parts.margin_blocks(margin), trace
+
+
+def _rel(a, b):
+    return np.linalg.norm(np.asarray(a) - np.asarray(b)) / np.linalg.norm(b)
+
+
+@pytest.mark.parametrize("name", INTERIOR)
+def test_direct_least_trace_pair_equals_the_cvxpy_solve(name, monkeypatch):
+    # The same blocks and objective, through Clarabel directly and through CVXPY: the same
+    # status and pair (measured within 4.1e-6 relative, the grid's solves ending
+    # optimal_inaccurate on both paths, the rest within 1.3e-6), and the same infeasible
+    # status where the margin cannot be met.
+    from robustlmi.lpv.synthesis import solve_psd
+
+    gp_c, gamma_c, bound, opts, basis = _interior_inputs(name, monkeypatch)
+    t_best = design._interior_pair(gp_c, gamma_c, bound, opts, basis)[2]
+    lmis, blocks, trace = _trace_problem(gp_c, gamma_c, basis, 0.5 * t_best)
+    (s_d, v_d), (s_c, v_c) = (solve_psd(blocks, trace, opts, "test", through_cvxpy=c)
+                              for c in (False, True))
+    assert s_d == s_c and rl.status.is_success(s_d)
+    for direct, generic in zip(lmis.values(v_d), lmis.values(v_c), strict=True):
+        assert _rel(direct, generic) < 1e-5
+    _, blocks, trace = _trace_problem(gp_c, gamma_c, basis, 1e3 * t_best)
+    statuses = [solve_psd(blocks, trace, opts, "test", through_cvxpy=c)[0] for c in (False, True)]
+    assert statuses == [rl.status.INFEASIBLE] * 2
+
+
+@pytest.mark.parametrize("name", INTERIOR)
+def test_direct_interior_pair_equals_the_cvxpy_path(name, monkeypatch):
+    args = _interior_inputs(name, monkeypatch)
+    gp_c, gamma_c, _, _, basis = args
+    direct = design._interior_pair(*args)
+    generic = design._interior_pair(*args, through_cvxpy=True)
+    for R, S, _ in (direct, generic):  # strictly inside (13)-(15) at the level
+        assert np.all(rl.lpv.lmi_max_eigenvalues(gp_c, R, S, gamma_c, basis=basis) < 0)
+    if name in ("MIXSENS", "HE1"):
+        # The max-margin SDP stops 'optimal' short of its optimum on both paths (on MIXSENS
+        # a CVXPY feasibility solve finds the margin 0.018 feasible): CVXPY's at t = 0.016917,
+        # the direct one at 0.017371 (HE1: 0.14 % apart). The direct margin is never smaller.
+        assert direct[2] >= generic[2] * (1 - 1e-6)
+        return
+    assert direct[2] == pytest.approx(generic[2], rel=1e-5)  # measured ≤ 1.8e-6
+    assert _rel(direct[0], generic[0]) < 1e-5 and _rel(direct[1], generic[1]) < 1e-5
+
+
+@pytest.mark.parametrize("name", ["MIXSENS", "AC2", "grid"])
+def test_direct_interior_pair_refuses_a_level_below_the_optimum(name, monkeypatch):
+    gp_c, gamma_c, bound, opts, basis = _interior_inputs(name, monkeypatch)
+    below = gamma_c * 0.95 / 1.02  # γ̃ = 1.02 γ̃_min
+    for through_cvxpy in (False, True):
+        with pytest.raises(rl.SolverError, match="no interior pair"):
+            design._interior_pair(gp_c, below, bound, opts, basis, through_cvxpy=through_cvxpy)
+
+
+def _loop_norm(plant, K):
+    """Independent closed-loop H∞ norm of (A_k, B_k, C_k, D_k) (python-control's lft)."""
+    import control
+
+    ss = control.ss(*K)
+    return rl.lpv.hinf_norm(plant.to_statespace().lft(ss, nu=plant.n_u, ny=plant.n_y))
+
+
+@pytest.mark.parametrize("name", ["MIXSENS", "AC2", "REA1", "grid"])
+def test_direct_controller_lmi_equals_the_cvxpy_solve(name):
+    # The least-‖G‖_F SDP of the closed-loop LMI (20), Clarabel directly (a second-order
+    # cone, as CVXPY states it) against CVXPY, at the pair hinfsyn designed with and
+    # Clarabel's default settings (as hinfsyn calls it): the same controller, measured within
+    # 2.4e-10 relative where both solves end optimal; on the grid some end
+    # optimal_inaccurate (on one path or both), measured within 1.1e-5, so Clarabel's reduced
+    # tolerance 1e-4 applies there. Every loop is within γ by an independent norm.
+    from robustlmi.lpv.reconstruction import controller_matrices_lmi
+
+    gp = gridded_family((0.0, 0.5, 1.0)) if name == "grid" else \
+        rl.lpv.as_gridded(ex.benchmark_plant(name))
+    res = quiet(hinfsyn, gp, path="lmi", method="lmi")
+    assert res.success
+    tol = 1e-4 if name == "grid" else 1e-8
+    for plant in gp.nominal():
+        direct, generic = (controller_matrices_lmi(plant, res.R, res.S, res.gamma,
+                                                   through_cvxpy=c) for c in (False, True))
+        scale = max(np.linalg.norm(M) for M in generic)
+        for a, b in zip(direct, generic, strict=True):
+            assert np.linalg.norm(a - b) <= tol * scale
+        for K in (direct, generic):
+            assert _loop_norm(plant, K) <= res.gamma * (1 + 1e-3)
