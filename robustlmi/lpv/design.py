@@ -525,16 +525,19 @@ def _interior_pair(
     terms); then, at half those margins, the pair of least trace (moderate R, S give
     moderate controller gains). With a parameter-dependent pair, the coupling and the
     bound hold at every grid point and the trace is summed over the grid. Both SDPs go to
-    Clarabel directly from their compiled blocks (`clarabel_nominal`);
+    Clarabel directly from one compile of the first's blocks (`clarabel_nominal`; the
+    second imposes the margin blocks only, with t held at half the first's optimum);
     ``through_cvxpy=True`` solves the same blocks and objectives through CVXPY (the path
     this replaced, kept for the tests).
     """
     lmis = hinf_lmis(gp_c, gamma_c, uncertain=False, basis=basis)
     parts = _InteriorParts.build(lmis, basis)
     t = cp.Variable(name="t")
-    first = parts.margin_blocks(t) + [M << bound * parts.eye for pair in parts.pairs for M in pair]
-    first.append(cp.reshape(t, (1, 1), order="F") << 1.0)
-    status, values = solve_psd(first, -t, opts, "interior pair", through_cvxpy=through_cvxpy)
+    margins = parts.margin_blocks(t)
+    blocks = margins + [M << bound * parts.eye for pair in parts.pairs for M in pair]
+    blocks.append(cp.reshape(t, (1, 1), order="F") << 1.0)
+    problem = blocks if through_cvxpy else RobustLMI(blocks)  # compiled once for both SDPs
+    status, values = solve_psd(problem, -t, opts, "interior pair", through_cvxpy=through_cvxpy)
     t_best = float(values[t]) if values is not None else -np.inf
     if not st.is_success(status) or t_best <= 0:
         raise SolverError(f"no interior pair at the backed-off level ({status})")
@@ -542,7 +545,8 @@ def _interior_pair(
     half = 0.5 * t_best
     trace = sum(cp.trace(R) + cp.trace(S) for R, S in parts.pairs)
     try:
-        status, values = solve_psd(parts.margin_blocks(half), trace, opts, "interior pair",
+        status, values = solve_psd(problem, trace, opts, "interior pair",
+                                   only=range(len(margins)), fixed={t: half},
                                    through_cvxpy=through_cvxpy)
         if st.is_success(status):
             R_best, S_best = lmis.values(values)

@@ -705,6 +705,18 @@ def _least_norm_rows(aff: AffineLMI, least_norm, minimize):
     return A, np.zeros(size + 1), q
 
 
+def _fixed_values_vector(aff: AffineLMI, fixed: Mapping | None) -> tuple[np.ndarray, np.ndarray]:
+    """``(x0, keep)``: the held scalar variables' values in x (zeros elsewhere) and the free
+    entries of x."""
+    x0, keep = np.zeros(aff.n), np.ones(aff.n, dtype=bool)
+    for var, value in (fixed or {}).items():
+        slot = next((s for s in aff.slots if s.variable is var), None)
+        if slot is None or slot.stop - slot.start != 1:
+            raise InputError(f"fixed: {var} is not a scalar variable of the blocks")
+        x0[slot.start], keep[slot.start] = float(value), False
+    return x0, keep
+
+
 def clarabel_nominal(
     problem: RobustLMI,
     minimize: cp.Expression | None,
@@ -712,6 +724,8 @@ def clarabel_nominal(
     opts: Mapping,
     *,
     least_norm: cp.Variable | None = None,
+    only: Sequence[int] | None = None,
+    fixed: Mapping | None = None,
 ) -> SDPResult:
     """The blocks of ``problem`` at Δ = 0, each ``≼ -margin I``, solved by Clarabel directly.
 
@@ -722,25 +736,32 @@ def clarabel_nominal(
     of their variables (`_objective_vector`; ``result.value`` then omits its constant
     term). ``least_norm``, a variable of the blocks: minimise ``‖least_norm‖_F`` instead
     (``minimize`` None; a second-order cone, as CVXPY states
-    ``cp.Minimize(cp.norm(least_norm, "fro"))``). 1 × 1 blocks are Clarabel's
-    nonnegative cone. Clarabel's status is mapped as CVXPY maps it; a status without a
-    solution is a failure (``success`` False).
+    ``cp.Minimize(cp.norm(least_norm, "fro"))``). ``only``: the indices of the blocks
+    imposed (default all); ``fixed``: ``{scalar variable: value}`` held at those values
+    (folded into the data). Both reuse the problem's one compile. 1 × 1 blocks are
+    Clarabel's nonnegative cone. Clarabel's status is mapped as CVXPY maps it; a status
+    without a solution is a failure (``success`` False).
     """
     t0 = time.perf_counter()
     settings = _clarabel_settings(opts)
     problem.check_sdp_size("nominal SDP", 1)
     aff = problem.compile()
-    parts = [_psd_rows(c[0], margin) for c in aff.coeffs]
+    chosen = range(len(aff.coeffs)) if only is None else list(only)
+    parts = [_psd_rows(aff.coeffs[i][0], margin) for i in chosen]
     A = sp.csc_matrix(np.vstack([a for a, _ in parts]))
     b = np.concatenate([v for _, v in parts])
     q = _objective_vector(aff, minimize)
     cones = [clarabel.NonnegativeConeT(1) if m == 1 else clarabel.PSDTriangleConeT(m)
-             for m in aff.sizes]
+             for m in (aff.sizes[i] for i in chosen)]
+    x0, keep = _fixed_values_vector(aff, fixed)
     if least_norm is not None:
         A_soc, b_soc, q = _least_norm_rows(aff, least_norm, minimize)
         A = sp.vstack([sp.hstack([A, sp.csc_matrix((A.shape[0], 1))]), A_soc], format="csc")
         b = np.concatenate([b, b_soc])
         cones.append(clarabel.SecondOrderConeT(A_soc.shape[0]))
+        x0, keep = np.append(x0, 0.0), np.append(keep, True)
+    b = b - A @ x0  # s = b - A (x0 + x_free)
+    A, q = A[:, np.flatnonzero(keep)].tocsc(), q[keep]
     result = SDPResult(method="nominal", status="", success=False, message="", value=None,
                        n_scenarios=1, n_blocks=len(cones))
     t1 = time.perf_counter()
@@ -754,7 +775,8 @@ def clarabel_nominal(
     if not result.success:
         result.message = f"nominal: {result.status} (Clarabel: {solution.status}); no solution"
         return result
-    result.x = np.asarray(solution.x, dtype=float)[: aff.n]
+    x0[keep] = np.asarray(solution.x, dtype=float)
+    result.x = x0[: aff.n]
     result.value = float(solution.obj_val)
     result.variables = unpack_values(aff.slots, result.x)
     result.message = f"nominal: {result.status}, {result.n_blocks} LMI blocks"
@@ -762,33 +784,41 @@ def clarabel_nominal(
 
 
 def solve_psd(
-    blocks: list,
+    blocks: list | RobustLMI,
     minimize: cp.Expression | None,
     opts: Mapping,
     what: str,
     *,
     least_norm: cp.Variable | None = None,
+    only: Sequence[int] | None = None,
+    fixed: Mapping | None = None,
     through_cvxpy: bool = False,
 ) -> tuple[str, dict | None]:
     """``(status, {variable: value} or None)`` of min ``minimize`` subject to PSD ``blocks``.
 
-    Clarabel on the compiled blocks (`clarabel_nominal`, margin 0; ``least_norm``: min
-    ``‖least_norm‖_F`` as there), or, with ``through_cvxpy``, the same problem through
-    CVXPY (the path this replaced, for the tests).
-    The values are None unless the status is a success.
+    Clarabel on the compiled blocks (`clarabel_nominal`, margin 0; ``least_norm``,
+    ``only``, ``fixed`` as there; a `RobustLMI` is compiled once for all its solves), or,
+    with ``through_cvxpy``, the same problem through CVXPY (the path this replaced, for
+    the tests; ``fixed`` as equality constraints). The values are None unless the status
+    is a success.
 
     Raises
     ------
     SolverError
         If Clarabel fails (naming ``what``), on both paths.
     """
+    problem = blocks if isinstance(blocks, RobustLMI) else None
     if through_cvxpy:
+        chosen = list(blocks.blocks if problem is not None else blocks)
+        chosen = chosen if only is None else [chosen[i] for i in only]
+        chosen += [var == value for var, value in (fixed or {}).items()]
         objective = cp.norm(least_norm, "fro") if least_norm is not None else minimize
-        problem = cp.Problem(cp.Minimize(0 if objective is None else objective), blocks)
-        quiet_solve(problem, {"solver": cp.CLARABEL, **opts}, what)
-        ok = st.is_success(problem.status)
-        return problem.status, {v: v.value for v in problem.variables()} if ok else None
-    sdp = clarabel_nominal(RobustLMI(blocks), minimize, 0.0, opts, least_norm=least_norm)
+        cvx = cp.Problem(cp.Minimize(0 if objective is None else objective), chosen)
+        quiet_solve(cvx, {"solver": cp.CLARABEL, **opts}, what)
+        ok = st.is_success(cvx.status)
+        return cvx.status, {v: v.value for v in cvx.variables()} if ok else None
+    sdp = clarabel_nominal(problem or RobustLMI(blocks), minimize, 0.0, opts,
+                           least_norm=least_norm, only=only, fixed=fixed)
     if sdp.status == st.SOLVER_ERROR:
         raise SolverError(f"Clarabel failed on the {what}: {sdp.message}")
     return sdp.status, sdp.variables if sdp.success else None

@@ -240,14 +240,18 @@ def _interior_inputs(name, monkeypatch):
     return calls[0]  # (gp_c, gamma_c, bound, opts, basis)
 
 
-def _trace_problem(gp_c, gamma_c, basis, margin):
-    """The second interior-pair SDP: min Σ tr R + tr S with (13), (14) ⪰ margin I, coupling."""
+def _trace_problems(gp_c, gamma_c, bound, basis):
+    """The interior-pair blocks as `design._interior_pair` states them, and the trace."""
     from robustlmi.lpv import synthesis as sy
 
     lmis = sy.hinf_lmis(gp_c, gamma_c, uncertain=False, basis=basis)
     parts = design._InteriorParts.build(lmis, basis)
+    t = cp.Variable(name="t")
+    margins = parts.margin_blocks(t)
+    blocks = margins + [M << bound * parts.eye for pair in parts.pairs for M in pair]
+    blocks.append(cp.reshape(t, (1, 1), order="F") << 1.0)
     trace = sum(cp.trace(R) + cp.trace(S) for R, S in parts.pairs)
-    return lmis, parts.margin_blocks(margin), trace
+    return lmis, parts, t, rl.RobustLMI(blocks), len(margins), trace
 
 
 def _rel(a, b):
@@ -256,23 +260,27 @@ def _rel(a, b):
 
 @pytest.mark.parametrize("name", INTERIOR)
 def test_direct_least_trace_pair_equals_the_cvxpy_solve(name, monkeypatch):
-    # The same blocks and objective, through Clarabel directly and through CVXPY: the same
-    # status and pair (measured within 4.1e-6 relative, the grid's solves ending
-    # optimal_inaccurate on both paths, the rest within 1.3e-6), and the same infeasible
-    # status where the margin cannot be met.
+    # The second interior-pair SDP as the direct path solves it (the first SDP's compiled
+    # blocks, the margin blocks only, t held at the margin) against the replaced CVXPY
+    # problem (the margin blocks stated at that margin): the same status and pair (measured
+    # within 4.1e-6 relative, the grid's solves ending optimal_inaccurate on both paths, the
+    # rest within 1.3e-6), and the same infeasible status where the margin cannot be met.
     from robustlmi.lpv.synthesis import solve_psd
 
     gp_c, gamma_c, bound, opts, basis = _interior_inputs(name, monkeypatch)
     t_best = design._interior_pair(gp_c, gamma_c, bound, opts, basis)[2]
-    lmis, blocks, trace = _trace_problem(gp_c, gamma_c, basis, 0.5 * t_best)
-    (s_d, v_d), (s_c, v_c) = (solve_psd(blocks, trace, opts, "test", through_cvxpy=c)
-                              for c in (False, True))
-    assert s_d == s_c and rl.status.is_success(s_d)
-    for direct, generic in zip(lmis.values(v_d), lmis.values(v_c), strict=True):
-        assert _rel(direct, generic) < 1e-5
-    _, blocks, trace = _trace_problem(gp_c, gamma_c, basis, 1e3 * t_best)
-    statuses = [solve_psd(blocks, trace, opts, "test", through_cvxpy=c)[0] for c in (False, True)]
-    assert statuses == [rl.status.INFEASIBLE] * 2
+    lmis, parts, t, problem, k, trace = _trace_problems(gp_c, gamma_c, bound, basis)
+    for margin, expected in ((0.5 * t_best, None), (1e3 * t_best, rl.status.INFEASIBLE)):
+        s_d, v_d = solve_psd(problem, trace, opts, "test", only=range(k), fixed={t: margin})
+        s_c, v_c = solve_psd(parts.margin_blocks(margin), trace, opts, "test",
+                             through_cvxpy=True)
+        assert s_d == s_c
+        if expected is not None:
+            assert s_d == expected and v_d is None
+            continue
+        assert rl.status.is_success(s_d) and v_d[t] == margin
+        for direct, generic in zip(lmis.values(v_d), lmis.values(v_c), strict=True):
+            assert _rel(direct, generic) < 1e-5
 
 
 @pytest.mark.parametrize("name", INTERIOR)
@@ -333,3 +341,22 @@ def test_direct_controller_lmi_equals_the_cvxpy_solve(name):
             assert np.linalg.norm(a - b) <= tol * scale
         for K in (direct, generic):
             assert _loop_norm(plant, K) <= res.gamma * (1 + 1e-3)
+
+
+def test_direct_clarabel_refuses_bad_objectives_and_held_variables():
+    from robustlmi.lpv import synthesis as sy
+
+    lmis = sy.hinf_lmis(ex.benchmark_plant("AC2"), 1.0, uncertain=False)
+    problem = rl.RobustLMI(lmis.blocks)
+    opts = dict(sy.DEFAULT_SOLVER_OPTIONS)
+    other = cp.Variable(name="other")
+    bad = [
+        dict(minimize=cp.trace(lmis.R) + other),  # a variable not in the blocks
+        dict(minimize=lmis.gamma * cp.trace(lmis.R)),  # a parameter in the objective
+        dict(minimize=None, least_norm=lmis.R),  # least_norm of a symmetric variable
+        dict(minimize=None, fixed={lmis.R: 1.0}),  # only scalar variables are held
+    ]
+    for kwargs in bad:
+        minimize = kwargs.pop("minimize")
+        with pytest.raises(rl.InputError):
+            sy.clarabel_nominal(problem, minimize, 0.0, opts, **kwargs)
