@@ -926,14 +926,22 @@ def _methods_to_try(gp, lyap, method: str) -> list[str]:
     return (["formulas"] if regular else []) + ["lmi", "explicit"]
 
 
-def _lmi_controllers(gp, cfg: _Settings, lyap, cond, R, S, gamma, notes) -> list:
-    """Step 3-4: every reconstruction that applies, each checked independently."""
+def _lmi_controllers(
+    gp, cfg: _Settings, lyap, cond, R, S, gamma, notes, pole_limit: float = np.inf
+) -> list:
+    """Step 3-4: every reconstruction that applies, each checked independently.
+
+    A controller with a pole faster than ``pole_limit`` [rad/s] is left out unchecked
+    (the scaled pair's stiffness test: it would be refused whatever its norm).
+    """
     candidates = []
     for attempt in _methods_to_try(gp, lyap, cfg.method):
         try:
             ctrl = _controller(gp, cond, R, S, gamma, attempt, lyap)
         except (InputError, SolverError, np.linalg.LinAlgError) as exc:
             notes.append(f"controller ({attempt}) not built: {exc}")
+            continue
+        if ctrl.pole_magnitude_max() > pole_limit:
             continue
         check = verify_controller(gp, ctrl, gamma, rtol=cfg.verify_rtol)
         candidates.append((attempt, ctrl, check))
@@ -970,8 +978,8 @@ def _scaled_pair_controllers(gp, cfg: _Settings, lyap, opt, gamma: float, result
     except InputError:
         return []
     scratch: list[str] = []
-    candidates = _lmi_controllers(gp, cfg, lyap, cond, R, S, gamma, scratch)
     fastest = max(1.0, max(float(np.abs(np.linalg.eigvals(p.A)).max()) for p in gp.nominal()))
+    candidates = _lmi_controllers(gp, cfg, lyap, cond, R, S, gamma, scratch, _STIFF * fastest)
     good = [k for k in candidates if k[2].verified and k[2].pole_max <= _STIFF * fastest]
     result.seconds["scaled_pair"] = time.perf_counter() - t0
     if good:

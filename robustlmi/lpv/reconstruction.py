@@ -34,8 +34,10 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
+from ..affine import AffineLMI, variable_slots
 from ..checks import as_matrix, positive_float
 from ..errors import InputError, SolverError
+from ..uncertainty import UncertaintySet
 from .plant import GeneralizedPlant, check_regular
 from .synthesis import quiet_solve, solve_psd
 
@@ -472,13 +474,6 @@ def controller_matrices_lmi(
         thetas.append(Theta + 0.5 * (extra + extra.T))
     opts = {"solver": cp.CLARABEL, **dict(solver_options or {})}
     G = cp.Variable((plant.n_x + plant.n_u, plant.n_x + plant.n_y), name="G")
-    eye = np.eye(Theta.shape[0])
-    FG = Gamma @ G @ Lam
-    lmis = [th + FG + FG.T for th in thetas]
-
-    def margin(Gv):
-        return max(_margin(th, Gamma, Lam, Gv) for th in thetas)
-
     try:  # a feasible G and its margin without a solver, when the ranks allow
         if rates:
             raise InputError("the explicit solution serves one Θ only")
@@ -488,9 +483,11 @@ def controller_matrices_lmi(
         G_best, t_best = None, -np.inf
     if not t_best > 0:
         t = cp.Variable(name="t")
+        eye = np.eye(Theta.shape[0])
         first = cp.Problem(
             cp.Maximize(t),
-            [lmi << -t * eye for lmi in lmis] + [t <= 1.0, cp.norm(G, "fro") <= 1e8],
+            [lmi << -t * eye for lmi in _lmi20_blocks(thetas, Gamma, Lam, G)]
+            + [t <= 1.0, cp.norm(G, "fro") <= 1e8],
         )
         _solve(first, opts)
         t_best = float(t.value) if t.value is not None else -np.inf
@@ -501,16 +498,53 @@ def controller_matrices_lmi(
                 f"{first.status})"
             )
         G_best = np.array(G.value)
-    try:  # the least ‖G‖_F with margin t/2, Clarabel on the compiled blocks
-        _, values = solve_psd([lmi << -0.5 * t_best * eye for lmi in lmis], None,
-                              dict(solver_options or {}), "controller LMI", least_norm=G,
-                              through_cvxpy=through_cvxpy)
-        if values is not None and margin(np.asarray(values[G])) < 0:
-            G_best = np.asarray(values[G])
-    except SolverError:
-        pass  # keep the feasible G found first
+    least = _least_norm_hats(thetas, Gamma, Lam, G, 0.5 * t_best, dict(solver_options or {}),
+                             through_cvxpy)
+    if least is not None:
+        G_best = least
     design = plant.replace(D22=np.zeros_like(plant.D22))
     return loop_shift(*controller_from_hats(design, R, S, G_best, f), plant.D22)
+
+
+def _lmi20_blocks(thetas, Gamma, Lam, G) -> list:
+    """``Θ_k + Γ G Λ + (Γ G Λ)ᵀ`` for each Θ_k, as CVXPY expressions of G."""
+    FG = Gamma @ G @ Lam
+    return [th + FG + FG.T for th in thetas]
+
+
+def lmi20_affine(thetas, Gamma, Lam, G: cp.Variable, margin: float) -> AffineLMI:
+    """The compiled data of ``Θ_k + Γ G Λ + (Γ G Λ)ᵀ ≼ -margin I`` (one block per Θ_k).
+
+    In closed form: the coefficient of ``G_ij`` (x in C order, as
+    `robustlmi.affine.variable_slots` packs a plain variable) is ``γ_i λ_jᵀ + λ_j γ_iᵀ``
+    with γ_i the column i of Γ and λ_j the row j of Λ; the constant is ``Θ_k + margin I``.
+    Equal to `robustlmi.RobustLMI.compile` of the same CVXPY blocks, without CVXPY.
+    """
+    m = Gamma.shape[0]
+    outer = np.einsum("ai,jb->ijab", Gamma, Lam).reshape(-1, m, m)
+    linear = outer + np.swapaxes(outer, -1, -2)
+    coeffs = [np.concatenate([(th + margin * np.eye(m))[None], linear])[None] for th in thetas]
+    names = [f"(20) with Θ_{k}" for k in range(len(thetas))]
+    return AffineLMI(coeffs, variable_slots([G]), UncertaintySet(None), names)
+
+
+def _least_norm_hats(thetas, Gamma, Lam, G, margin: float, opts, through_cvxpy: bool):
+    """The least-‖G‖_F solution of (20) with ``margin`` (Clarabel on `lmi20_affine`, or
+    through CVXPY for the tests) if it meets (20) strictly, else None."""
+    if through_cvxpy:
+        eye = np.eye(Gamma.shape[0])
+        problem = [lmi << -margin * eye for lmi in _lmi20_blocks(thetas, Gamma, Lam, G)]
+    else:
+        problem = lmi20_affine(thetas, Gamma, Lam, G, margin)
+    try:
+        _, values = solve_psd(problem, None, opts, "controller LMI", least_norm=G,
+                              through_cvxpy=through_cvxpy)
+    except SolverError:
+        return None  # keep the feasible G found first
+    if values is None:
+        return None
+    G_least = np.asarray(values[G])
+    return G_least if max(_margin(th, Gamma, Lam, G_least) for th in thetas) < 0 else None
 
 
 def controller_matrices_explicit(

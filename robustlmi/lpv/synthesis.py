@@ -33,6 +33,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from .. import limits
 from .. import status as st
 from ..affine import AffineLMI, canonical_coefficients, unpack_values
 from ..checks import as_matrix, check_size, positive_float
@@ -717,8 +718,19 @@ def _fixed_values_vector(aff: AffineLMI, fixed: Mapping | None) -> tuple[np.ndar
     return x0, keep
 
 
+def _checked_affine(problem: RobustLMI | AffineLMI) -> AffineLMI:
+    """The compiled data of ``problem``, after the size guard of a nominal SDP."""
+    if isinstance(problem, AffineLMI):
+        nnz, nbytes, seconds = limits.sdp_cost(problem, 1, len(problem.sizes))
+        check_size(f"nominal SDP: {len(problem.sizes)} LMI blocks (n = {problem.n}), "
+                   f"{nnz:.3g} coefficient nonzeros", nbytes=nbytes, seconds=seconds)
+        return problem
+    problem.check_sdp_size("nominal SDP", 1)
+    return problem.compile()
+
+
 def clarabel_nominal(
-    problem: RobustLMI,
+    problem: RobustLMI | AffineLMI,
     minimize: cp.Expression | None,
     margin: float,
     opts: Mapping,
@@ -728,6 +740,9 @@ def clarabel_nominal(
     fixed: Mapping | None = None,
 ) -> SDPResult:
     """The blocks of ``problem`` at Δ = 0, each ``≼ -margin I``, solved by Clarabel directly.
+
+    ``problem`` is a `RobustLMI` (compiled here) or its compiled data (an `AffineLMI`
+    built in closed form, e.g. `robustlmi.lpv.reconstruction.lmi20_affine`).
 
     What ``problem.solve_nominal(cp.Minimize(minimize), margin=margin,
     solver_options=opts)`` solves (its size guard first; ``minimize=None``: feasibility),
@@ -744,8 +759,7 @@ def clarabel_nominal(
     """
     t0 = time.perf_counter()
     settings = _clarabel_settings(opts)
-    problem.check_sdp_size("nominal SDP", 1)
-    aff = problem.compile()
+    aff = _checked_affine(problem)
     chosen = range(len(aff.coeffs)) if only is None else list(only)
     parts = [_psd_rows(aff.coeffs[i][0], margin) for i in chosen]
     A = sp.csc_matrix(np.vstack([a for a, _ in parts]))
@@ -784,7 +798,7 @@ def clarabel_nominal(
 
 
 def solve_psd(
-    blocks: list | RobustLMI,
+    blocks: list | RobustLMI | AffineLMI,
     minimize: cp.Expression | None,
     opts: Mapping,
     what: str,
@@ -797,7 +811,8 @@ def solve_psd(
     """``(status, {variable: value} or None)`` of min ``minimize`` subject to PSD ``blocks``.
 
     Clarabel on the compiled blocks (`clarabel_nominal`, margin 0; ``least_norm``,
-    ``only``, ``fixed`` as there; a `RobustLMI` is compiled once for all its solves), or,
+    ``only``, ``fixed`` as there; a `RobustLMI` is compiled once for all its solves; an
+    `AffineLMI` is used as it is), or,
     with ``through_cvxpy``, the same problem through CVXPY (the path this replaced, for
     the tests; ``fixed`` as equality constraints). The values are None unless the status
     is a success.
@@ -807,8 +822,10 @@ def solve_psd(
     SolverError
         If Clarabel fails (naming ``what``), on both paths.
     """
-    problem = blocks if isinstance(blocks, RobustLMI) else None
+    problem = blocks if isinstance(blocks, RobustLMI | AffineLMI) else None
     if through_cvxpy:
+        if isinstance(blocks, AffineLMI):
+            raise InputError("through_cvxpy needs the CVXPY blocks; got compiled data")
         chosen = list(blocks.blocks if problem is not None else blocks)
         chosen = chosen if only is None else [chosen[i] for i in only]
         chosen += [var == value for var, value in (fixed or {}).items()]
