@@ -74,11 +74,13 @@ from .plant import (
 )
 from .reconstruction import CouplingFactors, is_regular
 from .synthesis import (
+    COUPLING_WEIGHT,
     DEFAULT_SOLVER_OPTIONS,
     NominalHinfResult,
     clarabel_nominal,
     diagnose_infeasible,
     hinf_lmis,
+    interior_affine,
     lmi_max_eigenvalues,
     nominal_hinf,
     solve_psd,
@@ -512,7 +514,6 @@ def _feasible_pair(gp: GriddedPlant, gamma: float, opts, fallback, basis=None):
     return R, S
 
 
-_COUPLING_WEIGHT = 10.0  # relative coupling margin c - 1 per unit of LMI margin t
 
 
 def _interior_pair(
@@ -525,18 +526,22 @@ def _interior_pair(
     terms); then, at half those margins, the pair of least trace (moderate R, S give
     moderate controller gains). With a parameter-dependent pair, the coupling and the
     bound hold at every grid point and the trace is summed over the grid. Both SDPs go to
-    Clarabel directly from one compile of the first's blocks (`clarabel_nominal`; the
-    second imposes the margin blocks only, with t held at half the first's optimum);
+    Clarabel directly from the first's blocks' data, assembled from the plant matrices
+    (`robustlmi.lpv.synthesis.interior_affine`; the second imposes the margin blocks
+    only, with t held at half the first's optimum);
     ``through_cvxpy=True`` solves the same blocks and objectives through CVXPY (the path
     this replaced, kept for the tests).
     """
     lmis = hinf_lmis(gp_c, gamma_c, uncertain=False, basis=basis)
     parts = _InteriorParts.build(lmis, basis)
     t = cp.Variable(name="t")
-    margins = parts.margin_blocks(t)
-    blocks = margins + [M << bound * parts.eye for pair in parts.pairs for M in pair]
-    blocks.append(cp.reshape(t, (1, 1), order="F") << 1.0)
-    problem = blocks if through_cvxpy else RobustLMI(blocks)  # compiled once for both SDPs
+    if through_cvxpy:
+        problem = parts.margin_blocks(t)
+        problem += [M << bound * parts.eye for pair in parts.pairs for M in pair]
+        problem.append(cp.reshape(t, (1, 1), order="F") << 1.0)
+    else:  # the same blocks' data from the plant matrices, for both SDPs
+        problem = interior_affine(gp_c, lmis, bound, t)
+    margins = range(len(parts.blocks) + len(parts.pairs))
     status, values = solve_psd(problem, -t, opts, "interior pair", through_cvxpy=through_cvxpy)
     t_best = float(values[t]) if values is not None else -np.inf
     if not st.is_success(status) or t_best <= 0:
@@ -546,7 +551,7 @@ def _interior_pair(
     trace = sum(cp.trace(R) + cp.trace(S) for R, S in parts.pairs)
     try:
         status, values = solve_psd(problem, trace, opts, "interior pair",
-                                   only=range(len(margins)), fixed={t: half},
+                                   only=margins, fixed={t: half},
                                    through_cvxpy=through_cvxpy)
         if st.is_success(status):
             R_best, S_best = lmis.values(values)
@@ -580,7 +585,7 @@ class _InteriorParts:
 
     def margin_blocks(self, t) -> list:
         """(13), (14) ⪰ t I and the coupling ``[[R, c I], [c I, S]] ⪰ 0``, c = 1 + 10 t."""
-        c = 1.0 + _COUPLING_WEIGHT * t
+        c = 1.0 + COUPLING_WEIGHT * t
         return [e >> t * np.eye(e.shape[0]) for e in self.blocks] + [
             cp.bmat([[R, c * self.eye], [c * self.eye, S]]) >> 0 for R, S in self.pairs
         ]

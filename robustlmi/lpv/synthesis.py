@@ -35,11 +35,11 @@ import scipy.sparse as sp
 
 from .. import limits
 from .. import status as st
-from ..affine import AffineLMI, canonical_coefficients, unpack_values
+from ..affine import AffineLMI, canonical_coefficients, unpack_values, variable_slots
 from ..checks import as_matrix, check_size, positive_float
 from ..errors import InputError, NotAffineError, SolverError
 from ..problem import CLARABEL_SETTINGS, InaccurateSolutionWarning, RobustLMI, SDPResult
-from ..uncertainty import Derived, Distribution
+from ..uncertainty import Derived, Distribution, UncertaintySet
 from . import assembly as asm
 from .conditioning import scaled_matrices, state_scaling
 from .lyapunov import LyapunovBasis, constant_basis, lyapunov_basis
@@ -1119,6 +1119,49 @@ def _assemble(structure: _Structure, gamma: float, slots, unc) -> list[np.ndarra
     for j in range(1 if basis.is_constant else basis.n_points):
         coeffs.append(asm.coupling_block(basis.values[j], slots_r, slots_s, nx, n, n_phi))
     return [0.5 * (c + np.swapaxes(c, -1, -2)) for c in coeffs]
+
+
+def interior_affine(gp, lmis: HinfLMIs, bound: float, t: cp.Variable) -> AffineLMI:
+    """The compiled data of the interior-pair SDP's blocks, assembled from the plant matrices.
+
+    The blocks of `robustlmi.lpv.design._interior_pair` at the fixed γ of ``lmis`` (from
+    `hinf_lmis` on ``gp``, no Δ), in its order: (13) and (14) ⪰ t I at every point (and
+    rate vertex), ``[[R(ρ_j), c I], [c I, S(ρ_j)]] ⪰ 0`` with ``c = 1 + 10 t`` for every
+    pair, ``R(ρ_j), S(ρ_j) ≼ bound I``, then ``t ≤ 1``; x = (R or R_k, S or S_k, t). (13)
+    and (14) come from `_assemble` (`robustlmi.lpv.assembly`), the rest in closed form:
+    the same data as `robustlmi.RobustLMI.compile` of the CVXPY blocks, without CVXPY.
+    """
+    structure = _structure(gp, lmis)
+    slots = variable_slots([*lmis.Rs, *lmis.Ss, t])
+    unc = UncertaintySet(None)
+    n, nx, col = slots[-1].stop, lmis.R.shape[0], slots[-1].start + 1  # col: t's column
+    where = {s.variable: (s.start, s.stop) for s in slots}
+    slots_r, slots_s = [where[v] for v in lmis.Rs], [where[v] for v in lmis.Ss]
+    hinf = _assemble(structure, float(lmis.gamma.value), slots, unc)
+    margins = [c for c, name in zip(hinf, lmis.names, strict=True) if not name.startswith("(15)")]
+    for c in margins:
+        c[0, col] += np.eye(c.shape[-1])  # -(13) + t I ≼ 0
+    weights = [[1.0]] if lmis.basis is None else list(structure.basis.values)
+    swap = np.block([[np.zeros((nx, nx)), np.eye(nx)], [np.eye(nx), np.zeros((nx, nx))]])
+    couplings, bounds = [], []
+    for w in weights:
+        block = asm.coupling_block(np.asarray(w, float), slots_r, slots_s, nx, n, 1)
+        block[0, col] = -COUPLING_WEIGHT * swap
+        couplings.append(block)
+        for part in (slice(None, nx), slice(nx, None)):  # R(ρ_j) - bound I, S(ρ_j) - bound I
+            M = -block[:, :, part, part].copy()
+            M[0, col] = 0.0
+            M[0, 0] = -bound * np.eye(nx)
+            bounds.append(M)
+    last = np.zeros((1, n + 1, 1, 1))
+    last[0, 0], last[0, col] = -1.0, 1.0  # t - 1 ≤ 0
+    coeffs = margins + couplings + bounds + [last]
+    names = [f"interior block {b}" for b in range(len(coeffs))]
+    return AffineLMI(coeffs, slots, unc, names)
+
+
+COUPLING_WEIGHT = 10.0
+"""Relative coupling margin c - 1 per unit of LMI margin t of the interior pair (c = 1 + 10 t)."""
 
 
 @dataclass

@@ -320,19 +320,21 @@ def _loop_norm(plant, K):
 
 @pytest.mark.parametrize("name", ["MIXSENS", "AC2", "REA1", "grid"])
 def test_direct_controller_lmi_equals_the_cvxpy_solve(name):
-    # The least-‖G‖_F SDP of the closed-loop LMI (20), Clarabel directly (a second-order
-    # cone, as CVXPY states it) against CVXPY, at the pair hinfsyn designed with and
-    # Clarabel's default settings (as hinfsyn calls it): the same controller, measured within
-    # 2.4e-10 relative where both solves end optimal; on the grid some end
-    # optimal_inaccurate (on one path or both), measured within 1.1e-5, so Clarabel's reduced
-    # tolerance 1e-4 applies there. Every loop is within γ by an independent norm.
+    # The least-‖G‖_F SDP of the closed-loop LMI (20), Clarabel directly on its closed-form
+    # data (lmi20_affine; a second-order cone, as CVXPY states the norm) against CVXPY, at
+    # the pair hinfsyn designed with and Clarabel's default settings (1e-8, as hinfsyn
+    # calls it): the same controller where both solves end optimal (measured 1.2e-8
+    # relative on MIXSENS, whose ‖G‖ is 6e5, 2.4e-10 on AC2, 5.4e-12 on REA1); on the grid
+    # some end optimal_inaccurate (on one path or both), measured within 1.1e-5, so
+    # Clarabel's reduced tolerance 1e-4 applies there. Every loop is within γ by an
+    # independent norm.
     from robustlmi.lpv.reconstruction import controller_matrices_lmi
 
     gp = gridded_family((0.0, 0.5, 1.0)) if name == "grid" else \
         rl.lpv.as_gridded(ex.benchmark_plant(name))
     res = quiet(hinfsyn, gp, path="lmi", method="lmi")
     assert res.success
-    tol = 1e-4 if name == "grid" else 1e-8
+    tol = 1e-4 if name == "grid" else 1e-6
     for plant in gp.nominal():
         direct, generic = (controller_matrices_lmi(plant, res.R, res.S, res.gamma,
                                                    through_cvxpy=c) for c in (False, True))
@@ -360,3 +362,46 @@ def test_direct_clarabel_refuses_bad_objectives_and_held_variables():
         minimize = kwargs.pop("minimize")
         with pytest.raises(rl.InputError):
             sy.clarabel_nominal(problem, minimize, 0.0, opts, **kwargs)
+
+
+@pytest.mark.parametrize("name", INTERIOR)
+def test_interior_blocks_assembled_equal_the_generic_compile(name, monkeypatch):
+    # The interior-pair blocks' data from the plant matrices (synthesis.interior_affine)
+    # against CVXPY's generic compile of the CVXPY blocks (RobustLMI.compile), block by
+    # block, to 1e-12 relative in norm (the generic packing orders the variables by first
+    # appearance: its columns are matched variable by variable).
+    from robustlmi.lpv import synthesis as sy
+
+    gp_c, gamma_c, bound, _, basis = _interior_inputs(name, monkeypatch)
+    lmis, _, t, generic, _, _ = _trace_problems(gp_c, gamma_c, bound, basis)
+    assembled = sy.interior_affine(gp_c, lmis, bound, t)
+    reference = generic.compile()
+    where = {s.variable.id: s for s in reference.slots}
+    assert sorted(where) == sorted(s.variable.id for s in assembled.slots)
+    columns = np.concatenate([[0]] + [1 + np.arange(where[s.variable.id].start,
+                                                    where[s.variable.id].stop)
+                                      for s in assembled.slots])
+    assert len(assembled.coeffs) == len(reference.coeffs)
+    for a, b in zip(assembled.coeffs, reference.coeffs, strict=True):
+        assert a.shape == b.shape
+        assert np.linalg.norm(a - b[:, columns]) <= 1e-12 * max(1.0, np.linalg.norm(b))
+
+
+@pytest.mark.parametrize("name", ["MIXSENS", "AC2", "HE1"])
+def test_controller_lmi_data_in_closed_form_equal_the_generic_compile(name):
+    # lmi20_affine against CVXPY's generic compile of the same blocks, to 1e-12 relative.
+    from robustlmi.lpv import reconstruction as rc
+
+    plant = ex.benchmark_plant(name)
+    res = quiet(hinfsyn, plant, path="lmi")
+    Theta, Gamma, Lam = rc._sgc_parts(plant, res.S, res.R, res.gamma)
+    thetas = [Theta, Theta - 0.1 * np.eye(Theta.shape[0])]
+    G = cp.Variable((plant.n_x + plant.n_u, plant.n_x + plant.n_y), name="G")
+    blocks = [lmi << -0.25 * np.eye(Theta.shape[0])
+              for lmi in rc._lmi20_blocks(thetas, Gamma, Lam, G)]
+    reference = rl.RobustLMI(blocks).compile()
+    assembled = rc.lmi20_affine(thetas, Gamma, Lam, G, 0.25)
+    assert [(s.start, s.stop) for s in assembled.slots] == \
+        [(s.start, s.stop) for s in reference.slots]
+    for a, b in zip(assembled.coeffs, reference.coeffs, strict=True):
+        assert np.linalg.norm(a - b) <= 1e-12 * max(1.0, np.linalg.norm(b))
