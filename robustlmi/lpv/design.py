@@ -516,6 +516,14 @@ def _feasible_pair(gp: GriddedPlant, gamma: float, opts, fallback, basis=None):
 
 
 
+_MARGIN_OBJECTIVE = 1e3
+"""Scale of the interior pair's objective (max t as min -1000 t). With min -t Clarabel ends
+``optimal`` short of the largest margin where the conditioned pair is large (its bound
+1e4): on MIXSENS at t = 0.01725 (0.01692 through CVXPY) against 0.019608, on AC4 0.01805
+against 0.01966, on HE1 and ROT 1.7 and 2.8 % short; scaled by 10², 10³ or 10⁴ it ends
+at the same t (to 1e-5 on MIXSENS, AC4, AC2, the grid examples) in fewer iterations."""
+
+
 def _interior_pair(
     gp_c: GriddedPlant, gamma_c: float, bound: float, opts, basis=None, through_cvxpy=False
 ):
@@ -542,7 +550,8 @@ def _interior_pair(
     else:  # the same blocks' data from the plant matrices, for both SDPs
         problem = interior_affine(gp_c, lmis, bound, t)
     margins = range(len(parts.blocks) + len(parts.pairs))
-    status, values = solve_psd(problem, -t, opts, "interior pair", through_cvxpy=through_cvxpy)
+    status, values = solve_psd(problem, -_MARGIN_OBJECTIVE * t, opts, "interior pair",
+                               through_cvxpy=through_cvxpy)
     t_best = float(values[t]) if values is not None else -np.inf
     if not st.is_success(status) or t_best <= 0:
         raise SolverError(f"no interior pair at the backed-off level ({status})")

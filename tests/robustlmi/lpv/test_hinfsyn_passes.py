@@ -285,20 +285,41 @@ def test_direct_least_trace_pair_equals_the_cvxpy_solve(name, monkeypatch):
 
 @pytest.mark.parametrize("name", INTERIOR)
 def test_direct_interior_pair_equals_the_cvxpy_path(name, monkeypatch):
+    # Both interior-pair SDPs, Clarabel on the assembled data against the same blocks
+    # through CVXPY: the same margin t and pair (measured: t within 7.8e-6 relative, the
+    # pairs within 1e-5; SCHERER's and the grid's solves end optimal_inaccurate, so
+    # Clarabel's reduced tolerance 1e-4 is the bound). On HE1 CVXPY's max-margin solve ends
+    # 'optimal_inaccurate' 0.55 % below the direct one (0.0046024 against 0.0046278); the
+    # direct margin is never the smaller. Both pairs are strictly inside (13)-(15).
     args = _interior_inputs(name, monkeypatch)
     gp_c, gamma_c, _, _, basis = args
     direct = design._interior_pair(*args)
     generic = design._interior_pair(*args, through_cvxpy=True)
-    for R, S, _ in (direct, generic):  # strictly inside (13)-(15) at the level
+    for R, S, _ in (direct, generic):
         assert np.all(rl.lpv.lmi_max_eigenvalues(gp_c, R, S, gamma_c, basis=basis) < 0)
-    if name in ("MIXSENS", "HE1"):
-        # The max-margin SDP stops 'optimal' short of its optimum on both paths (on MIXSENS
-        # a CVXPY feasibility solve finds the margin 0.018 feasible): CVXPY's at t = 0.016917,
-        # the direct one at 0.017371 (HE1: 0.14 % apart). The direct margin is never smaller.
+    if name == "HE1":
         assert direct[2] >= generic[2] * (1 - 1e-6)
         return
-    assert direct[2] == pytest.approx(generic[2], rel=1e-5)  # measured ≤ 1.8e-6
-    assert _rel(direct[0], generic[0]) < 1e-5 and _rel(direct[1], generic[1]) < 1e-5
+    assert direct[2] == pytest.approx(generic[2], rel=1e-4)
+    assert _rel(direct[0], generic[0]) < 1e-4 and _rel(direct[1], generic[1]) < 1e-4
+
+
+def test_interior_margin_is_the_largest_one(monkeypatch):
+    # The max-margin SDP's objective is scaled (design._MARGIN_OBJECTIVE): unscaled, Clarabel
+    # ended 'optimal' at t = 0.01725 on MIXSENS (through CVXPY at 0.01692). The margin found
+    # is the largest: a CVXPY feasibility solve of the same blocks at 1.001 t is infeasible,
+    # one at 0.999 t feasible.
+    from robustlmi.lpv.synthesis import solve_psd
+
+    gp_c, gamma_c, bound, opts, basis = _interior_inputs("MIXSENS", monkeypatch)
+    t_best = design._interior_pair(gp_c, gamma_c, bound, opts, basis)[2]
+    assert t_best == pytest.approx(0.019608, rel=1e-4)
+    _, parts, _, _, _, _ = _trace_problems(gp_c, gamma_c, bound, basis)
+    for factor, ok in ((0.999, True), (1.001, False)):
+        blocks = parts.margin_blocks(factor * t_best)
+        blocks += [M << bound * parts.eye for pair in parts.pairs for M in pair]
+        status, _ = solve_psd(blocks, None, opts, "test", through_cvxpy=True)
+        assert rl.status.is_success(status) == ok, (factor, status)
 
 
 @pytest.mark.parametrize("name", ["MIXSENS", "AC2", "grid"])
