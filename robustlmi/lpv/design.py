@@ -516,12 +516,13 @@ def _feasible_pair(gp: GriddedPlant, gamma: float, opts, fallback, basis=None):
 
 
 
-_MARGIN_OBJECTIVE = 1e3
-"""Scale of the interior pair's objective (max t as min -1000 t). With min -t Clarabel ends
+_MARGIN_OBJECTIVE = 1e2
+"""Scale of the interior pair's objective (max t as min -100 t). With min -t Clarabel ends
 ``optimal`` short of the largest margin where the conditioned pair is large (its bound
 1e4): on MIXSENS at t = 0.01725 (0.01692 through CVXPY) against 0.019608, on AC4 0.01805
-against 0.01966, on HE1 and ROT 1.7 and 2.8 % short; scaled by 10², 10³ or 10⁴ it ends
-at the same t (to 1e-5 on MIXSENS, AC4, AC2, the grid examples) in fewer iterations."""
+against 0.01966, on HE1 and ROT 1.7 and 2.8 % short; scaled by 10² it ends at the largest
+margin to 1e-4 (MIXSENS, AC4, AC2, HE2, DIS4, the grid examples: the same t as with 10³
+and 10⁴), in fewer iterations; 10³ makes Clarabel fail (NumericalError) on AC3."""
 
 
 def _interior_pair(
