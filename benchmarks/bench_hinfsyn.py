@@ -28,8 +28,8 @@ dependency: ``pip install --no-deps dkpy``), all in one run after one untimed wa
 of each (imports, first calls); the LMI path and dkpy only up
 to ``--lmi-max`` states (dkpy up to ``--dkpy-max``), python-control up to ``--control-max``;
 the LMI path's row also records its min-γ passes and the seconds of each step;
-``--repeat k`` times the LMI path and dkpy k times each (interleaved) and keeps the
-fastest. Each γ is
+``--repeat k`` times the LMI path and dkpy k times each (interleaved, each call after a
+garbage collection) and keeps the fastest. Each γ is
 checked by an
 independent closed-loop norm of its controller; ``--singular also`` (or ``only``) adds
 plants with D21's second row zero (the LMI path and dkpy).
@@ -38,6 +38,7 @@ plants with D21's second row zero (the LMI path and dkpy).
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import sys
 import time
@@ -106,6 +107,9 @@ def random_regular(n: int, seed: int = 1, singular: bool = False):
 
 
 def _timed(fn):
+    # Collect the previous call's garbage first: interleaved with dkpy, our median time on
+    # MIXSENS doubled (43 -> 90 ms) from collecting dkpy's CVXPY objects inside our call.
+    gc.collect()
     t0 = time.perf_counter()
     try:
         out = fn()

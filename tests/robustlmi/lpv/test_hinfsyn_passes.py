@@ -287,10 +287,10 @@ def test_direct_least_trace_pair_equals_the_cvxpy_solve(name, monkeypatch):
 @pytest.mark.parametrize("name", INTERIOR)
 def test_direct_interior_pair_equals_the_cvxpy_path(name, monkeypatch):
     # Both interior-pair SDPs, Clarabel on the assembled data against the same blocks
-    # through CVXPY: the same margin t and pair (measured: t within 7.8e-6 relative, the
-    # pairs within 1e-5; SCHERER's and the grid's solves end optimal_inaccurate, so
+    # through CVXPY: the same margin t and pair (measured: t within 4.3e-6 relative, the
+    # pairs within 7.0e-6; SCHERER's and the grid's solves end optimal_inaccurate, so
     # Clarabel's reduced tolerance 1e-4 is the bound). On HE1 CVXPY's max-margin solve ends
-    # 'optimal_inaccurate' 0.55 % below the direct one (0.0046024 against 0.0046278); the
+    # 'optimal_inaccurate' 0.34 % below the direct one (0.0046106 against 0.0046263); the
     # direct margin is never the smaller. Both pairs are strictly inside (13)-(15).
     args = _interior_inputs(name, monkeypatch)
     gp_c, gamma_c, _, _, basis = args
