@@ -56,7 +56,7 @@ from .. import limits
 from .. import status as st
 from ..checks import as_bool, check_size, positive_float
 from ..errors import InputError, SolverError, TooLargeError
-from ..problem import InaccurateSolutionWarning
+from ..problem import InaccurateSolutionWarning, RobustLMI
 from . import riccati
 from .closedloop import ControllerCheck, closed_loop_matrices, verify_controller
 from .conditioning import Conditioning, balancing_transform, state_scaling
@@ -82,7 +82,6 @@ from .synthesis import (
     hinf_lmis,
     interior_affine,
     lmi_max_eigenvalues,
-    nominal_affine,
     nominal_hinf,
     solve_psd,
 )
@@ -277,7 +276,7 @@ def _certify(
         if gamma >= limit:
             return None
         lmis = hinf_lmis(gp_c, cond.gamma_to_conditioned(gamma), uncertain=False, basis=basis)
-        sdp = clarabel_nominal(nominal_affine(gp_c, lmis), None, 1e-9, opts)
+        sdp = clarabel_nominal(RobustLMI(lmis.blocks), None, 1e-9, opts)
         if not sdp.success:
             continue
         R, S = cond.pair_to_original(*lmis.values(sdp.variables))
@@ -506,7 +505,7 @@ def _feasible_pair(gp: GriddedPlant, gamma: float, opts, fallback, basis=None):
     """A pair feasible for (13)-(15) at γ (states balanced, no objective), else ``fallback``."""
     t = state_scaling(gp)
     lmis = hinf_lmis(gp, gamma, uncertain=False, scaling=t, basis=basis)
-    sdp = clarabel_nominal(nominal_affine(gp, lmis), None, 1e-9, opts)
+    sdp = clarabel_nominal(RobustLMI(lmis.blocks), None, 1e-9, opts)
     if not sdp.success:
         return fallback
     R, S = lmis.unscale(*lmis.values(sdp.variables))

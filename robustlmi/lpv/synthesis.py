@@ -607,16 +607,18 @@ _MARGIN_MAX = 1e-5  # largest margin tried
 def _solve_min_gamma(gp, t, radius, margin, opts, basis=None) -> tuple[SDPResult, HinfLMIs]:
     """min γ subject to (13)-(15) (and the radius): Clarabel on the compiled data.
 
-    Without a radius the affine data, assembled from the plant matrices
-    (`nominal_affine`), go to Clarabel as they are (`clarabel_nominal`); with one through
-    CVXPY (`robustlmi.RobustLMI.solve_nominal`, the same blocks and margin, and the
-    radius's cone). The two are tested equal.
+    Without a radius the compiled affine data go to Clarabel as they are
+    (`clarabel_nominal`); with one through CVXPY (`robustlmi.RobustLMI.solve_nominal`, the
+    same blocks and margin, and the radius's cone). The two are tested equal.
     """
     lmis = hinf_lmis(gp, None, uncertain=False, scaling=t, basis=basis)
+    blocks, names = list(lmis.blocks), list(lmis.names)
+    if radius is not None:
+        blocks.append(_radius_block(lmis, radius))
+        names.append("radius")
+    problem = RobustLMI(blocks, names=names)
     if radius is None:
-        return clarabel_nominal(nominal_affine(gp, lmis), lmis.gamma, margin, opts), lmis
-    blocks = [*lmis.blocks, _radius_block(lmis, radius)]
-    problem = RobustLMI(blocks, names=[*lmis.names, "radius"])
+        return clarabel_nominal(problem, lmis.gamma, margin, opts), lmis
     with warnings.catch_warnings():
         # The inaccurate case is reported once, by the caller, with what it means for γ.
         warnings.simplefilter("ignore", InaccurateSolutionWarning)
@@ -1117,30 +1119,6 @@ def _assemble(structure: _Structure, gamma: float, slots, unc) -> list[np.ndarra
     for j in range(1 if basis.is_constant else basis.n_points):
         coeffs.append(asm.coupling_block(basis.values[j], slots_r, slots_s, nx, n, n_phi))
     return [0.5 * (c + np.swapaxes(c, -1, -2)) for c in coeffs]
-
-
-def nominal_affine(gp, lmis: HinfLMIs) -> AffineLMI:
-    """The compiled data of the blocks of ``lmis`` (from `hinf_lmis` on ``gp``, no Δ),
-    assembled from the plant matrices (`_assemble`, `robustlmi.lpv.assembly`).
-
-    x = (R or R_k, S or S_k) and, when γ is a Variable (min γ), γ last: the data are affine
-    in γ, so its column is the difference of the data at γ = 1 and γ = 0. The same blocks
-    as `robustlmi.RobustLMI.compile` of ``lmis.blocks`` gives (its packing orders the
-    variables by first appearance), without CVXPY.
-    """
-    structure = _structure(gp, lmis)
-    free = isinstance(lmis.gamma, cp.Variable)
-    slots = variable_slots([*lmis.Rs, *lmis.Ss] + ([lmis.gamma] if free else []))
-    unc = UncertaintySet(None)
-    if not free:
-        coeffs = _assemble(structure, float(lmis.gamma.value), slots, unc)
-        return AffineLMI(coeffs, slots, unc, list(lmis.names))
-    coeffs = _assemble(structure, 0.0, slots, unc)
-    at_one = _assemble(structure, 1.0, slots, unc)
-    col = slots[-1].start + 1
-    for c, c1 in zip(coeffs, at_one, strict=True):
-        c[:, col] = c1[:, 0] - c[:, 0]
-    return AffineLMI(coeffs, slots, unc, list(lmis.names))
 
 
 def interior_affine(gp, lmis: HinfLMIs, bound: float, t: cp.Variable) -> AffineLMI:

@@ -427,27 +427,3 @@ def test_controller_lmi_data_in_closed_form_equal_the_generic_compile(name):
         [(s.start, s.stop) for s in reference.slots]
     for a, b in zip(assembled.coeffs, reference.coeffs, strict=True):
         assert np.linalg.norm(a - b) <= 1e-12 * max(1.0, np.linalg.norm(b))
-
-
-@pytest.mark.parametrize("name", [*CASES, "ROT", "HE1"])
-@pytest.mark.parametrize("fixed", [False, True])
-def test_min_gamma_data_assembled_equal_the_generic_compile(name, fixed):
-    # The (13)-(15) data of min γ (γ a variable, its column the difference of the data at
-    # γ = 1 and 0) and of a fixed-γ feasibility solve, assembled from the plant matrices
-    # (synthesis.nominal_affine), against CVXPY's generic compile of the same blocks, block
-    # by block, to 1e-12 relative (columns matched variable by variable).
-    from robustlmi.lpv import synthesis as sy
-
-    gp, basis = _case(name)
-    t = rl.lpv.state_scaling(gp)
-    lmis = sy.hinf_lmis(gp, 1.3 if fixed else None, uncertain=False, scaling=t, basis=basis)
-    assembled = sy.nominal_affine(gp, lmis)
-    reference = rl.RobustLMI(lmis.blocks).compile()
-    where = {s.variable.id: s for s in reference.slots}
-    assert sorted(where) == sorted(s.variable.id for s in assembled.slots)
-    columns = np.concatenate([[0]] + [1 + np.arange(where[s.variable.id].start,
-                                                    where[s.variable.id].stop)
-                                      for s in assembled.slots])
-    assert len(assembled.coeffs) == len(reference.coeffs)
-    for a, b in zip(assembled.coeffs, reference.coeffs, strict=True):
-        assert np.linalg.norm(a - b[:, columns]) <= 1e-12 * max(1.0, np.linalg.norm(b))
