@@ -72,15 +72,18 @@ from .plant import (
     check_distinct_points,
     check_synthesis_plant,
 )
-from .reconstruction import CouplingFactors, is_regular, quiet_solve
+from .reconstruction import CouplingFactors, is_regular
 from .synthesis import (
+    COUPLING_WEIGHT,
     DEFAULT_SOLVER_OPTIONS,
     NominalHinfResult,
     clarabel_nominal,
     diagnose_infeasible,
     hinf_lmis,
+    interior_affine,
     lmi_max_eigenvalues,
     nominal_hinf,
+    solve_psd,
 )
 
 
@@ -511,65 +514,91 @@ def _feasible_pair(gp: GriddedPlant, gamma: float, opts, fallback, basis=None):
     return R, S
 
 
-_COUPLING_WEIGHT = 10.0  # relative coupling margin c - 1 per unit of LMI margin t
 
 
-def _interior_pair(gp_c: GriddedPlant, gamma_c: float, bound: float, opts, basis=None):
+_MARGIN_OBJECTIVE = 1e2
+"""Scale of the interior pair's objective (max t as min -100 t). With min -t Clarabel ends
+``optimal`` short of the largest margin where the conditioned pair is large (its bound
+1e4): on MIXSENS at t = 0.01725 (0.01692 through CVXPY) against 0.019608, on AC4 0.01805
+against 0.01966, on HE1 and ROT 1.7 and 2.8 % short; scaled by 10² it ends at the largest
+margin to 1e-4 (MIXSENS, AC4, AC2, HE2, DIS4, the grid examples: the same t as with 10³
+and 10⁴), in fewer iterations; 10³ makes Clarabel fail (NumericalError) on AC3."""
+
+
+def _interior_pair(
+    gp_c: GriddedPlant, gamma_c: float, bound: float, opts, basis=None, through_cvxpy=False
+):
     """A pair well inside (13)-(15) at γ̃, with R̃, S̃ ≼ bound·I (conditioned coordinates).
 
     First the largest t with (13), (14) ≼ -t I and ``[[R, c I], [c I, S]] ⪰ 0`` for
     ``c = 1 + 10 t`` (so that ``R S ⪰ c² I``: I - RS stays far from singular in relative
     terms); then, at half those margins, the pair of least trace (moderate R, S give
     moderate controller gains). With a parameter-dependent pair, the coupling and the
-    bound hold at every grid point and the trace is summed over the grid.
+    bound hold at every grid point and the trace is summed over the grid. Both SDPs go to
+    Clarabel directly from the first's blocks' data, assembled from the plant matrices
+    (`robustlmi.lpv.synthesis.interior_affine`; the second imposes the margin blocks
+    only, with t held at half the first's optimum);
+    ``through_cvxpy=True`` solves the same blocks and objectives through CVXPY (the path
+    this replaced, kept for the tests).
     """
     lmis = hinf_lmis(gp_c, gamma_c, uncertain=False, basis=basis)
-    nx = lmis.R.shape[0]
-    eye = np.eye(nx)
-    blocks = [  # each block is expr ⪰ 0, expr = -F
-        blk.args[0]
-        for blk, name in zip(lmis.blocks, lmis.names, strict=True)
-        if not name.startswith("(15)")
-    ]
-    if basis is None:
-        pairs = [(lmis.R, lmis.S)]
-    else:
-        pairs = [
-            (basis.combine(lmis.Rs, j), basis.combine(lmis.Ss, j)) for j in range(basis.n_points)
-        ]
-
-    def coupling(c):
-        return [cp.bmat([[R, c * eye], [c * eye, S]]) >> 0 for R, S in pairs]
-
+    parts = _InteriorParts.build(lmis, basis)
     t = cp.Variable(name="t")
-    first = cp.Problem(
-        cp.Maximize(t),
-        [e >> t * np.eye(e.shape[0]) for e in blocks]
-        + coupling(1.0 + _COUPLING_WEIGHT * t)
-        + [M << bound * eye for pair in pairs for M in pair]
-        + [t <= 1.0],
-    )
-    _solve_or_raise(first, opts, "interior pair")
-    t_best = float(t.value) if t.value is not None else -np.inf
-    if first.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or t_best <= 0:
-        raise SolverError(f"no interior pair at the backed-off level ({first.status})")
-    values = lmis.values
-    R_best, S_best = (np.array(v) for v in values({v: v.value for v in (*lmis.Rs, *lmis.Ss)}))
+    if through_cvxpy:
+        problem = parts.margin_blocks(t)
+        problem += [M << bound * parts.eye for pair in parts.pairs for M in pair]
+        problem.append(cp.reshape(t, (1, 1), order="F") << 1.0)
+    else:  # the same blocks' data from the plant matrices, for both SDPs
+        problem = interior_affine(gp_c, lmis, bound, t)
+    margins = range(len(parts.blocks) + len(parts.pairs))
+    status, values = solve_psd(problem, -_MARGIN_OBJECTIVE * t, opts, "interior pair",
+                               through_cvxpy=through_cvxpy)
+    t_best = float(values[t]) if values is not None else -np.inf
+    if not st.is_success(status) or t_best <= 0:
+        raise SolverError(f"no interior pair at the backed-off level ({status})")
+    R_best, S_best = lmis.values(values)
     half = 0.5 * t_best
-    second = cp.Problem(
-        cp.Minimize(sum(cp.trace(R) + cp.trace(S) for R, S in pairs)),
-        [e >> half * np.eye(e.shape[0]) for e in blocks] + coupling(1.0 + _COUPLING_WEIGHT * half),
-    )
+    trace = sum(cp.trace(R) + cp.trace(S) for R, S in parts.pairs)
     try:
-        _solve_or_raise(second, opts, "interior pair")
-        if second.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            R_best, S_best = (
-                np.array(v) for v in values({v: v.value for v in (*lmis.Rs, *lmis.Ss)})
-            )
+        status, values = solve_psd(problem, trace, opts, "interior pair",
+                                   only=margins, fixed={t: half},
+                                   through_cvxpy=through_cvxpy)
+        if st.is_success(status):
+            R_best, S_best = lmis.values(values)
     except SolverError:
         pass  # keep the first pair (larger margins)
     sym = lambda M: 0.5 * (M + np.swapaxes(M, -1, -2))  # noqa: E731
-    return sym(R_best), sym(S_best), t_best
+    return sym(np.asarray(R_best)), sym(np.asarray(S_best)), t_best
+
+
+@dataclass(frozen=True)
+class _InteriorParts:
+    """What the interior-pair SDPs share: (13), (14) as ``expr ⪰ 0`` and the pairs per point."""
+
+    blocks: list
+    pairs: list
+    eye: np.ndarray
+
+    @classmethod
+    def build(cls, lmis, basis) -> _InteriorParts:
+        blocks = [  # each block is expr ⪰ 0, expr = -F
+            blk.args[0]
+            for blk, name in zip(lmis.blocks, lmis.names, strict=True)
+            if not name.startswith("(15)")
+        ]
+        if basis is None:
+            pairs = [(lmis.R, lmis.S)]
+        else:
+            pairs = [(basis.combine(lmis.Rs, j), basis.combine(lmis.Ss, j))
+                     for j in range(basis.n_points)]
+        return cls(blocks, pairs, np.eye(lmis.R.shape[0]))
+
+    def margin_blocks(self, t) -> list:
+        """(13), (14) ⪰ t I and the coupling ``[[R, c I], [c I, S]] ⪰ 0``, c = 1 + 10 t."""
+        c = 1.0 + COUPLING_WEIGHT * t
+        return [e >> t * np.eye(e.shape[0]) for e in self.blocks] + [
+            cp.bmat([[R, c * self.eye], [c * self.eye, S]]) >> 0 for R, S in self.pairs
+        ]
 
 
 def _design_pair(gp, cond, gamma, bound, opts, fallback, basis=None):
@@ -603,10 +632,6 @@ def _design_pair(gp, cond, gamma, bound, opts, fallback, basis=None):
     except (SolverError, InputError):
         R, S = feasible
         return R, S, f"{first}; a feasible pair at γ is used"
-
-
-def _solve_or_raise(problem, opts, what: str) -> None:
-    quiet_solve(problem, {"solver": cp.CLARABEL, **opts}, what)
 
 
 def _controller(gp, cond, R, S, gamma, method, basis=None) -> LPVController:
@@ -916,14 +941,22 @@ def _methods_to_try(gp, lyap, method: str) -> list[str]:
     return (["formulas"] if regular else []) + ["lmi", "explicit"]
 
 
-def _lmi_controllers(gp, cfg: _Settings, lyap, cond, R, S, gamma, notes) -> list:
-    """Step 3-4: every reconstruction that applies, each checked independently."""
+def _lmi_controllers(
+    gp, cfg: _Settings, lyap, cond, R, S, gamma, notes, pole_limit: float = np.inf
+) -> list:
+    """Step 3-4: every reconstruction that applies, each checked independently.
+
+    A controller with a pole faster than ``pole_limit`` [rad/s] is left out unchecked
+    (the scaled pair's stiffness test: it would be refused whatever its norm).
+    """
     candidates = []
     for attempt in _methods_to_try(gp, lyap, cfg.method):
         try:
             ctrl = _controller(gp, cond, R, S, gamma, attempt, lyap)
         except (InputError, SolverError, np.linalg.LinAlgError) as exc:
             notes.append(f"controller ({attempt}) not built: {exc}")
+            continue
+        if ctrl.pole_magnitude_max() > pole_limit:
             continue
         check = verify_controller(gp, ctrl, gamma, rtol=cfg.verify_rtol)
         candidates.append((attempt, ctrl, check))
@@ -960,8 +993,8 @@ def _scaled_pair_controllers(gp, cfg: _Settings, lyap, opt, gamma: float, result
     except InputError:
         return []
     scratch: list[str] = []
-    candidates = _lmi_controllers(gp, cfg, lyap, cond, R, S, gamma, scratch)
     fastest = max(1.0, max(float(np.abs(np.linalg.eigvals(p.A)).max()) for p in gp.nominal()))
+    candidates = _lmi_controllers(gp, cfg, lyap, cond, R, S, gamma, scratch, _STIFF * fastest)
     good = [k for k in candidates if k[2].verified and k[2].pole_max <= _STIFF * fastest]
     result.seconds["scaled_pair"] = time.perf_counter() - t0
     if good:

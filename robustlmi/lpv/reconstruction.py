@@ -28,16 +28,18 @@ D22 (the loop is unchanged). The Lyapunov matrix P of the closed loop is
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import cvxpy as cp
 import numpy as np
 
+from ..affine import AffineLMI, variable_slots
 from ..checks import as_matrix, positive_float
 from ..errors import InputError, SolverError
+from ..uncertainty import UncertaintySet
 from .plant import GeneralizedPlant, check_regular
+from .synthesis import quiet_solve, solve_psd
 
 _EPS = float(np.finfo(float).eps)
 
@@ -415,13 +417,16 @@ def controller_matrices_lmi(
     *,
     solver_options: Mapping | None = None,
     rates: Sequence[tuple[np.ndarray, np.ndarray]] = (),
+    through_cvxpy: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Controller at one grid point from the closed-loop LMI (20) with P fixed (any plant).
 
     (20) in the congruent form ``Θ + Γ G Λ + (Γ G Λ)ᵀ ≺ 0`` (see the module notes) is
     affine in ``G = [[Â, B̂], [Ĉ, D̂]]``. First the largest t with ``... ≼ -t I`` is found
-    (‖G‖_F ≤ 10⁸), then the smallest ‖G‖_F with margin t/2: a controller satisfying (20)
-    strictly with moderate gains.
+    (‖G‖_F ≤ 10⁸; where the explicit central solution has a margin, it gives t without
+    an SDP), then the smallest ‖G‖_F with margin t/2: a controller satisfying (20)
+    strictly with moderate gains. The second SDP goes to Clarabel directly from its
+    compiled blocks (`robustlmi.lpv.synthesis.solve_psd`).
 
     For a parameter-dependent pair, ``rates`` lists ``(Ṙ, Ṡ)`` at the vertices of the
     rate box; the congruence of ``A_clᵀP + P A_cl + Ṗ`` adds ``diag(-Ṙ, Ṡ, 0, 0)`` to Θ and
@@ -442,6 +447,9 @@ def controller_matrices_lmi(
         Factors of I - RS (shared by all grid points; the controller state follows them).
     solver_options : mapping, optional
         Clarabel settings.
+    through_cvxpy : bool
+        Solve the least-‖G‖_F SDP through CVXPY (the path the direct solve replaced,
+        kept for the tests).
 
     Returns
     -------
@@ -466,13 +474,6 @@ def controller_matrices_lmi(
         thetas.append(Theta + 0.5 * (extra + extra.T))
     opts = {"solver": cp.CLARABEL, **dict(solver_options or {})}
     G = cp.Variable((plant.n_x + plant.n_u, plant.n_x + plant.n_y), name="G")
-    eye = np.eye(Theta.shape[0])
-    FG = Gamma @ G @ Lam
-    lmis = [th + FG + FG.T for th in thetas]
-
-    def margin(Gv):
-        return max(_margin(th, Gamma, Lam, Gv) for th in thetas)
-
     try:  # a feasible G and its margin without a solver, when the ranks allow
         if rates:
             raise InputError("the explicit solution serves one Θ only")
@@ -482,9 +483,11 @@ def controller_matrices_lmi(
         G_best, t_best = None, -np.inf
     if not t_best > 0:
         t = cp.Variable(name="t")
+        eye = np.eye(Theta.shape[0])
         first = cp.Problem(
             cp.Maximize(t),
-            [lmi << -t * eye for lmi in lmis] + [t <= 1.0, cp.norm(G, "fro") <= 1e8],
+            [lmi << -t * eye for lmi in _lmi20_blocks(thetas, Gamma, Lam, G)]
+            + [t <= 1.0, cp.norm(G, "fro") <= 1e8],
         )
         _solve(first, opts)
         t_best = float(t.value) if t.value is not None else -np.inf
@@ -495,17 +498,53 @@ def controller_matrices_lmi(
                 f"{first.status})"
             )
         G_best = np.array(G.value)
-    second = cp.Problem(
-        cp.Minimize(cp.norm(G, "fro")), [lmi << -0.5 * t_best * eye for lmi in lmis]
-    )
-    try:
-        _solve(second, opts)
-        if second.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and margin(np.array(G.value)) < 0:
-            G_best = np.array(G.value)
-    except SolverError:
-        pass  # keep the feasible G found first
+    least = _least_norm_hats(thetas, Gamma, Lam, G, 0.5 * t_best, dict(solver_options or {}),
+                             through_cvxpy)
+    if least is not None:
+        G_best = least
     design = plant.replace(D22=np.zeros_like(plant.D22))
     return loop_shift(*controller_from_hats(design, R, S, G_best, f), plant.D22)
+
+
+def _lmi20_blocks(thetas, Gamma, Lam, G) -> list:
+    """``Θ_k + Γ G Λ + (Γ G Λ)ᵀ`` for each Θ_k, as CVXPY expressions of G."""
+    FG = Gamma @ G @ Lam
+    return [th + FG + FG.T for th in thetas]
+
+
+def lmi20_affine(thetas, Gamma, Lam, G: cp.Variable, margin: float) -> AffineLMI:
+    """The compiled data of ``Θ_k + Γ G Λ + (Γ G Λ)ᵀ ≼ -margin I`` (one block per Θ_k).
+
+    In closed form: the coefficient of ``G_ij`` (x in C order, as
+    `robustlmi.affine.variable_slots` packs a plain variable) is ``γ_i λ_jᵀ + λ_j γ_iᵀ``
+    with γ_i the column i of Γ and λ_j the row j of Λ; the constant is ``Θ_k + margin I``.
+    Equal to `robustlmi.RobustLMI.compile` of the same CVXPY blocks, without CVXPY.
+    """
+    m = Gamma.shape[0]
+    outer = np.einsum("ai,jb->ijab", Gamma, Lam).reshape(-1, m, m)
+    linear = outer + np.swapaxes(outer, -1, -2)
+    coeffs = [np.concatenate([(th + margin * np.eye(m))[None], linear])[None] for th in thetas]
+    names = [f"(20) with Θ_{k}" for k in range(len(thetas))]
+    return AffineLMI(coeffs, variable_slots([G]), UncertaintySet(None), names)
+
+
+def _least_norm_hats(thetas, Gamma, Lam, G, margin: float, opts, through_cvxpy: bool):
+    """The least-‖G‖_F solution of (20) with ``margin`` (Clarabel on `lmi20_affine`, or
+    through CVXPY for the tests) if it meets (20) strictly, else None."""
+    if through_cvxpy:
+        eye = np.eye(Gamma.shape[0])
+        problem = [lmi << -margin * eye for lmi in _lmi20_blocks(thetas, Gamma, Lam, G)]
+    else:
+        problem = lmi20_affine(thetas, Gamma, Lam, G, margin)
+    try:
+        _, values = solve_psd(problem, None, opts, "controller LMI", least_norm=G,
+                              through_cvxpy=through_cvxpy)
+    except SolverError:
+        return None  # keep the feasible G found first
+    if values is None:
+        return None
+    G_least = np.asarray(values[G])
+    return G_least if max(_margin(th, Gamma, Lam, G_least) for th in thetas) < 0 else None
 
 
 def controller_matrices_explicit(
@@ -573,26 +612,6 @@ def _explicit_hats(Theta, Gamma, Lam, rho_factor: float) -> np.ndarray:
 
 def _solve(problem: cp.Problem, opts: dict) -> None:
     quiet_solve(problem, opts, "controller LMI")
-
-
-def quiet_solve(problem: cp.Problem, opts: dict, what: str) -> None:
-    """Solve with CVXPY, its status left to the caller: no raw "Solution may be inaccurate".
-
-    CVXPY's generic warning is dropped because every caller reads ``problem.status``
-    (``optimal_inaccurate`` included) and checks the point it uses; `hinfsyn`
-    reports an inaccurate optimum with its own warning and advice.
-
-    Raises
-    ------
-    SolverError
-        If Clarabel fails (naming ``what``).
-    """
-    try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
-            problem.solve(**opts)
-    except cp.error.SolverError as exc:
-        raise SolverError(f"Clarabel failed on the {what}: {exc}") from exc
 
 
 def loop_shift(Ak, Bk, Ck, Dk, D22) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

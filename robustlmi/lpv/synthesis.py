@@ -33,12 +33,13 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from .. import limits
 from .. import status as st
-from ..affine import AffineLMI, unpack_values
+from ..affine import AffineLMI, canonical_coefficients, unpack_values, variable_slots
 from ..checks import as_matrix, check_size, positive_float
-from ..errors import InputError, NotAffineError
+from ..errors import InputError, NotAffineError, SolverError
 from ..problem import CLARABEL_SETTINGS, InaccurateSolutionWarning, RobustLMI, SDPResult
-from ..uncertainty import Derived, Distribution
+from ..uncertainty import Derived, Distribution, UncertaintySet
 from . import assembly as asm
 from .conditioning import scaled_matrices, state_scaling
 from .lyapunov import LyapunovBasis, constant_basis, lyapunov_basis
@@ -666,33 +667,120 @@ def _clarabel_settings(opts: Mapping):
     return settings
 
 
+def _objective_vector(aff: AffineLMI, minimize) -> np.ndarray:
+    """``q`` with ``qᵀx = minimize(x) - minimize(0)`` in the packing of ``aff`` (zeros for None).
+
+    ``minimize`` is a scalar variable of the blocks or an affine scalar expression of their
+    variables (e.g. ``-t`` or ``trace(R) + trace(S)``), read off CVXPY's canonicalisation
+    as the blocks are (`robustlmi.affine.canonical_coefficients`).
+    """
+    q = np.zeros(aff.n)
+    if minimize is None:
+        return q
+    if isinstance(minimize, cp.Variable) and minimize.size == 1:
+        slot = next((s for s in aff.slots if s.variable is minimize), None)
+        if slot is not None:
+            q[slot.start] = 1.0
+            return q
+    ids = {s.variable.id for s in aff.slots}
+    if (minimize.size != 1 or not minimize.is_affine() or minimize.parameters()
+            or any(v.id not in ids for v in minimize.variables())):
+        raise InputError("minimize must be a scalar affine expression of the blocks' variables "
+                         f"(no parameters); got {minimize}")
+    coeffs = canonical_coefficients(cp.reshape(minimize, (1, 1), order="F"), aff.slots, [], [])
+    return coeffs[0, 1:, 0, 0]
+
+
+def _least_norm_rows(aff: AffineLMI, least_norm, minimize):
+    """``(A, b, q)`` of min ``w`` with ``‖vec least_norm‖₂ ≤ w`` (w appended to x): SOC rows."""
+    slot = next((s for s in aff.slots if s.variable is least_norm), None)
+    if slot is None or slot.symmetric or minimize is not None:
+        raise InputError("least_norm must be a plain (non-symmetric) variable of the blocks, "
+                         f"with minimize=None; got {least_norm}")
+    size = slot.stop - slot.start
+    rows = np.arange(size + 1)
+    cols = np.concatenate([[aff.n], np.arange(slot.start, slot.stop)])
+    A = sp.csc_matrix((-np.ones(size + 1), (rows, cols)), shape=(size + 1, aff.n + 1))
+    q = np.zeros(aff.n + 1)
+    q[aff.n] = 1.0
+    return A, np.zeros(size + 1), q
+
+
+def _fixed_values_vector(aff: AffineLMI, fixed: Mapping | None) -> tuple[np.ndarray, np.ndarray]:
+    """``(x0, keep)``: the held scalar variables' values in x (zeros elsewhere) and the free
+    entries of x."""
+    x0, keep = np.zeros(aff.n), np.ones(aff.n, dtype=bool)
+    for var, value in (fixed or {}).items():
+        slot = next((s for s in aff.slots if s.variable is var), None)
+        if slot is None or slot.stop - slot.start != 1:
+            raise InputError(f"fixed: {var} is not a scalar variable of the blocks")
+        x0[slot.start], keep[slot.start] = float(value), False
+    return x0, keep
+
+
+def _checked_affine(problem: RobustLMI | AffineLMI) -> AffineLMI:
+    """The compiled data of ``problem``, after the size guard of a nominal SDP."""
+    if isinstance(problem, AffineLMI):
+        nnz, nbytes, seconds = limits.sdp_cost(problem, 1, len(problem.sizes))
+        check_size(f"nominal SDP: {len(problem.sizes)} LMI blocks (n = {problem.n}), "
+                   f"{nnz:.3g} coefficient nonzeros", nbytes=nbytes, seconds=seconds)
+        return problem
+    problem.check_sdp_size("nominal SDP", 1)
+    return problem.compile()
+
+
 def clarabel_nominal(
-    problem: RobustLMI, minimize: cp.Variable | None, margin: float, opts: Mapping
+    problem: RobustLMI | AffineLMI,
+    minimize: cp.Expression | None,
+    margin: float,
+    opts: Mapping,
+    *,
+    least_norm: cp.Variable | None = None,
+    only: Sequence[int] | None = None,
+    fixed: Mapping | None = None,
 ) -> SDPResult:
     """The blocks of ``problem`` at Δ = 0, each ``≼ -margin I``, solved by Clarabel directly.
+
+    ``problem`` is a `RobustLMI` (compiled here) or its compiled data (an `AffineLMI`
+    built in closed form, e.g. `robustlmi.lpv.reconstruction.lmi20_affine`).
 
     What ``problem.solve_nominal(cp.Minimize(minimize), margin=margin,
     solver_options=opts)`` solves (its size guard first; ``minimize=None``: feasibility),
     without CVXPY's canonicalisation of the compiled data, most of the time of a small
-    SDP. ``minimize`` must be a scalar variable of the blocks. Clarabel's status is mapped
-    as CVXPY maps it; a status without a solution is a failure (``success`` False).
+    SDP. ``minimize`` is a scalar variable of the blocks or an affine scalar expression
+    of their variables (`_objective_vector`; ``result.value`` then omits its constant
+    term). ``least_norm``, a variable of the blocks: minimise ``‖least_norm‖_F`` instead
+    (``minimize`` None; a second-order cone, as CVXPY states
+    ``cp.Minimize(cp.norm(least_norm, "fro"))``). ``only``: the indices of the blocks
+    imposed (default all); ``fixed``: ``{scalar variable: value}`` held at those values
+    (folded into the data). Both reuse the problem's one compile. 1 × 1 blocks are
+    Clarabel's nonnegative cone. Clarabel's status is mapped as CVXPY maps it; a status
+    without a solution is a failure (``success`` False).
     """
     t0 = time.perf_counter()
     settings = _clarabel_settings(opts)
-    problem.check_sdp_size("nominal SDP", 1)
-    aff = problem.compile()
-    parts = [_psd_rows(c[0], margin) for c in aff.coeffs]
+    aff = _checked_affine(problem)
+    chosen = range(len(aff.coeffs)) if only is None else list(only)
+    parts = [_psd_rows(aff.coeffs[i][0], margin) for i in chosen]
     A = sp.csc_matrix(np.vstack([a for a, _ in parts]))
     b = np.concatenate([v for _, v in parts])
-    q = np.zeros(aff.n)
-    if minimize is not None:
-        q[next(s for s in aff.slots if s.variable is minimize).start] = 1.0
-    cones = [clarabel.PSDTriangleConeT(m) for m in aff.sizes]
+    q = _objective_vector(aff, minimize)
+    cones = [clarabel.NonnegativeConeT(1) if m == 1 else clarabel.PSDTriangleConeT(m)
+             for m in (aff.sizes[i] for i in chosen)]
+    x0, keep = _fixed_values_vector(aff, fixed)
+    if least_norm is not None:
+        A_soc, b_soc, q = _least_norm_rows(aff, least_norm, minimize)
+        A = sp.vstack([sp.hstack([A, sp.csc_matrix((A.shape[0], 1))]), A_soc], format="csc")
+        b = np.concatenate([b, b_soc])
+        cones.append(clarabel.SecondOrderConeT(A_soc.shape[0]))
+        x0, keep = np.append(x0, 0.0), np.append(keep, True)
+    b = b - A @ x0  # s = b - A (x0 + x_free)
+    A, q = A[:, np.flatnonzero(keep)].tocsc(), q[keep]
     result = SDPResult(method="nominal", status="", success=False, message="", value=None,
                        n_scenarios=1, n_blocks=len(cones))
     t1 = time.perf_counter()
     result.compile_time = t1 - t0
-    solution = clarabel.DefaultSolver(sp.csc_matrix((aff.n, aff.n)), q, A, b, cones,
+    solution = clarabel.DefaultSolver(sp.csc_matrix((q.size, q.size)), q, A, b, cones,
                                       settings).solve()
     result.solve_time = time.perf_counter() - t1
     result.status = _CLARABEL_STATUS.get(str(solution.status), st.SOLVER_ERROR)
@@ -701,11 +789,76 @@ def clarabel_nominal(
     if not result.success:
         result.message = f"nominal: {result.status} (Clarabel: {solution.status}); no solution"
         return result
-    result.x = np.asarray(solution.x, dtype=float)
+    x0[keep] = np.asarray(solution.x, dtype=float)
+    result.x = x0[: aff.n]
     result.value = float(solution.obj_val)
     result.variables = unpack_values(aff.slots, result.x)
     result.message = f"nominal: {result.status}, {result.n_blocks} LMI blocks"
     return result
+
+
+def solve_psd(
+    blocks: list | RobustLMI | AffineLMI,
+    minimize: cp.Expression | None,
+    opts: Mapping,
+    what: str,
+    *,
+    least_norm: cp.Variable | None = None,
+    only: Sequence[int] | None = None,
+    fixed: Mapping | None = None,
+    through_cvxpy: bool = False,
+) -> tuple[str, dict | None]:
+    """``(status, {variable: value} or None)`` of min ``minimize`` subject to PSD ``blocks``.
+
+    Clarabel on the compiled blocks (`clarabel_nominal`, margin 0; ``least_norm``,
+    ``only``, ``fixed`` as there; a `RobustLMI` is compiled once for all its solves; an
+    `AffineLMI` is used as it is), or,
+    with ``through_cvxpy``, the same problem through CVXPY (the path this replaced, for
+    the tests; ``fixed`` as equality constraints). The values are None unless the status
+    is a success.
+
+    Raises
+    ------
+    SolverError
+        If Clarabel fails (naming ``what``), on both paths.
+    """
+    problem = blocks if isinstance(blocks, RobustLMI | AffineLMI) else None
+    if through_cvxpy:
+        if isinstance(blocks, AffineLMI):
+            raise InputError("through_cvxpy needs the CVXPY blocks; got compiled data")
+        chosen = list(blocks.blocks if problem is not None else blocks)
+        chosen = chosen if only is None else [chosen[i] for i in only]
+        chosen += [var == value for var, value in (fixed or {}).items()]
+        objective = cp.norm(least_norm, "fro") if least_norm is not None else minimize
+        cvx = cp.Problem(cp.Minimize(0 if objective is None else objective), chosen)
+        quiet_solve(cvx, {"solver": cp.CLARABEL, **opts}, what)
+        ok = st.is_success(cvx.status)
+        return cvx.status, {v: v.value for v in cvx.variables()} if ok else None
+    sdp = clarabel_nominal(problem or RobustLMI(blocks), minimize, 0.0, opts,
+                           least_norm=least_norm, only=only, fixed=fixed)
+    if sdp.status == st.SOLVER_ERROR:
+        raise SolverError(f"Clarabel failed on the {what}: {sdp.message}")
+    return sdp.status, sdp.variables if sdp.success else None
+
+
+def quiet_solve(problem: cp.Problem, opts: dict, what: str) -> None:
+    """Solve with CVXPY, its status left to the caller: no raw "Solution may be inaccurate".
+
+    CVXPY's generic warning is dropped because every caller reads ``problem.status``
+    (``optimal_inaccurate`` included) and checks the point it uses; `hinfsyn`
+    reports an inaccurate optimum with its own warning and advice.
+
+    Raises
+    ------
+    SolverError
+        If Clarabel fails (naming ``what``).
+    """
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "Solution may be inaccurate", UserWarning)
+            problem.solve(**opts)
+    except cp.error.SolverError as exc:
+        raise SolverError(f"Clarabel failed on the {what}: {exc}") from exc
 
 
 def _failure_message(gp, sdp: SDPResult) -> str:
@@ -966,6 +1119,49 @@ def _assemble(structure: _Structure, gamma: float, slots, unc) -> list[np.ndarra
     for j in range(1 if basis.is_constant else basis.n_points):
         coeffs.append(asm.coupling_block(basis.values[j], slots_r, slots_s, nx, n, n_phi))
     return [0.5 * (c + np.swapaxes(c, -1, -2)) for c in coeffs]
+
+
+def interior_affine(gp, lmis: HinfLMIs, bound: float, t: cp.Variable) -> AffineLMI:
+    """The compiled data of the interior-pair SDP's blocks, assembled from the plant matrices.
+
+    The blocks of `robustlmi.lpv.design._interior_pair` at the fixed γ of ``lmis`` (from
+    `hinf_lmis` on ``gp``, no Δ), in its order: (13) and (14) ⪰ t I at every point (and
+    rate vertex), ``[[R(ρ_j), c I], [c I, S(ρ_j)]] ⪰ 0`` with ``c = 1 + 10 t`` for every
+    pair, ``R(ρ_j), S(ρ_j) ≼ bound I``, then ``t ≤ 1``; x = (R or R_k, S or S_k, t). (13)
+    and (14) come from `_assemble` (`robustlmi.lpv.assembly`), the rest in closed form:
+    the same data as `robustlmi.RobustLMI.compile` of the CVXPY blocks, without CVXPY.
+    """
+    structure = _structure(gp, lmis)
+    slots = variable_slots([*lmis.Rs, *lmis.Ss, t])
+    unc = UncertaintySet(None)
+    n, nx, col = slots[-1].stop, lmis.R.shape[0], slots[-1].start + 1  # col: t's column
+    where = {s.variable: (s.start, s.stop) for s in slots}
+    slots_r, slots_s = [where[v] for v in lmis.Rs], [where[v] for v in lmis.Ss]
+    hinf = _assemble(structure, float(lmis.gamma.value), slots, unc)
+    margins = [c for c, name in zip(hinf, lmis.names, strict=True) if not name.startswith("(15)")]
+    for c in margins:
+        c[0, col] += np.eye(c.shape[-1])  # -(13) + t I ≼ 0
+    weights = [[1.0]] if lmis.basis is None else list(structure.basis.values)
+    swap = np.block([[np.zeros((nx, nx)), np.eye(nx)], [np.eye(nx), np.zeros((nx, nx))]])
+    couplings, bounds = [], []
+    for w in weights:
+        block = asm.coupling_block(np.asarray(w, float), slots_r, slots_s, nx, n, 1)
+        block[0, col] = -COUPLING_WEIGHT * swap
+        couplings.append(block)
+        for part in (slice(None, nx), slice(nx, None)):  # R(ρ_j) - bound I, S(ρ_j) - bound I
+            M = -block[:, :, part, part].copy()
+            M[0, col] = 0.0
+            M[0, 0] = -bound * np.eye(nx)
+            bounds.append(M)
+    last = np.zeros((1, n + 1, 1, 1))
+    last[0, 0], last[0, col] = -1.0, 1.0  # t - 1 ≤ 0
+    coeffs = margins + couplings + bounds + [last]
+    names = [f"interior block {b}" for b in range(len(coeffs))]
+    return AffineLMI(coeffs, slots, unc, names)
+
+
+COUPLING_WEIGHT = 10.0
+"""Relative coupling margin c - 1 per unit of LMI margin t of the interior pair (c = 1 + 10 t)."""
 
 
 @dataclass
