@@ -563,34 +563,27 @@ def max_eigenvalue(ybuf, sizes, yoff, voff, vbuf, rq, early, ws):
     nb = sizes.size
     n_eig = 0
     n_chol = 0
-    if early:
-        for b in range(nb):
-            m = sizes[b]
-            n_chol += 1
-            if _cleared(ybuf, yoff[b], m, 0.0, L):
-                continue
-            n_eig += 1
-            lam_b = top_eigenpair(ybuf, yoff[b], m, vbuf, voff[b], ws)
-            if not np.isfinite(lam_b) or lam_b >= 0.0:
-                return lam_b, b, n_eig, n_chol
     order = _descending(rq)
-    best = order[0]
-    n_eig += 1
-    lam = top_eigenpair(ybuf, yoff[best], sizes[best], vbuf, voff[best], ws)
-    if not np.isfinite(lam):
-        return lam, best, n_eig, n_chol
-    for j in range(1, nb):
-        b = order[j]
+    best = -1
+    lam = 0.0
+    # steps 0 … nb−1: Remark 1's scan in index order against 0 (only with ``early``);
+    # steps nb … 2nb−1: the search in Rayleigh-quotient order.  One call site of the
+    # eigenpair, so that it is compiled once.
+    j = 0 if early else nb
+    while j < 2 * nb:
+        scan = j < nb
+        b = j if scan else order[j - nb]
+        j += 1
         m = sizes[b]
-        if rq[b] < lam:
+        if scan or (best >= 0 and rq[b] < lam):
             n_chol += 1
-            if _cleared(ybuf, yoff[b], m, lam, L):
+            if _cleared(ybuf, yoff[b], m, 0.0 if scan else lam, L):
                 continue
         n_eig += 1
         lam_b = top_eigenpair(ybuf, yoff[b], m, vbuf, voff[b], ws)
-        if not np.isfinite(lam_b):
+        if not np.isfinite(lam_b) or (scan and lam_b >= 0.0):
             return lam_b, b, n_eig, n_chol
-        if lam_b > lam or (lam_b == lam and b < best):
+        if not scan and (best < 0 or lam_b > lam or (lam_b == lam and b < best)):
             lam = lam_b
             best = b
     return lam, best, n_eig, n_chol
