@@ -164,7 +164,8 @@ def run_stages(ctx: Context) -> dict:
     rb = None
     if cfg.rate_bounded:
         rb = ctx.cached("rate_bounded", lambda: rate_bounded_stage(
-            ctx, gp, nominal=nominal, simulation=simulation, closed=closed), RateBoundedStage)
+            ctx, gp, nominal=nominal, simulation=simulation, closed=closed,
+            robust_pair=designs["robust"][:2]), RateBoundedStage)
     report = _report(cfg, model_info, figures, gamma_design, designs, nominal=nominal, ell=ell,
                      ell_n=ell_n, vertex=vertex, prob=prob, closed=closed, p20=p20,
                      simulation=simulation)

@@ -241,7 +241,8 @@ def _matrices_at(k, rho: np.ndarray) -> tuple[np.ndarray, ...]:
 
 # --------------------------------------------------------------------------- the stage
 def rate_bounded_stage(ctx, gp, *, nominal: NominalStage, simulation: SimulationStage,
-                       closed: ClosedLoopStage) -> RateBoundedStage:
+                       closed: ClosedLoopStage, robust_pair=None,
+                       choice: DesignChoice | None = None) -> RateBoundedStage:
     """The optional stage ``rate_bounded``: the constant design's steps with {1, V̂, α̂}.
 
     Parameters
@@ -256,7 +257,12 @@ def rate_bounded_stage(ctx, gp, *, nominal: NominalStage, simulation: Simulation
         The stored ``simulation`` stage: its robust controller's doublet rates give the
         rate bounds, its summary is the constant design's line of the comparison.
     closed : ClosedLoopStage
-        The stored ``closed_loop`` stage (the constant robust controller's frozen norms).
+        The stored ``closed_loop`` stage (the constant robust controller's frozen norms and
+        its γ).
+    robust_pair : (ndarray, ndarray), optional
+        The constant robust design's (R, S): needed only for ``start="constant_robust"``.
+    choice : DesignChoice, optional
+        The γ level and Algorithm 1's start (default `DESIGN_CHOICE`).
 
     Returns
     -------
@@ -269,8 +275,13 @@ def rate_bounded_stage(ctx, gp, *, nominal: NominalStage, simulation: Simulation
     InputError
         When an input stage lacks what this stage needs.
     """
+    choice = DESIGN_CHOICE if choice is None else choice
     seen, gamma_star = _stage_inputs(nominal, simulation, closed)
-    out = _stage_data(ctx, gp, seen, gamma_star, closed.designs["robust"])
+    if choice.start == "constant_robust" and robust_pair is None:
+        raise InputError("start 'constant_robust' needs robust_pair, the constant robust (R, S)")
+    constant = {"gamma_star": gamma_star, "gamma": float(closed.designs["robust"].gamma),
+                "nominal": (nominal.R, nominal.S), "robust": robust_pair}
+    out = _stage_data(ctx, gp, seen, constant, closed.designs["robust"], choice)
     return RateBoundedStage.from_json(out)
 
 
@@ -292,7 +303,74 @@ REFINE_ADD = 4
 (13)-(15) fail worst, at most this many."""
 
 
-def _stage_data(ctx, gp, seen: dict, gamma_star: float, robust: ClosedLoopDesign) -> dict:
+GAMMA_LEVELS = {
+    "own": "γ_factor × the rate-bounded nominal γ* (with the basis, below the constant γ*)",
+    "constant": "the constant robust design's γ (γ_factor × the constant γ*): like for like",
+}
+"""Where the rate-bounded design's γ comes from (`DesignChoice.gamma_level`)."""
+
+STARTS = {
+    "nominal": "the rate-bounded nominal pair (the min-γ SDP with the basis)",
+    "constant_nominal": "the constant nominal pair lifted into the basis (ρ-dependent "
+                        "coefficients 0): Algorithm 1's start of the constant design",
+    "constant_robust": "the constant robust design's pair lifted into the basis (ρ-dependent "
+                       "coefficients 0): Algorithm 1 may return the constant pair itself",
+}
+"""Algorithm 1's starting point (`DesignChoice.start`)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignChoice:
+    """The rate-bounded design's γ level and Algorithm 1's start (the report says both).
+
+    Attributes
+    ----------
+    gamma_level : str
+        A key of `GAMMA_LEVELS`.
+    start : str
+        A key of `STARTS`.
+    """
+
+    gamma_level: str = "constant"
+    start: str = "constant_nominal"
+
+    def __post_init__(self) -> None:
+        for name, allowed in (("gamma_level", GAMMA_LEVELS), ("start", STARTS)):
+            if getattr(self, name) not in allowed:
+                raise InputError(f"{name} must be one of {sorted(allowed)}; "
+                                 f"got {getattr(self, name)!r}")
+
+    def as_dict(self) -> dict[str, str]:
+        """Both choices and their words (for the report)."""
+        return {"gamma_level": self.gamma_level, "gamma_level_words":
+                GAMMA_LEVELS[self.gamma_level], "start": self.start,
+                "start_words": STARTS[self.start]}
+
+
+DESIGN_CHOICE = DesignChoice()
+"""The stage's choice (measured against the others: see ``docs/reproduction.md``)."""
+
+
+def lift_pair(R, S, K: int) -> tuple[np.ndarray, np.ndarray]:
+    """A constant pair as coefficient stacks of the basis {1, f_2, …, f_K}: ``R_1 = R``,
+    ``S_1 = S`` and the ρ-dependent coefficients 0, so that R(ρ) = R, S(ρ) = S and Ṙ = Ṡ = 0.
+
+    Raises
+    ------
+    InputError
+        When R or S is not square (n_x, n_x) or K < 1.
+    """
+    R, S = np.asarray(R, dtype=float), np.asarray(S, dtype=float)
+    if R.ndim != 2 or R.shape[0] != R.shape[1] or S.shape != R.shape:
+        raise InputError(f"R, S must be square (n_x, n_x) of one shape; got {R.shape}, {S.shape}")
+    if int(K) < 1:
+        raise InputError(f"K must be >= 1; got {K!r}")
+    zero = np.zeros((int(K) - 1, *R.shape))
+    return np.concatenate([R[None], zero]), np.concatenate([S[None], zero])
+
+
+def _stage_data(ctx, gp, seen: dict, constant: dict, robust: ClosedLoopDesign,
+                choice: DesignChoice) -> dict:
     """The stage's steps in order; its data so far where one fails.
 
     The rate-bound iteration: the first design takes its bounds from the constant robust
@@ -306,8 +384,8 @@ def _stage_data(ctx, gp, seen: dict, gamma_star: float, robust: ClosedLoopDesign
     plant = parametric_model()
     design_gp = gp
     for it in range(RATE_ITERATIONS):
-        out, ctrl, design_gp = _design_and_fly(ctx, design_gp, plant, seen, source, gamma_star,
-                                               REFINE_ROUNDS if it == 0 else 0)
+        out, ctrl, design_gp = _design_and_fly(ctx, design_gp, plant, seen, source, constant,
+                                               REFINE_ROUNDS if it == 0 else 0, choice)
         if ctrl is None or out["simulation"].get("rates") is None:
             break
         flown = out["simulation"]["rates"]
@@ -340,20 +418,23 @@ def _iteration_record(out: dict, flown: dict) -> dict:
             "change": float(change)}
 
 
-def _design_and_fly(ctx, gp, plant, seen: dict, source: str, gamma_star: float,
-                    refine: int):
+def _design_and_fly(ctx, gp, plant, seen: dict, source: str, constant: dict,
+                    refine: int, choice: DesignChoice):
     """One design with the bounds from ``seen`` on the grid of ``gp``, refined up to
-    ``refine`` times (`weak_point_check`): nominal γ*, Algorithm 1, the controller and
-    P(20), the doublets. Returns its data, controller (None where a step failed) and the
-    gridded plant it was designed on."""
+    ``refine`` times (`weak_point_check`): nominal γ*, Algorithm 1 at the γ level and from
+    the start of ``choice``, the controller and P(20), the doublets. ``constant`` holds the
+    constant design's ``gamma_star``, ``gamma`` and its ``nominal`` and ``robust`` pairs.
+    Returns its data, controller (None where a step failed) and the gridded plant it was
+    designed on."""
     cfg = ctx.config
     bounds = rate_bounds(seen)
     out: dict[str, Any] = {
         "basis": ["1", f"(V − {V_MID:g})/{V_HALF:g}", f"(α − {A_MID:g})/{A_HALF:g}"],
         "rate_bounds": [list(b) for b in bounds], "rate_margin": RATE_MARGIN,
         "rates_seen": dict(seen), "rates_source": source,
-        "gamma_nominal_constant": gamma_star, "gamma_factor": float(cfg.gamma_factor),
-        "success": False, "refinement": [],
+        "gamma_nominal_constant": constant["gamma_star"],
+        "gamma_constant": constant["gamma"], "gamma_factor": float(cfg.gamma_factor),
+        "design_choice": choice.as_dict(), "success": False, "refinement": [],
     }
     for rnd in range(refine + 1):
         lyap = rl.lpv.lyapunov_basis(lyapunov_basis_functions(), bounds, gp.points, gp.names)
@@ -361,9 +442,14 @@ def _design_and_fly(ctx, gp, plant, seen: dict, source: str, gamma_star: float,
         if nom.gamma is None or not nom.verified:
             out["failed"] = "nominal"
             return out, None, gp
-        gamma = cfg.gamma_factor * float(nom.gamma)
+        gamma = (cfg.gamma_factor * float(nom.gamma) if choice.gamma_level == "own"
+                 else constant["gamma"])
         out["gamma_design"] = gamma
-        rob, res = _robust_with_basis(ctx, gp, gamma, lyap, nom, out)
+        start = {"nominal": (nom.R, nom.S), "constant_nominal": constant["nominal"],
+                 "constant_robust": constant["robust"]}[choice.start]
+        if choice.start != "nominal":
+            start = lift_pair(*start, lyap.K)
+        rob, res = _robust_with_basis(ctx, gp, gamma, lyap, start, out)
         if not res.success:
             out["failed"] = "ellipsoid"
             return out, None, gp
@@ -451,14 +537,14 @@ def _nominal_with_basis(gp, cfg, lyap, out: dict):
     return nom
 
 
-def _robust_with_basis(ctx, gp, gamma: float, lyap, nom, out: dict):
-    """2. Algorithm 1 from the nominal rate-bounded pair (the run's ε, δ, μ, radius), and
-    P(13-15) of its answer on the probability stage's uniform samples (its stream, its first
-    draw)."""
+def _robust_with_basis(ctx, gp, gamma: float, lyap, start, out: dict):
+    """2. Algorithm 1 from the pair ``start`` (coefficient stacks; the run's ε, δ, μ,
+    radius), and P(13-15) of its answer on the probability stage's uniform samples (its
+    stream, its first draw)."""
     cfg = ctx.config
     rob = rl.lpv.robust_hinf_problem(gp, gamma, rl.Uniform(-1.0, 1.0), basis=lyap)
     aff = rob.problem.compile()
-    x0 = rob.x0((nom.R, nom.S))
+    x0 = rob.x0(start)
     res = run_ellipsoid(ctx, aff, x0, gamma, "rate_bounded")
     out["n"] = int(aff.n)
     out["n_blocks"] = len(rob.problem.blocks)

@@ -186,7 +186,7 @@ class RateBoundedStage(StageRecord):
                 "dropped_rate_term", "n_sim", "controller", "table_accuracy",
                 "simulation_seconds", "rate_iterations", "rate_tolerance",
                 "refinement", "grid_points", "simulation_unscheduled",
-                "simulation_split")
+                "simulation_split", "gamma_constant", "design_choice")
     basis: list
     rate_bounds: list
     rate_margin: float
@@ -223,6 +223,8 @@ class RateBoundedStage(StageRecord):
     grid_points: np.ndarray = ABSENT
     simulation_unscheduled: dict = ABSENT
     simulation_split: dict = ABSENT
+    gamma_constant: float = ABSENT
+    design_choice: dict = ABSENT
 
 
 __all__ = ["ClosedLoopDesign", "ClosedLoopStage", "EllipsoidStage", "NominalStage",

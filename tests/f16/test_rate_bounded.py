@@ -18,9 +18,11 @@ import robustlmi as rl
 from f16.cli import main
 from f16.paper.rate_bounded import (
     RATE_MARGIN,
+    DesignChoice,
     between_grid_points,
     doublet_rates,
     dropped_rate_term,
+    lift_pair,
     lyapunov_basis_functions,
     rate_bounds,
 )
@@ -83,6 +85,56 @@ def test_dropped_rate_term_against_its_closed_form():
     plain = rl.lpv.LPVController(POINTS, A, B, C, ("V", "alpha"))
     with pytest.raises(InputError, match="rate terms"):
         dropped_rate_term(plain, flight())
+
+
+def _spd(rng, n):
+    m = rng.standard_normal((n, n))
+    return m @ m.T + n * np.eye(n)
+
+
+def test_a_lifted_constant_pair_meets_the_rate_bounded_lmis_as_the_constant_pair_does():
+    """R(ρ) = R, Ṙ = 0: every rate vertex's (13), (14) equals the constant pair's at that
+    point and (15) holds the same at every point (NumPy eigenvalues, the F-16's plant);
+    a pair with ρ-dependent coefficients does not repeat across the vertices."""
+    from f16.aircraft.lpv_model import lpv_model
+    from f16.control.interconnection import weighted_lpv_plant
+
+    pts = POINTS[[0, 2]]
+    gp = weighted_lpv_plant(lpv_model(points=pts))
+    nx = gp.plants[0].nominal.n_x
+    rng = np.random.default_rng(3)
+    R, S = _spd(rng, nx), _spd(rng, nx)
+    lyap = rl.lpv.lyapunov_basis(lyapunov_basis_functions(), [(-5, 5), (-8, 8)], pts, gp.names)
+    Rl, Sl = lift_pair(R, S, lyap.K)
+    assert Rl.shape == (3, nx, nx) and np.array_equal(Rl[0], R) and not Rl[1:].any()
+    for rho in ([150.0, 20.0], [210.0, 47.0]):  # R(ρ) = R off the grid as well
+        f = [fn(np.array(rho)) for fn, _ in lyapunov_basis_functions()]
+        np.testing.assert_array_equal(np.tensordot(f, Sl, axes=1), S)
+    n_v = 4  # rate vertices
+    for d in (-1.0, 0.5):
+        const = rl.lpv.lmi_max_eigenvalues(gp, R, S, 30.0, delta=[d])
+        lifted = rl.lpv.lmi_max_eigenvalues(gp, Rl, Sl, 30.0, delta=[d], basis=lyap)
+        m = len(pts)
+        np.testing.assert_allclose(lifted[:2 * m * n_v], np.repeat(const[:2 * m], n_v),
+                                   rtol=1e-12)
+        np.testing.assert_allclose(lifted[2 * m * n_v:], np.full(m, const[-1]), rtol=1e-12)
+    Rv = Rl.copy()
+    Rv[1] = 0.1 * _spd(rng, nx)
+    varying = rl.lpv.lmi_max_eigenvalues(gp, Rv, Sl, 30.0, delta=[0.0], basis=lyap)
+    assert np.ptp(varying[:n_v]) > 0  # the rate term now differs between the vertices
+
+
+def test_lift_and_choice_refuse_bad_input():
+    with pytest.raises(InputError, match="square"):
+        lift_pair(np.eye(3), np.eye(2), 3)
+    with pytest.raises(InputError, match="K must be"):
+        lift_pair(np.eye(2), np.eye(2), 0)
+    with pytest.raises(InputError, match="gamma_level"):
+        DesignChoice(gamma_level="lower")
+    with pytest.raises(InputError, match="start"):
+        DesignChoice(start="anywhere")
+    words = DesignChoice("own", "nominal").as_dict()
+    assert words["gamma_level"] == "own" and "rate-bounded nominal" in words["start_words"]
 
 
 # ------------------------------------------------------------------------ end to end
