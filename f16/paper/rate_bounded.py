@@ -113,6 +113,43 @@ def lyapunov_basis_functions() -> list[tuple]:
             (_alpha_hat, _alpha_hat_gradient)]
 
 
+def rho_dependence(R, S, points) -> dict[str, Any]:
+    """How far a pair of the basis {1, V̂, α̂} is from constant over the points ρ_j.
+
+    Parameters
+    ----------
+    R, S : array_like, shape (3, n_x, n_x)
+        The coefficient stacks (R_1 the constant one).
+    points : array_like, shape (m, 2)
+        ρ = (V ft/s, α deg).
+
+    Returns
+    -------
+    dict
+        ``R_relative_max``, ``S_relative_max``: ``max_j ‖R(ρ_j) − R_1‖₂ / ‖R_1‖₂`` (and S),
+        and ``R_coefficient_norms``, ``S_coefficient_norms``: ``‖R_k‖₂`` per coefficient.
+
+    Raises
+    ------
+    InputError
+        When R, S are not three coefficients or the points not (m, 2).
+    """
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise InputError(f"points must be (m, 2) (V, alpha); got shape {pts.shape}")
+    f = np.array([[fn(p) for fn, _ in lyapunov_basis_functions()] for p in pts])
+    out: dict[str, Any] = {}
+    for name, M in (("R", R), ("S", S)):
+        M = np.asarray(M, dtype=float)
+        if M.ndim != 3 or M.shape[0] != f.shape[1]:
+            raise InputError(f"{name} must be ({f.shape[1]}, n_x, n_x); got shape {M.shape}")
+        varying = np.tensordot(f[:, 1:], M[1:], axes=1)
+        out[f"{name}_relative_max"] = float(np.max(np.linalg.norm(varying, 2, axis=(1, 2)))
+                                            / np.linalg.norm(M[0], 2))
+        out[f"{name}_coefficient_norms"] = [float(np.linalg.norm(m, 2)) for m in M]
+    return out
+
+
 def rate_bounds(seen: dict, margin: float = RATE_MARGIN) -> list[tuple[float, float]]:
     """``±margin ×`` the largest |V̇|, |α̇| of `doublet_rates`: one (low, high) per ρ_i.
 
@@ -454,6 +491,7 @@ def _design_and_fly(ctx, gp, plant, seen: dict, source: str, constant: dict,
             out["failed"] = "ellipsoid"
             return out, None, gp
         R, S = rob.unpack(res.x)
+        out["rho_dependence"] = rho_dependence(R, S, gp.points)
         weak = weak_point_check(plant, gp.points, R, S, gamma, bounds)
         out["refinement"].append({"n_points": int(gp.n_points), "gamma_design": gamma,
                                   **{k: v for k, v in weak.items() if k != "add"}})
@@ -551,6 +589,7 @@ def _robust_with_basis(ctx, gp, gamma: float, lyap, start, out: dict):
     out["ellipsoid"] = {k: getattr(res, k) for k in (
         "status", "iterations", "updates", "max_updates", "log10_volume_initial",
         "log10_volume_final", "elapsed", "message")}
+    out["ellipsoid"]["moved"] = float(np.linalg.norm(np.asarray(res.x) - x0))
     out["x"] = np.asarray(res.x)
     samples = aff.uncertainty.sample(cfg.n_mc, cfg.rng("probability"))
     out["p13_15"] = rl.probability_of_feasibility(aff, res.x, None, samples=samples,
@@ -736,7 +775,7 @@ def report_entry(rb: RateBoundedStage) -> dict:
     return {k: v for k, v in rb.to_json().items() if k != "x"}
 
 
-__all__ = ["A_HALF", "A_MID", "FALLBACK_GAP_REL", "RATE_MARGIN", "V_HALF", "V_MID",
-           "between_grid_points", "doublet_rates", "dropped_rate_term",
-           "lyapunov_basis_functions", "rate_bounded_stage", "rate_bounds", "report_entry",
-           "stage_status", "weak_point_check"]
+__all__ = ["A_HALF", "A_MID", "DESIGN_CHOICE", "FALLBACK_GAP_REL", "GAMMA_LEVELS", "RATE_MARGIN",
+           "STARTS", "V_HALF", "V_MID", "DesignChoice", "between_grid_points", "doublet_rates",
+           "dropped_rate_term", "lift_pair", "lyapunov_basis_functions", "rate_bounded_stage",
+           "rate_bounds", "report_entry", "rho_dependence", "stage_status", "weak_point_check"]

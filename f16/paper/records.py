@@ -186,7 +186,8 @@ class RateBoundedStage(StageRecord):
                 "dropped_rate_term", "n_sim", "controller", "table_accuracy",
                 "simulation_seconds", "rate_iterations", "rate_tolerance",
                 "refinement", "grid_points", "simulation_unscheduled",
-                "simulation_split", "gamma_constant", "design_choice")
+                "simulation_split", "gamma_constant", "design_choice",
+                "rho_dependence")
     basis: list
     rate_bounds: list
     rate_margin: float
@@ -225,6 +226,7 @@ class RateBoundedStage(StageRecord):
     simulation_split: dict = ABSENT
     gamma_constant: float = ABSENT
     design_choice: dict = ABSENT
+    rho_dependence: dict = ABSENT
 
 
 __all__ = ["ClosedLoopDesign", "ClosedLoopStage", "EllipsoidStage", "NominalStage",

@@ -590,7 +590,7 @@ def _rate_bounded_lines(report: dict) -> list[str]:
         ("nominal γ* (radius, margin, tolerances as above)",
          f"{report['gamma_nominal']:.4f} ({report['nominal']['status']})",
          f"{nom['gamma']:.4f} ({nom['status']})"),
-        ("design γ (same ratio to γ*)", f"{report['gamma_design']:.4f}",
+        (_rb_gamma_label(rb), f"{report['gamma_design']:.4f}",
          _num(rb.get("gamma_design"), ".4f")),
         ("n (decision variables)", f"{report['n']}", _num(rb.get("n"), "d")),
         ("ellipsoid status", ell["status"], e_rb.get("status", "–")),
@@ -625,6 +625,36 @@ def _rate_bounded_lines(report: dict) -> list[str]:
     return lines
 
 
+def _rb_gamma_label(rb: dict) -> str:
+    """The design-γ row's label: which level the rate-bounded design is designed at."""
+    level = (rb.get("design_choice") or {}).get("gamma_level", "own")
+    return ("design γ (both the constant design's: like for like)" if level == "constant"
+            else "design γ (same ratio to each design's γ*)")
+
+
+def _rb_choice_words(rb: dict) -> str | None:
+    """The design's γ level and Algorithm 1's start, and how far the answer is from a
+    constant pair (measured)."""
+    ch = rb.get("design_choice")
+    if not ch:
+        return None
+    dep, ell = rb.get("rho_dependence") or {}, rb.get("ellipsoid") or {}
+    text = (f"The rate-bounded design is designed at {ch['gamma_level_words']} "
+            f"(γ = {_num(rb.get('gamma_design'), '.4f')}) and Algorithm 1 starts from "
+            f"{ch['start_words']}")
+    if ell.get("moved") is not None:
+        text += f"; its answer is ‖x − x₀‖ = {ell['moved']:.3g} away from that start"
+    if dep:
+        text += (f". Over the grid its ρ-dependent part is at most "
+                 f"{100 * dep['R_relative_max']:.3g} % of ‖R_1‖ and "
+                 f"{100 * dep['S_relative_max']:.3g} % of ‖S_1‖ (‖R(ρ) − R_1‖₂ / ‖R_1‖₂)")
+        if ch["start"] != "nominal" and max(dep["R_relative_max"], dep["S_relative_max"]) < 0.01:
+            text += (": started from a constant pair, Algorithm 1 returns a pair that is "
+                     "close to constant, a rate-bounded design only in that it meets the "
+                     "rate-bounded LMIs, not one that uses their freedom")
+    return text + "."
+
+
 def _between_rows(btw: dict | None) -> list[tuple[str, str, str]]:
     """The rate-bounded table's rows at the cell centres (none without that check)."""
     if not btw:
@@ -653,6 +683,9 @@ def _between_cell(worst) -> str:
 def _rate_bounded_text(report: dict, rb: dict) -> list[str]:
     """The section's sentences, from its numbers."""
     out = _rb_design_words(report, rb)
+    choice = _rb_choice_words(rb)
+    if choice:
+        out.append(choice)
     if rb.get("failed"):
         out.append(f"The stage stopped after its {rb['failed']} step (status above); the "
                    "controller was not built.")

@@ -25,6 +25,7 @@ from f16.paper.rate_bounded import (
     lift_pair,
     lyapunov_basis_functions,
     rate_bounds,
+    rho_dependence,
 )
 from robustlmi.errors import InputError
 
@@ -122,6 +123,27 @@ def test_a_lifted_constant_pair_meets_the_rate_bounded_lmis_as_the_constant_pair
     Rv[1] = 0.1 * _spd(rng, nx)
     varying = rl.lpv.lmi_max_eigenvalues(gp, Rv, Sl, 30.0, delta=[0.0], basis=lyap)
     assert np.ptp(varying[:n_v]) > 0  # the rate term now differs between the vertices
+
+
+def test_rho_dependence_against_its_closed_form():
+    """R_2 = c R_1, R_3 = 0: ‖R(ρ) − R_1‖ / ‖R_1‖ = |c| max_j |V̂_j|; a lifted pair gives 0."""
+    rng = np.random.default_rng(5)
+    R1, S1 = _spd(rng, 4), _spd(rng, 4)
+    R, S = lift_pair(R1, S1, 3)
+    dep = rho_dependence(R, S, POINTS)
+    assert dep["R_relative_max"] == 0.0 and dep["S_relative_max"] == 0.0
+    R[1] = -0.3 * R1
+    S[2] = 0.2 * S1
+    dep = rho_dependence(R, S, POINTS)
+    v_hat = np.abs((POINTS[:, 0] - 180.0) / 20.0).max()
+    a_hat = np.abs((POINTS[:, 1] - 35.0) / 10.0).max()
+    assert dep["R_relative_max"] == pytest.approx(0.3 * v_hat, rel=1e-12)
+    assert dep["S_relative_max"] == pytest.approx(0.2 * a_hat, rel=1e-12)
+    assert dep["R_coefficient_norms"][1] == pytest.approx(0.3 * np.linalg.norm(R1, 2))
+    with pytest.raises(InputError, match="points"):
+        rho_dependence(R, S, POINTS[:, 0])
+    with pytest.raises(InputError, match="R must be"):
+        rho_dependence(R[:2], S, POINTS)
 
 
 def test_lift_and_choice_refuse_bad_input():

@@ -10,6 +10,7 @@ import f16
 from f16.driver import Context, to_json
 from f16.driver.store import StageStore
 from f16.paper.config import ReproduceConfig
+from f16.paper.rate_bounded import DesignChoice
 from f16.paper.report import render_markdown
 from f16.sim.metrics import doublet_metrics, summarize
 from f16.sim.plots import plot_doublet_responses
@@ -239,8 +240,20 @@ def test_rate_bounded_section_only_with_the_stage_and_from_its_numbers():
     assert "ended **solver_error** (m); nothing further was computed." in text
     report["rate_bounded"] = _rate_bounded("optimal")
     text = render_markdown(report)
-    assert "| design γ (same ratio to γ*) | 1.0000 | 0.9123 |" in text
+    assert "| design γ (same ratio to each design's γ*) | 1.0000 | 0.9123 |" in text
     assert "| ellipsoid iterations / updates | 5 / 3 | 7 / 4 |" in text
     assert "changes the nominal γ* by -10.0 % (1.0000 → 0.9000)" in text
     assert "stopped after its ellipsoid step" in text
     assert "nan" not in text.lower()
+    # the γ level and the start are said, with how far the answer is from constant
+    report["rate_bounded"] |= {
+        "design_choice": DesignChoice("constant", "constant_nominal").as_dict(),
+        "rho_dependence": {"R_relative_max": 0.002, "S_relative_max": 0.0005},
+        "gamma_design": 1.0}
+    report["rate_bounded"]["ellipsoid"]["moved"] = 12.5
+    text = render_markdown(report)
+    assert "| design γ (both the constant design's: like for like) | 1.0000 | 1.0000 |" in text
+    assert "Algorithm 1 starts from the constant nominal pair lifted into the basis" in text
+    assert "‖x − x₀‖ = 12.5 away" in text
+    assert "at most 0.2 % of ‖R_1‖ and 0.05 % of ‖S_1‖" in text
+    assert "close to constant, a rate-bounded design only in that" in text
