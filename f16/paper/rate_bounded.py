@@ -436,6 +436,9 @@ def _stage_data(ctx, gp, seen: dict, constant: dict, robust: ClosedLoopDesign,
     if ctrl is None:
         return out
     out["table_accuracy"] = _table_accuracy(ctrl, ctx.config.rng("table_accuracy"))
+    out["continuum"] = continuum_summary(rl.lpv.verify_continuum(
+        ctrl, plant, CONTINUUM_SAMPLES, rate_bounds=out["rate_bounds"],
+        rng=ctx.config.rng("rate_bounded_continuum"), executor=ctx.executor))
     out["simulation_split"] = _scheduling_split(ctx, ctrl)
     _frozen_loops_with_basis(ctx, design_gp, gp, ctrl, out["gamma_design"], robust, out)
     out["success"] = True
@@ -636,6 +639,25 @@ def _controller_with_basis(ctx, gp, gamma: float, lyap, R, S, out: dict):
     return ctrl
 
 
+CONTINUUM_SAMPLES = 100
+"""Samples (ρ, ρ̇, Δ) of `robustlmi.lpv.verify_continuum` on the reported design (about a
+quarter of a second each on the development machine, besides its 49 weak points)."""
+
+
+def continuum_summary(check) -> dict[str, Any]:
+    """The stage's record of a `robustlmi.lpv.ContinuumCheck`: status, message, n, per check
+    the probability with its Clopper-Pearson bounds, the worst sample, and the weak points
+    (cell centres, edge midpoints) that violate a check, per check."""
+    pts = check.points
+    return {"status": check.status, "success": bool(check.success), "message": check.message,
+            "n": int(check.n), "gamma": float(check.gamma), "seconds": float(check.seconds),
+            "probability": {k: v.as_dict() for k, v in check.probability.items()},
+            "worst": {k: (np.asarray(v).tolist() if k in ("rho", "rate", "delta") else v)
+                      for k, v in check.worst.items()},
+            "weak_points": {"n": int(pts["rho"].shape[0]),
+                            "violating": {k: int(np.sum(~h)) for k, h in pts["holds"].items()}}}
+
+
 TABLE_ACCURACY_SAMPLES = 40
 """Centres of the plant table's own cells (drawn at random) at which its error is measured,
 besides the design grid's cell centres and edge midpoints."""
@@ -776,6 +798,7 @@ def report_entry(rb: RateBoundedStage) -> dict:
 
 
 __all__ = ["A_HALF", "A_MID", "DESIGN_CHOICE", "FALLBACK_GAP_REL", "GAMMA_LEVELS", "RATE_MARGIN",
-           "STARTS", "V_HALF", "V_MID", "DesignChoice", "between_grid_points", "doublet_rates",
+           "STARTS", "V_HALF", "V_MID", "DesignChoice", "between_grid_points",
+           "continuum_summary", "doublet_rates",
            "dropped_rate_term", "lift_pair", "lyapunov_basis_functions", "rate_bounded_stage",
            "rate_bounds", "report_entry", "rho_dependence", "stage_status", "weak_point_check"]

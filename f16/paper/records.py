@@ -187,7 +187,7 @@ class RateBoundedStage(StageRecord):
                 "simulation_seconds", "rate_iterations", "rate_tolerance",
                 "refinement", "grid_points", "simulation_unscheduled",
                 "simulation_split", "gamma_constant", "design_choice",
-                "rho_dependence")
+                "rho_dependence", "continuum")
     basis: list
     rate_bounds: list
     rate_margin: float
@@ -227,6 +227,7 @@ class RateBoundedStage(StageRecord):
     gamma_constant: float = ABSENT
     design_choice: dict = ABSENT
     rho_dependence: dict = ABSENT
+    continuum: dict = ABSENT
 
 
 __all__ = ["ClosedLoopDesign", "ClosedLoopStage", "EllipsoidStage", "NominalStage",

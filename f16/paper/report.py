@@ -695,6 +695,8 @@ def _rate_bounded_text(report: dict, rb: dict) -> list[str]:
         out.append(_rb_table_words(rb))
     if rb.get("between"):
         out.append(_rb_between_words(rb["between"]))
+    if rb.get("continuum"):
+        out.append(_rb_continuum_words(rb["continuum"]))
     sim_rb = rb.get("simulation") or {}
     doublets = _rb_doublet_words(report, rb, sim_rb)
     if doublets:
@@ -836,6 +838,32 @@ def _rb_iteration_words(rb: dict) -> str | None:
             + ("A fixed point to within 10 %." if fixed else
                "No fixed point within the iterations allowed: the last design's own flights "
                "ask for other bounds than it was designed with."))
+
+
+_CONTINUUM_CHECKS = (("frozen", "the frozen loop stable with ‖T‖∞ ≤ γ"),
+                     ("synthesis_lmis", "(13)–(15) at R(ρ), S(ρ) with the rate terms"),
+                     ("closed_loop_lmi", "(20) with P(ρ) and Ṗ"), ("all", "all three"))
+
+
+def _rb_continuum_words(c: dict) -> str:
+    """`robustlmi.lpv.verify_continuum` of the reported design: probabilities with their
+    Clopper-Pearson bounds, the worst sample and the weak points."""
+    probs = c["probability"]
+    parts = "; ".join(
+        f"{label} {100 * probs[k]['p']:.1f} % [{100 * probs[k]['low']:.1f}, "
+        f"{100 * probs[k]['high']:.1f}]" for k, label in _CONTINUUM_CHECKS if k in probs)
+    conf = next(iter(probs.values()))["confidence"] if probs else 0.95
+    w, weak = c["worst"], c["weak_points"]
+    return (f"Over the continuum (`robustlmi.lpv.verify_continuum`, {c['n']} samples of ρ "
+            "over the envelope, ρ̇ over the rate box and Cmq over [−1, 1], the controller at ρ "
+            f"in closed form, {c['seconds']:.0f} s): P(holds) {parts} "
+            f"({100 * conf:g} % Clopper–Pearson); the worst sample is at "
+            f"ρ = ({w['rho'][0]:.4g} ft/s, {w['rho'][1]:.3g}°), ρ̇ = ({w['rate'][0]:.3g}, "
+            f"{w['rate'][1]:.3g}); {weak['violating'].get('all', 0)} of {weak['n']} cell "
+            "centres and edge midpoints violate a check "
+            f"({weak['violating'].get('closed_loop_lmi', 0)} (20), "
+            f"{weak['violating'].get('synthesis_lmis', 0)} (13)–(15), "
+            f"{weak['violating'].get('frozen', 0)} the frozen loop).")
 
 
 def _rb_between_words(btw: dict) -> str:

@@ -9,6 +9,7 @@ import contextlib
 import io
 import itertools
 import json
+import warnings
 from types import SimpleNamespace
 
 import numpy as np
@@ -20,6 +21,7 @@ from f16.paper.rate_bounded import (
     RATE_MARGIN,
     DesignChoice,
     between_grid_points,
+    continuum_summary,
     doublet_rates,
     dropped_rate_term,
     lift_pair,
@@ -146,6 +148,37 @@ def test_rho_dependence_against_its_closed_form():
         rho_dependence(R[:2], S, POINTS)
 
 
+def _bump(rho):
+    """Unstable pole 20 ρ (1 − ρ) on [0, 1] (a cheap plant for verify_continuum)."""
+    a = 20.0 * rho[0] * (1.0 - rho[0])
+    return rl.lpv.GeneralizedPlant(
+        A=[[a, 1.0], [0.0, -1.0]], B1=[[1.0], [0.0]], B2=[[0.0], [1.0]],
+        C1=[[1.0, 0.0], [0.0, 0.0]], C2=[[1.0, 1.0]], D11=[[0.0], [0.0]], D12=[[0.0], [1.0]],
+        D21=[[1.0]], D22=[[0.0]])
+
+
+def test_continuum_summary_is_the_checks_numbers_as_json():
+    """The stage's record of verify_continuum: its probabilities, worst sample and the
+    weak points' violations, counted from the check's own flags, strict JSON."""
+    from f16.driver import to_json
+
+    plant = rl.lpv.ParametricPlant(_bump, [[0.0, 1.0]], names=("r",))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        design = rl.lpv.hinfsyn(plant, grid=np.linspace(0.0, 1.0, 3)[:, None])
+    chk = rl.lpv.verify_continuum(design, plant, 40, rng=1)
+    out = continuum_summary(chk)
+    assert json.loads(json.dumps(to_json(out), allow_nan=False))["n"] == 40
+    for k, v in chk.probability.items():
+        assert out["probability"][k]["p"] == v.p
+        assert out["probability"][k]["low"] <= v.p <= out["probability"][k]["high"]
+        assert v.p == pytest.approx(np.mean(chk.holds[k]))
+    assert out["worst"]["rho"] == list(chk.samples["rho"][chk.worst["index"]])
+    assert out["weak_points"]["n"] == chk.points["rho"].shape[0]
+    assert out["weak_points"]["violating"]["all"] == int(np.sum(~chk.points["holds"]["all"]))
+    assert out["status"] == chk.status and out["success"] == chk.success
+
+
 def test_lift_and_choice_refuse_bad_input():
     with pytest.raises(InputError, match="square"):
         lift_pair(np.eye(3), np.eye(2), 3)
@@ -234,7 +267,15 @@ def test_stage_numbers_hang_together(runs):
     assert rb["rate_bounds"] == [[-v, v], [-a, a]]
     nom = rb["nominal"]
     assert nom["status"] in ("optimal", "optimal_inaccurate") and nom["verified"]
-    assert rb["gamma_design"] == pytest.approx(cfg["gamma_factor"] * nom["gamma"], rel=1e-12)
+    choice = rb["design_choice"]
+    assert choice == DesignChoice(choice["gamma_level"], choice["start"]).as_dict()
+    assert rb["gamma_constant"] == rated["controllers"]["robust"]["gamma"]
+    level = {"own": cfg["gamma_factor"] * nom["gamma"],
+             "constant": rb["gamma_constant"]}[choice["gamma_level"]]
+    assert rb["gamma_design"] == pytest.approx(level, rel=1e-12)
+    dep = rb["rho_dependence"]
+    assert 0 <= dep["R_relative_max"] and 0 <= dep["S_relative_max"]
+    assert rb["ellipsoid"]["moved"] > 0  # Algorithm 1 did not return its start
     assert rb["n"] == 3 * rated["n"]  # K (n_x² + n_x), K = 3
     assert rb["p13_15"]["n"] == rated["probability"]["robust"]["n"] == cfg["n_mc"]
     if rb["success"]:

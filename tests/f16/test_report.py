@@ -11,7 +11,7 @@ from f16.driver import Context, to_json
 from f16.driver.store import StageStore
 from f16.paper.config import ReproduceConfig
 from f16.paper.rate_bounded import DesignChoice
-from f16.paper.report import render_markdown
+from f16.paper.report import _rb_continuum_words, render_markdown
 from f16.sim.metrics import doublet_metrics, summarize
 from f16.sim.plots import plot_doublet_responses
 from f16.sim.simulate import Doublet, SimulationResult
@@ -257,3 +257,12 @@ def test_rate_bounded_section_only_with_the_stage_and_from_its_numbers():
     assert "‖x − x₀‖ = 12.5 away" in text
     assert "at most 0.2 % of ‖R_1‖ and 0.05 % of ‖S_1‖" in text
     assert "close to constant, a rate-bounded design only in that" in text
+    pr = {"p": 0.9, "low": 0.8, "high": 0.95, "n": 100, "confidence": 0.95}
+    text = _rb_continuum_words({
+        "n": 100, "seconds": 31.0, "probability": {"frozen": pr, "all": pr | {"p": 0.2}},
+        "worst": {"rho": [180.0, 27.5], "rate": [-12.0, 11.0]},
+        "weak_points": {"n": 49, "violating": {"all": 8, "closed_loop_lmi": 8,
+                                               "synthesis_lmis": 3, "frozen": 0}}})
+    assert ("P(holds) the frozen loop stable with ‖T‖∞ ≤ γ 90.0 % [80.0, 95.0]; all three "
+            "20.0 % [80.0, 95.0] (95 % Clopper–Pearson)") in text
+    assert "8 of 49 cell centres and edge midpoints violate a check (8 (20), 3" in text
