@@ -377,6 +377,12 @@ class DesignChoice:
                 raise InputError(f"{name} must be one of {sorted(allowed)}; "
                                  f"got {getattr(self, name)!r}")
 
+    @property
+    def needs_nominal(self) -> bool:
+        """Whether the design needs the rate-bounded nominal SDP's answer (its γ* or pair);
+        otherwise that SDP is only reported, and its failure does not stop the design."""
+        return self.gamma_level == "own" or self.start == "nominal"
+
     def as_dict(self) -> dict[str, str]:
         """Both choices and their words (for the report)."""
         return {"gamma_level": self.gamma_level, "gamma_level_words":
@@ -452,7 +458,8 @@ def _iteration_record(out: dict, flown: dict) -> dict:
     change = max(abs(n[1] / b[1] - 1) for n, b in zip(new, out["rate_bounds"], strict=True))
     med = out["simulation"]["median"]
     return {"rate_bounds": out["rate_bounds"], "rates_source": out["rates_source"],
-            "gamma_design": out["gamma_design"], "rms_error": med["rms_error"],
+            "gamma_design": out["gamma_design"], "nominal_status": out["nominal"]["status"],
+            "rms_error": med["rms_error"],
             "overshoot": med["overshoot"], "n_departed": out["simulation"]["n_departed"],
             "rates_flown": dict(flown), "next_bounds": [list(b) for b in new],
             "change": float(change)}
@@ -479,7 +486,7 @@ def _design_and_fly(ctx, gp, plant, seen: dict, source: str, constant: dict,
     for rnd in range(refine + 1):
         lyap = rl.lpv.lyapunov_basis(lyapunov_basis_functions(), bounds, gp.points, gp.names)
         nom = _nominal_with_basis(gp, cfg, lyap, out)
-        if nom.gamma is None or not nom.verified:
+        if choice.needs_nominal and (nom.gamma is None or not nom.verified):
             out["failed"] = "nominal"
             return out, None, gp
         gamma = (cfg.gamma_factor * float(nom.gamma) if choice.gamma_level == "own"

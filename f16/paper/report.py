@@ -577,7 +577,7 @@ def _rate_bounded_lines(report: dict) -> list[str]:
                   "again with the relative duality gap "
                   f"{tries[-1]['solver_options'].get('tol_gap_rel'):g} "
                   f"(γ* minimal to within that fraction): **{tries[-1]['status']}**."]
-    if nom.get("gamma") is None or not nom.get("verified"):
+    if rb.get("failed") == "nominal" or rb.get("gamma_design") is None:
         return [*lines, "", f"The nominal SDP with the basis ended **{nom['status']}** "
                 f"({nom.get('message') or 'no message'}); nothing further was computed."]
     cl = (report.get("controllers") or {}).get("robust") or {}
@@ -589,7 +589,7 @@ def _rate_bounded_lines(report: dict) -> list[str]:
     rows = [
         ("nominal γ* (radius, margin, tolerances as above)",
          f"{report['gamma_nominal']:.4f} ({report['nominal']['status']})",
-         f"{nom['gamma']:.4f} ({nom['status']})"),
+         f"{_num(nom.get('gamma'), '.4f')} ({nom['status']})"),
         (_rb_gamma_label(rb), f"{report['gamma_design']:.4f}",
          _num(rb.get("gamma_design"), ".4f")),
         ("n (decision variables)", f"{report['n']}", _num(rb.get("n"), "d")),
@@ -717,10 +717,15 @@ def _rb_design_words(report: dict, rb: dict) -> list[str]:
     """γ* and Algorithm 1 with the rate-bounded pair, beside the constant one."""
     out = []
     nom, g0 = rb["nominal"], report["gamma_nominal"]
-    change = 100 * (nom["gamma"] / g0 - 1)
-    out.append(f"The rate-bounded pair changes the nominal γ* by {change:+.1f} % "
-               f"({g0:.4f} → {nom['gamma']:.4f}) at {rb.get('n', '–')} instead of "
-               f"{report['n']} decision variables.")
+    if nom.get("gamma") is not None and nom.get("verified"):
+        change = 100 * (nom["gamma"] / g0 - 1)
+        out.append(f"The rate-bounded pair changes the nominal γ* by {change:+.1f} % "
+                   f"({g0:.4f} → {nom['gamma']:.4f}) at {rb.get('n', '–')} instead of "
+                   f"{report['n']} decision variables.")
+    else:
+        out.append(f"The rate-bounded nominal SDP ended {nom['status']}: no γ* with the basis "
+                   "(this design does not need it: its γ and its start are the constant "
+                   "design's).")
     e_rb = rb.get("ellipsoid")
     if e_rb:
         ell = report["ellipsoid"]

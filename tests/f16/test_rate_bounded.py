@@ -188,6 +188,9 @@ def test_lift_and_choice_refuse_bad_input():
         DesignChoice(gamma_level="lower")
     with pytest.raises(InputError, match="start"):
         DesignChoice(start="anywhere")
+    assert not DesignChoice("constant", "constant_nominal").needs_nominal
+    assert DesignChoice("own", "constant_nominal").needs_nominal
+    assert DesignChoice("constant", "nominal").needs_nominal
     words = DesignChoice("own", "nominal").as_dict()
     assert words["gamma_level"] == "own" and "rate-bounded nominal" in words["start_words"]
 
@@ -265,10 +268,10 @@ def test_stage_numbers_hang_together(runs):
     own = rb["rates_seen"]
     v, a = RATE_MARGIN * own["V_dot_max"], RATE_MARGIN * own["alpha_dot_max"]
     assert rb["rate_bounds"] == [[-v, v], [-a, a]]
-    nom = rb["nominal"]
-    assert nom["status"] in ("optimal", "optimal_inaccurate") and nom["verified"]
-    choice = rb["design_choice"]
+    nom, choice = rb["nominal"], rb["design_choice"]
     assert choice == DesignChoice(choice["gamma_level"], choice["start"]).as_dict()
+    if DesignChoice(choice["gamma_level"], choice["start"]).needs_nominal:
+        assert nom["status"] in ("optimal", "optimal_inaccurate") and nom["verified"]
     assert rb["gamma_constant"] == rated["controllers"]["robust"]["gamma"]
     level = {"own": cfg["gamma_factor"] * nom["gamma"],
              "constant": rb["gamma_constant"]}[choice["gamma_level"]]
