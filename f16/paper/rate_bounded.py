@@ -13,9 +13,12 @@ The one place of the F-16's rate-bounded design data (GitHub issue 11, item 5):
   (what flying with ρ̇ = 0 would drop; ``f16.simulate`` feeds the measured ρ̇ by default);
 * `rate_bounded_stage` — the reproduction's optional stage ``rate_bounded``
   (``f16-robust reproduce --rate-bounded``): the same steps as the constant design (nominal
-  min γ, Algorithm 1 at the same ratio γ_design/γ*, P(13–15), the controller, P(20) with the
-  design's own P(ρ) at every grid point and rate vertex, frozen-loop H∞ norms, the doublet
-  campaign) with the basis and the bounds; and (issue 21 item 6) the controller is the closed
+  min γ, Algorithm 1, P(13–15), the controller, P(20) with the design's own P(ρ) at every
+  grid point and rate vertex, frozen-loop H∞ norms, the doublet campaign) with the basis and
+  the bounds, at the γ level and from the start of `DESIGN_CHOICE` (by default the constant
+  design's γ and its Algorithm 1 start, the constant nominal pair lifted by `lift_pair`;
+  `rho_dependence` says how far the answer is from constant, `verify_continuum` checks it
+  over the envelope); and (issue 21 item 6) the controller is the closed
   form at ρ (`robustlmi.lpv.ControllerFormula` of `f16.parametric_model`), flown from a
   plant table (`robustlmi.lpv.FormulaTable` on `f16.control.parametric.table_points`,
   its error against fresh trims measured), the first design's grid is refined where
