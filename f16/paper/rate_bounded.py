@@ -17,7 +17,8 @@ The one place of the F-16's rate-bounded design data (GitHub issue 11, item 5):
   grid point and rate vertex, frozen-loop H∞ norms, the doublet campaign) with the basis and
   the bounds, at the γ level and from the start of `DESIGN_CHOICE` (by default the constant
   design's γ and its Algorithm 1 start, the constant nominal pair lifted by `lift_pair`;
-  `rho_dependence` says how far the answer is from constant, `verify_continuum` checks it
+  `rho_dependence` says how far the answer is from constant,
+  `robustlmi.lpv.verify_continuum` checks it
   over the envelope); and (issue 21 item 6) the controller is the closed
   form at ρ (`robustlmi.lpv.ControllerFormula` of `f16.parametric_model`), flown from a
   plant table (`robustlmi.lpv.FormulaTable` on `f16.control.parametric.table_points`,
