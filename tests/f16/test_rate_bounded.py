@@ -273,9 +273,10 @@ def test_stage_numbers_hang_together(runs):
     if DesignChoice(choice["gamma_level"], choice["start"]).needs_nominal:
         assert nom["status"] in ("optimal", "optimal_inaccurate") and nom["verified"]
     assert rb["gamma_constant"] == rated["controllers"]["robust"]["gamma"]
-    level = {"own": cfg["gamma_factor"] * nom["gamma"],
-             "constant": rb["gamma_constant"]}[choice["gamma_level"]]
-    assert rb["gamma_design"] == pytest.approx(level, rel=1e-12)
+    if choice["gamma_level"] == "own":
+        assert rb["gamma_design"] == pytest.approx(cfg["gamma_factor"] * nom["gamma"], rel=1e-12)
+    else:  # like for like: the constant robust design's γ
+        assert rb["gamma_design"] == rb["gamma_constant"]
     dep = rb["rho_dependence"]
     assert 0 <= dep["R_relative_max"] and 0 <= dep["S_relative_max"]
     assert rb["ellipsoid"]["moved"] > 0  # Algorithm 1 did not return its start
