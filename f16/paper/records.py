@@ -178,7 +178,9 @@ class SimulationStage(StageRecord):
 class RateBoundedStage(StageRecord):
     """``rate_bounded`` (optional stage): the constant design's steps with the basis
     {1, V̂, α̂} and the rate bounds; the fields after ``nominal`` only as far as it got
-    (``failed`` names the step where a solver did not deliver)."""
+    (``failed`` names the step where a solver did not deliver). ``gamma_constant`` and
+    ``design_choice`` are required, so a stored stage from before the choice (issue 21,
+    item 6) is recomputed, not reported with the new words."""
 
     OPTIONAL = ("failed", "gamma_design", "n", "n_blocks", "ellipsoid", "x", "p13_15",
                 "controller_warnings", "p20_at_zero_max_eigenvalue", "p20", "p20_blocks",
@@ -186,8 +188,7 @@ class RateBoundedStage(StageRecord):
                 "dropped_rate_term", "n_sim", "controller", "table_accuracy",
                 "simulation_seconds", "rate_iterations", "rate_tolerance",
                 "refinement", "grid_points", "simulation_unscheduled",
-                "simulation_split", "gamma_constant", "design_choice",
-                "rho_dependence", "continuum")
+                "simulation_split", "rho_dependence", "continuum")
     basis: list
     rate_bounds: list
     rate_margin: float
@@ -197,6 +198,8 @@ class RateBoundedStage(StageRecord):
     gamma_factor: float
     success: bool
     nominal: dict
+    gamma_constant: float
+    design_choice: dict
     failed: str = ABSENT
     gamma_design: float = ABSENT
     n: int = ABSENT
@@ -224,8 +227,6 @@ class RateBoundedStage(StageRecord):
     grid_points: np.ndarray = ABSENT
     simulation_unscheduled: dict = ABSENT
     simulation_split: dict = ABSENT
-    gamma_constant: float = ABSENT
-    design_choice: dict = ABSENT
     rho_dependence: dict = ABSENT
     continuum: dict = ABSENT
 

@@ -179,6 +179,22 @@ def test_continuum_summary_is_the_checks_numbers_as_json():
     assert out["status"] == chk.status and out["success"] == chk.success
 
 
+def test_a_stored_stage_from_before_the_design_choice_is_recomputed():
+    """Without ``design_choice`` and ``gamma_constant`` the stored stage is an older
+    version's (`OlderStageError`: the driver recomputes it); with them it loads."""
+    from f16.driver.store import OlderStageError
+    from f16.paper.records import RateBoundedStage
+
+    new = {"basis": ["1"], "rate_bounds": [[-1.0, 1.0]], "rate_margin": 2.0, "rates_seen": {},
+           "rates_source": "s", "gamma_nominal_constant": 1.0, "gamma_factor": 1.2,
+           "success": False, "nominal": {"status": "solver_error"}, "gamma_constant": 1.2,
+           "design_choice": DesignChoice().as_dict(), "failed": "nominal"}
+    assert RateBoundedStage.from_json(new).design_choice["start"] == DesignChoice().start
+    old = {k: v for k, v in new.items() if k not in ("design_choice", "gamma_constant")}
+    with pytest.raises(OlderStageError, match="design_choice"):
+        RateBoundedStage.from_json(old)
+
+
 def test_lift_and_choice_refuse_bad_input():
     with pytest.raises(InputError, match="square"):
         lift_pair(np.eye(3), np.eye(2), 3)
