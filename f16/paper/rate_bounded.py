@@ -13,9 +13,13 @@ The one place of the F-16's rate-bounded design data (GitHub issue 11, item 5):
   (what flying with ρ̇ = 0 would drop; ``f16.simulate`` feeds the measured ρ̇ by default);
 * `rate_bounded_stage` — the reproduction's optional stage ``rate_bounded``
   (``f16-robust reproduce --rate-bounded``): the same steps as the constant design (nominal
-  min γ, Algorithm 1 at the same ratio γ_design/γ*, P(13–15), the controller, P(20) with the
-  design's own P(ρ) at every grid point and rate vertex, frozen-loop H∞ norms, the doublet
-  campaign) with the basis and the bounds; and (issue 21 item 6) the controller is the closed
+  min γ, Algorithm 1, P(13–15), the controller, P(20) with the design's own P(ρ) at every
+  grid point and rate vertex, frozen-loop H∞ norms, the doublet campaign) with the basis and
+  the bounds, at the γ level and from the start of `DESIGN_CHOICE` (by default the constant
+  design's γ and its Algorithm 1 start, the constant nominal pair lifted by `lift_pair`;
+  `rho_dependence` says how far the answer is from constant,
+  `robustlmi.lpv.verify_continuum` checks it
+  over the envelope); and (issue 21 item 6) the controller is the closed
   form at ρ (`robustlmi.lpv.ControllerFormula` of `f16.parametric_model`), flown from a
   plant table (`robustlmi.lpv.FormulaTable` on `f16.control.parametric.table_points`,
   its error against fresh trims measured), the first design's grid is refined where
@@ -111,6 +115,43 @@ def lyapunov_basis_functions() -> list[tuple]:
     """
     return [(_one, _zero_gradient), (_v_hat, _v_hat_gradient),
             (_alpha_hat, _alpha_hat_gradient)]
+
+
+def rho_dependence(R, S, points) -> dict[str, Any]:
+    """How far a pair of the basis {1, V̂, α̂} is from constant over the points ρ_j.
+
+    Parameters
+    ----------
+    R, S : array_like, shape (3, n_x, n_x)
+        The coefficient stacks (R_1 the constant one).
+    points : array_like, shape (m, 2)
+        ρ = (V ft/s, α deg).
+
+    Returns
+    -------
+    dict
+        ``R_relative_max``, ``S_relative_max``: ``max_j ‖R(ρ_j) − R_1‖₂ / ‖R_1‖₂`` (and S),
+        and ``R_coefficient_norms``, ``S_coefficient_norms``: ``‖R_k‖₂`` per coefficient.
+
+    Raises
+    ------
+    InputError
+        When R, S are not three coefficients or the points not (m, 2).
+    """
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise InputError(f"points must be (m, 2) (V, alpha); got shape {pts.shape}")
+    f = np.array([[fn(p) for fn, _ in lyapunov_basis_functions()] for p in pts])
+    out: dict[str, Any] = {}
+    for name, M in (("R", R), ("S", S)):
+        M = np.asarray(M, dtype=float)
+        if M.ndim != 3 or M.shape[0] != f.shape[1]:
+            raise InputError(f"{name} must be ({f.shape[1]}, n_x, n_x); got shape {M.shape}")
+        varying = np.tensordot(f[:, 1:], M[1:], axes=1)
+        out[f"{name}_relative_max"] = float(np.max(np.linalg.norm(varying, 2, axis=(1, 2)))
+                                            / np.linalg.norm(M[0], 2))
+        out[f"{name}_coefficient_norms"] = [float(np.linalg.norm(m, 2)) for m in M]
+    return out
 
 
 def rate_bounds(seen: dict, margin: float = RATE_MARGIN) -> list[tuple[float, float]]:
@@ -241,7 +282,8 @@ def _matrices_at(k, rho: np.ndarray) -> tuple[np.ndarray, ...]:
 
 # --------------------------------------------------------------------------- the stage
 def rate_bounded_stage(ctx, gp, *, nominal: NominalStage, simulation: SimulationStage,
-                       closed: ClosedLoopStage) -> RateBoundedStage:
+                       closed: ClosedLoopStage, robust_pair=None,
+                       choice: DesignChoice | None = None) -> RateBoundedStage:
     """The optional stage ``rate_bounded``: the constant design's steps with {1, V̂, α̂}.
 
     Parameters
@@ -256,7 +298,12 @@ def rate_bounded_stage(ctx, gp, *, nominal: NominalStage, simulation: Simulation
         The stored ``simulation`` stage: its robust controller's doublet rates give the
         rate bounds, its summary is the constant design's line of the comparison.
     closed : ClosedLoopStage
-        The stored ``closed_loop`` stage (the constant robust controller's frozen norms).
+        The stored ``closed_loop`` stage (the constant robust controller's frozen norms and
+        its γ).
+    robust_pair : (ndarray, ndarray), optional
+        The constant robust design's (R, S): needed only for ``start="constant_robust"``.
+    choice : DesignChoice, optional
+        The γ level and Algorithm 1's start (default `DESIGN_CHOICE`).
 
     Returns
     -------
@@ -269,8 +316,13 @@ def rate_bounded_stage(ctx, gp, *, nominal: NominalStage, simulation: Simulation
     InputError
         When an input stage lacks what this stage needs.
     """
+    choice = DESIGN_CHOICE if choice is None else choice
     seen, gamma_star = _stage_inputs(nominal, simulation, closed)
-    out = _stage_data(ctx, gp, seen, gamma_star, closed.designs["robust"])
+    if choice.start == "constant_robust" and robust_pair is None:
+        raise InputError("start 'constant_robust' needs robust_pair, the constant robust (R, S)")
+    constant = {"gamma_star": gamma_star, "gamma": float(closed.designs["robust"].gamma),
+                "nominal": (nominal.R, nominal.S), "robust": robust_pair}
+    out = _stage_data(ctx, gp, seen, constant, closed.designs["robust"], choice)
     return RateBoundedStage.from_json(out)
 
 
@@ -292,7 +344,80 @@ REFINE_ADD = 4
 (13)-(15) fail worst, at most this many."""
 
 
-def _stage_data(ctx, gp, seen: dict, gamma_star: float, robust: ClosedLoopDesign) -> dict:
+GAMMA_LEVELS = {
+    "own": "γ_factor × the rate-bounded nominal γ* (with the basis, below the constant γ*)",
+    "constant": "the constant robust design's γ (γ_factor × the constant γ*): like for like",
+}
+"""Where the rate-bounded design's γ comes from (`DesignChoice.gamma_level`)."""
+
+STARTS = {
+    "nominal": "the rate-bounded nominal pair (the min-γ SDP with the basis)",
+    "constant_nominal": "the constant nominal pair lifted into the basis (ρ-dependent "
+                        "coefficients 0): Algorithm 1's start of the constant design",
+    "constant_robust": "the constant robust design's pair lifted into the basis (ρ-dependent "
+                       "coefficients 0): Algorithm 1 may return the constant pair itself",
+}
+"""Algorithm 1's starting point (`DesignChoice.start`)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignChoice:
+    """The rate-bounded design's γ level and Algorithm 1's start (the report says both).
+
+    Attributes
+    ----------
+    gamma_level : str
+        A key of `GAMMA_LEVELS`.
+    start : str
+        A key of `STARTS`.
+    """
+
+    gamma_level: str = "constant"
+    start: str = "constant_nominal"
+
+    def __post_init__(self) -> None:
+        for name, allowed in (("gamma_level", GAMMA_LEVELS), ("start", STARTS)):
+            if getattr(self, name) not in allowed:
+                raise InputError(f"{name} must be one of {sorted(allowed)}; "
+                                 f"got {getattr(self, name)!r}")
+
+    @property
+    def needs_nominal(self) -> bool:
+        """Whether the design needs the rate-bounded nominal SDP's answer (its γ* or pair);
+        otherwise that SDP is only reported, and its failure does not stop the design."""
+        return self.gamma_level == "own" or self.start == "nominal"
+
+    def as_dict(self) -> dict[str, str]:
+        """Both choices and their words (for the report)."""
+        return {"gamma_level": self.gamma_level, "gamma_level_words":
+                GAMMA_LEVELS[self.gamma_level], "start": self.start,
+                "start_words": STARTS[self.start]}
+
+
+DESIGN_CHOICE = DesignChoice()
+"""The stage's choice (measured against the others: see ``docs/reproduction.md``)."""
+
+
+def lift_pair(R, S, K: int) -> tuple[np.ndarray, np.ndarray]:
+    """A constant pair as coefficient stacks of the basis {1, f_2, …, f_K}: ``R_1 = R``,
+    ``S_1 = S`` and the ρ-dependent coefficients 0, so that R(ρ) = R, S(ρ) = S and Ṙ = Ṡ = 0.
+
+    Raises
+    ------
+    InputError
+        When R or S is not square (n_x, n_x) or K < 1.
+    """
+    R, S = np.asarray(R, dtype=float), np.asarray(S, dtype=float)
+    if R.ndim != 2 or R.shape[0] != R.shape[1] or S.shape != R.shape:
+        raise InputError(f"R, S must be square (n_x, n_x) of one shape; got {R.shape}, {S.shape}")
+    if int(K) < 1:
+        raise InputError(f"K must be >= 1; got {K!r}")
+    zero = np.zeros((int(K) - 1, *R.shape))
+    return np.concatenate([R[None], zero]), np.concatenate([S[None], zero])
+
+
+def _stage_data(ctx, gp, seen: dict, constant: dict, robust: ClosedLoopDesign,
+                choice: DesignChoice) -> dict:
     """The stage's steps in order; its data so far where one fails.
 
     The rate-bound iteration: the first design takes its bounds from the constant robust
@@ -306,8 +431,8 @@ def _stage_data(ctx, gp, seen: dict, gamma_star: float, robust: ClosedLoopDesign
     plant = parametric_model()
     design_gp = gp
     for it in range(RATE_ITERATIONS):
-        out, ctrl, design_gp = _design_and_fly(ctx, design_gp, plant, seen, source, gamma_star,
-                                               REFINE_ROUNDS if it == 0 else 0)
+        out, ctrl, design_gp = _design_and_fly(ctx, design_gp, plant, seen, source, constant,
+                                               REFINE_ROUNDS if it == 0 else 0, choice)
         if ctrl is None or out["simulation"].get("rates") is None:
             break
         flown = out["simulation"]["rates"]
@@ -321,6 +446,9 @@ def _stage_data(ctx, gp, seen: dict, gamma_star: float, robust: ClosedLoopDesign
     if ctrl is None:
         return out
     out["table_accuracy"] = _table_accuracy(ctrl, ctx.config.rng("table_accuracy"))
+    out["continuum"] = continuum_summary(rl.lpv.verify_continuum(
+        ctrl, plant, CONTINUUM_SAMPLES, rate_bounds=out["rate_bounds"],
+        rng=ctx.config.rng("rate_bounded_continuum"), executor=ctx.executor))
     out["simulation_split"] = _scheduling_split(ctx, ctrl)
     _frozen_loops_with_basis(ctx, design_gp, gp, ctrl, out["gamma_design"], robust, out)
     out["success"] = True
@@ -334,40 +462,50 @@ def _iteration_record(out: dict, flown: dict) -> dict:
     change = max(abs(n[1] / b[1] - 1) for n, b in zip(new, out["rate_bounds"], strict=True))
     med = out["simulation"]["median"]
     return {"rate_bounds": out["rate_bounds"], "rates_source": out["rates_source"],
-            "gamma_design": out["gamma_design"], "rms_error": med["rms_error"],
+            "gamma_design": out["gamma_design"], "nominal_status": out["nominal"]["status"],
+            "rms_error": med["rms_error"],
             "overshoot": med["overshoot"], "n_departed": out["simulation"]["n_departed"],
             "rates_flown": dict(flown), "next_bounds": [list(b) for b in new],
             "change": float(change)}
 
 
-def _design_and_fly(ctx, gp, plant, seen: dict, source: str, gamma_star: float,
-                    refine: int):
+def _design_and_fly(ctx, gp, plant, seen: dict, source: str, constant: dict,
+                    refine: int, choice: DesignChoice):
     """One design with the bounds from ``seen`` on the grid of ``gp``, refined up to
-    ``refine`` times (`weak_point_check`): nominal γ*, Algorithm 1, the controller and
-    P(20), the doublets. Returns its data, controller (None where a step failed) and the
-    gridded plant it was designed on."""
+    ``refine`` times (`weak_point_check`): nominal γ*, Algorithm 1 at the γ level and from
+    the start of ``choice``, the controller and P(20), the doublets. ``constant`` holds the
+    constant design's ``gamma_star``, ``gamma`` and its ``nominal`` and ``robust`` pairs.
+    Returns its data, controller (None where a step failed) and the gridded plant it was
+    designed on."""
     cfg = ctx.config
     bounds = rate_bounds(seen)
     out: dict[str, Any] = {
         "basis": ["1", f"(V − {V_MID:g})/{V_HALF:g}", f"(α − {A_MID:g})/{A_HALF:g}"],
         "rate_bounds": [list(b) for b in bounds], "rate_margin": RATE_MARGIN,
         "rates_seen": dict(seen), "rates_source": source,
-        "gamma_nominal_constant": gamma_star, "gamma_factor": float(cfg.gamma_factor),
-        "success": False, "refinement": [],
+        "gamma_nominal_constant": constant["gamma_star"],
+        "gamma_constant": constant["gamma"], "gamma_factor": float(cfg.gamma_factor),
+        "design_choice": choice.as_dict(), "success": False, "refinement": [],
     }
     for rnd in range(refine + 1):
         lyap = rl.lpv.lyapunov_basis(lyapunov_basis_functions(), bounds, gp.points, gp.names)
         nom = _nominal_with_basis(gp, cfg, lyap, out)
-        if nom.gamma is None or not nom.verified:
+        if choice.needs_nominal and (nom.gamma is None or not nom.verified):
             out["failed"] = "nominal"
             return out, None, gp
-        gamma = cfg.gamma_factor * float(nom.gamma)
+        gamma = (cfg.gamma_factor * float(nom.gamma) if choice.gamma_level == "own"
+                 else constant["gamma"])
         out["gamma_design"] = gamma
-        rob, res = _robust_with_basis(ctx, gp, gamma, lyap, nom, out)
+        start = {"nominal": (nom.R, nom.S), "constant_nominal": constant["nominal"],
+                 "constant_robust": constant["robust"]}[choice.start]
+        if choice.start != "nominal":
+            start = lift_pair(*start, lyap.K)
+        rob, res = _robust_with_basis(ctx, gp, gamma, lyap, start, out)
         if not res.success:
             out["failed"] = "ellipsoid"
             return out, None, gp
         R, S = rob.unpack(res.x)
+        out["rho_dependence"] = rho_dependence(R, S, gp.points)
         weak = weak_point_check(plant, gp.points, R, S, gamma, bounds)
         out["refinement"].append({"n_points": int(gp.n_points), "gamma_design": gamma,
                                   **{k: v for k, v in weak.items() if k != "add"}})
@@ -451,20 +589,21 @@ def _nominal_with_basis(gp, cfg, lyap, out: dict):
     return nom
 
 
-def _robust_with_basis(ctx, gp, gamma: float, lyap, nom, out: dict):
-    """2. Algorithm 1 from the nominal rate-bounded pair (the run's ε, δ, μ, radius), and
-    P(13-15) of its answer on the probability stage's uniform samples (its stream, its first
-    draw)."""
+def _robust_with_basis(ctx, gp, gamma: float, lyap, start, out: dict):
+    """2. Algorithm 1 from the pair ``start`` (coefficient stacks; the run's ε, δ, μ,
+    radius), and P(13-15) of its answer on the probability stage's uniform samples (its
+    stream, its first draw)."""
     cfg = ctx.config
     rob = rl.lpv.robust_hinf_problem(gp, gamma, rl.Uniform(-1.0, 1.0), basis=lyap)
     aff = rob.problem.compile()
-    x0 = rob.x0((nom.R, nom.S))
+    x0 = rob.x0(start)
     res = run_ellipsoid(ctx, aff, x0, gamma, "rate_bounded")
     out["n"] = int(aff.n)
     out["n_blocks"] = len(rob.problem.blocks)
     out["ellipsoid"] = {k: getattr(res, k) for k in (
         "status", "iterations", "updates", "max_updates", "log10_volume_initial",
         "log10_volume_final", "elapsed", "message")}
+    out["ellipsoid"]["moved"] = float(np.linalg.norm(np.asarray(res.x) - x0))
     out["x"] = np.asarray(res.x)
     samples = aff.uncertainty.sample(cfg.n_mc, cfg.rng("probability"))
     out["p13_15"] = rl.probability_of_feasibility(aff, res.x, None, samples=samples,
@@ -509,6 +648,25 @@ def _controller_with_basis(ctx, gp, gamma: float, lyap, R, S, out: dict):
     out["p20_blocks"] = len(cl_lmi.blocks)
     out["pole_max"] = ctrl.pole_magnitude_max()
     return ctrl
+
+
+CONTINUUM_SAMPLES = 100
+"""Samples (ρ, ρ̇, Δ) of `robustlmi.lpv.verify_continuum` on the reported design (about a
+quarter of a second each on the development machine, besides its 49 weak points)."""
+
+
+def continuum_summary(check) -> dict[str, Any]:
+    """The stage's record of a `robustlmi.lpv.ContinuumCheck`: status, message, n, per check
+    the probability with its Clopper-Pearson bounds, the worst sample, and the weak points
+    (cell centres, edge midpoints) that violate a check, per check."""
+    pts = check.points
+    return {"status": check.status, "success": bool(check.success), "message": check.message,
+            "n": int(check.n), "gamma": float(check.gamma), "seconds": float(check.seconds),
+            "probability": {k: v.as_dict() for k, v in check.probability.items()},
+            "worst": {k: (np.asarray(v).tolist() if k in ("rho", "rate", "delta") else v)
+                      for k, v in check.worst.items()},
+            "weak_points": {"n": int(pts["rho"].shape[0]),
+                            "violating": {k: int(np.sum(~h)) for k, h in pts["holds"].items()}}}
 
 
 TABLE_ACCURACY_SAMPLES = 40
@@ -650,7 +808,8 @@ def report_entry(rb: RateBoundedStage) -> dict:
     return {k: v for k, v in rb.to_json().items() if k != "x"}
 
 
-__all__ = ["A_HALF", "A_MID", "FALLBACK_GAP_REL", "RATE_MARGIN", "V_HALF", "V_MID",
-           "between_grid_points", "doublet_rates", "dropped_rate_term",
-           "lyapunov_basis_functions", "rate_bounded_stage", "rate_bounds", "report_entry",
-           "stage_status", "weak_point_check"]
+__all__ = ["A_HALF", "A_MID", "DESIGN_CHOICE", "FALLBACK_GAP_REL", "GAMMA_LEVELS", "RATE_MARGIN",
+           "STARTS", "V_HALF", "V_MID", "DesignChoice", "between_grid_points",
+           "continuum_summary", "doublet_rates",
+           "dropped_rate_term", "lift_pair", "lyapunov_basis_functions", "rate_bounded_stage",
+           "rate_bounds", "report_entry", "rho_dependence", "stage_status", "weak_point_check"]

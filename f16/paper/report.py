@@ -589,7 +589,7 @@ def _rate_bounded_lines(report: dict) -> list[str]:
                   "again with the relative duality gap "
                   f"{tries[-1]['solver_options'].get('tol_gap_rel'):g} "
                   f"(γ* minimal to within that fraction): **{tries[-1]['status']}**."]
-    if nom.get("gamma") is None or not nom.get("verified"):
+    if rb.get("failed") == "nominal" or rb.get("gamma_design") is None:
         return [*lines, "", f"The nominal SDP with the basis ended **{nom['status']}** "
                 f"({nom.get('message') or 'no message'}); nothing further was computed."]
     cl = (report.get("controllers") or {}).get("robust") or {}
@@ -601,8 +601,8 @@ def _rate_bounded_lines(report: dict) -> list[str]:
     rows = [
         ("nominal γ* (radius, margin, tolerances as above)",
          f"{report['gamma_nominal']:.4f} ({report['nominal']['status']})",
-         f"{nom['gamma']:.4f} ({nom['status']})"),
-        ("design γ (same ratio to γ*)", f"{report['gamma_design']:.4f}",
+         f"{_num(nom.get('gamma'), '.4f')} ({nom['status']})"),
+        (_rb_gamma_label(rb), f"{report['gamma_design']:.4f}",
          _num(rb.get("gamma_design"), ".4f")),
         ("n (decision variables)", f"{report['n']}", _num(rb.get("n"), "d")),
         ("ellipsoid status", ell["status"], e_rb.get("status", "–")),
@@ -637,6 +637,36 @@ def _rate_bounded_lines(report: dict) -> list[str]:
     return lines
 
 
+def _rb_gamma_label(rb: dict) -> str:
+    """The design-γ row's label: which level the rate-bounded design is designed at."""
+    level = (rb.get("design_choice") or {}).get("gamma_level", "own")
+    return ("design γ (both the constant design's: like for like)" if level == "constant"
+            else "design γ (same ratio to each design's γ*)")
+
+
+def _rb_choice_words(rb: dict) -> str | None:
+    """The design's γ level and Algorithm 1's start, and how far the answer is from a
+    constant pair (measured)."""
+    ch = rb.get("design_choice")
+    if not ch:
+        return None
+    dep, ell = rb.get("rho_dependence") or {}, rb.get("ellipsoid") or {}
+    text = (f"The rate-bounded design is designed at {ch['gamma_level_words']} "
+            f"(γ = {_num(rb.get('gamma_design'), '.4f')}) and Algorithm 1 starts from "
+            f"{ch['start_words']}")
+    if ell.get("moved") is not None:
+        text += f"; its answer is ‖x − x₀‖ = {ell['moved']:.3g} away from that start"
+    if dep:
+        text += (f". Over the grid its ρ-dependent part is at most "
+                 f"{100 * dep['R_relative_max']:.3g} % of ‖R_1‖ and "
+                 f"{100 * dep['S_relative_max']:.3g} % of ‖S_1‖ (‖R(ρ) − R_1‖₂ / ‖R_1‖₂)")
+        if ch["start"] != "nominal" and max(dep["R_relative_max"], dep["S_relative_max"]) < 0.01:
+            text += (": started from a constant pair, Algorithm 1 returns a pair that is "
+                     "close to constant, a rate-bounded design only in that it meets the "
+                     "rate-bounded LMIs, not one that uses their freedom")
+    return text + "."
+
+
 def _between_rows(btw: dict | None) -> list[tuple[str, str, str]]:
     """The rate-bounded table's rows at the cell centres (none without that check)."""
     if not btw:
@@ -665,6 +695,9 @@ def _between_cell(worst) -> str:
 def _rate_bounded_text(report: dict, rb: dict) -> list[str]:
     """The section's sentences, from its numbers."""
     out = _rb_design_words(report, rb)
+    choice = _rb_choice_words(rb)
+    if choice:
+        out.append(choice)
     if rb.get("failed"):
         out.append(f"The stage stopped after its {rb['failed']} step (status above); the "
                    "controller was not built.")
@@ -674,6 +707,8 @@ def _rate_bounded_text(report: dict, rb: dict) -> list[str]:
         out.append(_rb_table_words(rb))
     if rb.get("between"):
         out.append(_rb_between_words(rb["between"]))
+    if rb.get("continuum"):
+        out.append(_rb_continuum_words(rb["continuum"]))
     sim_rb = rb.get("simulation") or {}
     doublets = _rb_doublet_words(report, rb, sim_rb)
     if doublets:
@@ -694,10 +729,15 @@ def _rb_design_words(report: dict, rb: dict) -> list[str]:
     """γ* and Algorithm 1 with the rate-bounded pair, beside the constant one."""
     out = []
     nom, g0 = rb["nominal"], report["gamma_nominal"]
-    change = 100 * (nom["gamma"] / g0 - 1)
-    out.append(f"The rate-bounded pair changes the nominal γ* by {change:+.1f} % "
-               f"({g0:.4f} → {nom['gamma']:.4f}) at {rb.get('n', '–')} instead of "
-               f"{report['n']} decision variables.")
+    if nom.get("gamma") is not None and nom.get("verified"):
+        change = 100 * (nom["gamma"] / g0 - 1)
+        out.append(f"The rate-bounded pair changes the nominal γ* by {change:+.1f} % "
+                   f"({g0:.4f} → {nom['gamma']:.4f}) at {rb.get('n', '–')} instead of "
+                   f"{report['n']} decision variables.")
+    else:
+        out.append(f"The rate-bounded nominal SDP ended {nom['status']}: no γ* with the basis "
+                   "(this design does not need it: its γ and its start are the constant "
+                   "design's).")
     e_rb = rb.get("ellipsoid")
     if e_rb:
         ell = report["ellipsoid"]
@@ -815,6 +855,32 @@ def _rb_iteration_words(rb: dict) -> str | None:
             + ("A fixed point to within 10 %." if fixed else
                "No fixed point within the iterations allowed: the last design's own flights "
                "ask for other bounds than it was designed with."))
+
+
+_CONTINUUM_CHECKS = (("frozen", "the frozen loop stable with ‖T‖∞ ≤ γ"),
+                     ("synthesis_lmis", "(13)–(15) at R(ρ), S(ρ) with the rate terms"),
+                     ("closed_loop_lmi", "(20) with P(ρ) and Ṗ"), ("all", "all three"))
+
+
+def _rb_continuum_words(c: dict) -> str:
+    """`robustlmi.lpv.verify_continuum` of the reported design: probabilities with their
+    Clopper-Pearson bounds, the worst sample and the weak points."""
+    probs = c["probability"]
+    parts = "; ".join(
+        f"{label} {100 * probs[k]['p']:.1f} % [{100 * probs[k]['low']:.1f}, "
+        f"{100 * probs[k]['high']:.1f}]" for k, label in _CONTINUUM_CHECKS if k in probs)
+    conf = next(iter(probs.values()))["confidence"] if probs else 0.95
+    w, weak = c["worst"], c["weak_points"]
+    return (f"Over the continuum (`robustlmi.lpv.verify_continuum`, {c['n']} samples of ρ "
+            "over the envelope, ρ̇ over the rate box and Cmq over [−1, 1], the controller at ρ "
+            f"in closed form, {c['seconds']:.0f} s): P(holds) {parts} "
+            f"({100 * conf:g} % Clopper–Pearson); the worst sample is at "
+            f"ρ = ({w['rho'][0]:.4g} ft/s, {w['rho'][1]:.3g}°), ρ̇ = ({w['rate'][0]:.3g}, "
+            f"{w['rate'][1]:.3g}); {weak['violating'].get('all', 0)} of {weak['n']} cell "
+            "centres and edge midpoints violate a check "
+            f"({weak['violating'].get('closed_loop_lmi', 0)} (20), "
+            f"{weak['violating'].get('synthesis_lmis', 0)} (13)–(15), "
+            f"{weak['violating'].get('frozen', 0)} the frozen loop).")
 
 
 def _rb_between_words(btw: dict) -> str:

@@ -9,6 +9,7 @@ import contextlib
 import io
 import itertools
 import json
+import warnings
 from types import SimpleNamespace
 
 import numpy as np
@@ -18,11 +19,15 @@ import robustlmi as rl
 from f16.cli import main
 from f16.paper.rate_bounded import (
     RATE_MARGIN,
+    DesignChoice,
     between_grid_points,
+    continuum_summary,
     doublet_rates,
     dropped_rate_term,
+    lift_pair,
     lyapunov_basis_functions,
     rate_bounds,
+    rho_dependence,
 )
 from robustlmi.errors import InputError
 
@@ -83,6 +88,127 @@ def test_dropped_rate_term_against_its_closed_form():
     plain = rl.lpv.LPVController(POINTS, A, B, C, ("V", "alpha"))
     with pytest.raises(InputError, match="rate terms"):
         dropped_rate_term(plain, flight())
+
+
+def _spd(rng, n):
+    m = rng.standard_normal((n, n))
+    return m @ m.T + n * np.eye(n)
+
+
+def test_a_lifted_constant_pair_meets_the_rate_bounded_lmis_as_the_constant_pair_does():
+    """R(ρ) = R, Ṙ = 0: every rate vertex's (13), (14) equals the constant pair's at that
+    point and (15) holds the same at every point (NumPy eigenvalues, the F-16's plant);
+    a pair with ρ-dependent coefficients does not repeat across the vertices."""
+    from f16.aircraft.lpv_model import lpv_model
+    from f16.control.interconnection import weighted_lpv_plant
+
+    pts = POINTS[[0, 2]]
+    gp = weighted_lpv_plant(lpv_model(points=pts))
+    nx = gp.plants[0].nominal.n_x
+    rng = np.random.default_rng(3)
+    R, S = _spd(rng, nx), _spd(rng, nx)
+    lyap = rl.lpv.lyapunov_basis(lyapunov_basis_functions(), [(-5, 5), (-8, 8)], pts, gp.names)
+    Rl, Sl = lift_pair(R, S, lyap.K)
+    assert Rl.shape == (3, nx, nx) and np.array_equal(Rl[0], R) and not Rl[1:].any()
+    for rho in ([150.0, 20.0], [210.0, 47.0]):  # R(ρ) = R off the grid as well
+        f = [fn(np.array(rho)) for fn, _ in lyapunov_basis_functions()]
+        np.testing.assert_array_equal(np.tensordot(f, Sl, axes=1), S)
+    n_v = 4  # rate vertices
+    for d in (-1.0, 0.5):
+        const = rl.lpv.lmi_max_eigenvalues(gp, R, S, 30.0, delta=[d])
+        lifted = rl.lpv.lmi_max_eigenvalues(gp, Rl, Sl, 30.0, delta=[d], basis=lyap)
+        m = len(pts)
+        np.testing.assert_allclose(lifted[:2 * m * n_v], np.repeat(const[:2 * m], n_v),
+                                   rtol=1e-12)
+        np.testing.assert_allclose(lifted[2 * m * n_v:], np.full(m, const[-1]), rtol=1e-12)
+    Rv = Rl.copy()
+    Rv[1] = 0.1 * _spd(rng, nx)
+    varying = rl.lpv.lmi_max_eigenvalues(gp, Rv, Sl, 30.0, delta=[0.0], basis=lyap)
+    assert np.ptp(varying[:n_v]) > 0  # the rate term now differs between the vertices
+
+
+def test_rho_dependence_against_its_closed_form():
+    """R_2 = c R_1, R_3 = 0: ‖R(ρ) − R_1‖ / ‖R_1‖ = |c| max_j |V̂_j|; a lifted pair gives 0."""
+    rng = np.random.default_rng(5)
+    R1, S1 = _spd(rng, 4), _spd(rng, 4)
+    R, S = lift_pair(R1, S1, 3)
+    dep = rho_dependence(R, S, POINTS)
+    assert dep["R_relative_max"] == 0.0 and dep["S_relative_max"] == 0.0
+    R[1] = -0.3 * R1
+    S[2] = 0.2 * S1
+    dep = rho_dependence(R, S, POINTS)
+    v_hat = np.abs((POINTS[:, 0] - 180.0) / 20.0).max()
+    a_hat = np.abs((POINTS[:, 1] - 35.0) / 10.0).max()
+    assert dep["R_relative_max"] == pytest.approx(0.3 * v_hat, rel=1e-12)
+    assert dep["S_relative_max"] == pytest.approx(0.2 * a_hat, rel=1e-12)
+    assert dep["R_coefficient_norms"][1] == pytest.approx(0.3 * np.linalg.norm(R1, 2))
+    with pytest.raises(InputError, match="points"):
+        rho_dependence(R, S, POINTS[:, 0])
+    with pytest.raises(InputError, match="R must be"):
+        rho_dependence(R[:2], S, POINTS)
+
+
+def _bump(rho):
+    """Unstable pole 20 ρ (1 − ρ) on [0, 1] (a cheap plant for verify_continuum)."""
+    a = 20.0 * rho[0] * (1.0 - rho[0])
+    return rl.lpv.GeneralizedPlant(
+        A=[[a, 1.0], [0.0, -1.0]], B1=[[1.0], [0.0]], B2=[[0.0], [1.0]],
+        C1=[[1.0, 0.0], [0.0, 0.0]], C2=[[1.0, 1.0]], D11=[[0.0], [0.0]], D12=[[0.0], [1.0]],
+        D21=[[1.0]], D22=[[0.0]])
+
+
+def test_continuum_summary_is_the_checks_numbers_as_json():
+    """The stage's record of verify_continuum: its probabilities, worst sample and the
+    weak points' violations, counted from the check's own flags, strict JSON."""
+    from f16.driver import to_json
+
+    plant = rl.lpv.ParametricPlant(_bump, [[0.0, 1.0]], names=("r",))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        design = rl.lpv.hinfsyn(plant, grid=np.linspace(0.0, 1.0, 3)[:, None])
+    chk = rl.lpv.verify_continuum(design, plant, 40, rng=1)
+    out = continuum_summary(chk)
+    assert json.loads(json.dumps(to_json(out), allow_nan=False))["n"] == 40
+    for k, v in chk.probability.items():
+        assert out["probability"][k]["p"] == v.p
+        assert out["probability"][k]["low"] <= v.p <= out["probability"][k]["high"]
+        assert v.p == pytest.approx(np.mean(chk.holds[k]))
+    assert out["worst"]["rho"] == list(chk.samples["rho"][chk.worst["index"]])
+    assert out["weak_points"]["n"] == chk.points["rho"].shape[0]
+    assert out["weak_points"]["violating"]["all"] == int(np.sum(~chk.points["holds"]["all"]))
+    assert out["status"] == chk.status and out["success"] == chk.success
+
+
+def test_a_stored_stage_from_before_the_design_choice_is_recomputed():
+    """Without ``design_choice`` and ``gamma_constant`` the stored stage is an older
+    version's (`OlderStageError`: the driver recomputes it); with them it loads."""
+    from f16.driver.store import OlderStageError
+    from f16.paper.records import RateBoundedStage
+
+    new = {"basis": ["1"], "rate_bounds": [[-1.0, 1.0]], "rate_margin": 2.0, "rates_seen": {},
+           "rates_source": "s", "gamma_nominal_constant": 1.0, "gamma_factor": 1.2,
+           "success": False, "nominal": {"status": "solver_error"}, "gamma_constant": 1.2,
+           "design_choice": DesignChoice().as_dict(), "failed": "nominal"}
+    assert RateBoundedStage.from_json(new).design_choice["start"] == DesignChoice().start
+    old = {k: v for k, v in new.items() if k not in ("design_choice", "gamma_constant")}
+    with pytest.raises(OlderStageError, match="design_choice"):
+        RateBoundedStage.from_json(old)
+
+
+def test_lift_and_choice_refuse_bad_input():
+    with pytest.raises(InputError, match="square"):
+        lift_pair(np.eye(3), np.eye(2), 3)
+    with pytest.raises(InputError, match="K must be"):
+        lift_pair(np.eye(2), np.eye(2), 0)
+    with pytest.raises(InputError, match="gamma_level"):
+        DesignChoice(gamma_level="lower")
+    with pytest.raises(InputError, match="start"):
+        DesignChoice(start="anywhere")
+    assert not DesignChoice("constant", "constant_nominal").needs_nominal
+    assert DesignChoice("own", "constant_nominal").needs_nominal
+    assert DesignChoice("constant", "nominal").needs_nominal
+    words = DesignChoice("own", "nominal").as_dict()
+    assert words["gamma_level"] == "own" and "rate-bounded nominal" in words["start_words"]
 
 
 # ------------------------------------------------------------------------ end to end
@@ -158,9 +284,18 @@ def test_stage_numbers_hang_together(runs):
     own = rb["rates_seen"]
     v, a = RATE_MARGIN * own["V_dot_max"], RATE_MARGIN * own["alpha_dot_max"]
     assert rb["rate_bounds"] == [[-v, v], [-a, a]]
-    nom = rb["nominal"]
-    assert nom["status"] in ("optimal", "optimal_inaccurate") and nom["verified"]
-    assert rb["gamma_design"] == pytest.approx(cfg["gamma_factor"] * nom["gamma"], rel=1e-12)
+    nom, choice = rb["nominal"], rb["design_choice"]
+    assert choice == DesignChoice(choice["gamma_level"], choice["start"]).as_dict()
+    if DesignChoice(choice["gamma_level"], choice["start"]).needs_nominal:
+        assert nom["status"] in ("optimal", "optimal_inaccurate") and nom["verified"]
+    assert rb["gamma_constant"] == rated["controllers"]["robust"]["gamma"]
+    if choice["gamma_level"] == "own":
+        assert rb["gamma_design"] == pytest.approx(cfg["gamma_factor"] * nom["gamma"], rel=1e-12)
+    else:  # like for like: the constant robust design's γ
+        assert rb["gamma_design"] == rb["gamma_constant"]
+    dep = rb["rho_dependence"]
+    assert 0 <= dep["R_relative_max"] and 0 <= dep["S_relative_max"]
+    assert rb["ellipsoid"]["moved"] > 0  # Algorithm 1 did not return its start
     assert rb["n"] == 3 * rated["n"]  # K (n_x² + n_x), K = 3
     assert rb["p13_15"]["n"] == rated["probability"]["robust"]["n"] == cfg["n_mc"]
     if rb["success"]:
