@@ -11,7 +11,9 @@ core is spare, `Precompile` takes that work off the critical path:
   ellipsoid iterations, one interpolation, ...), so numba compiles the same type
   specialisations and writes them to the disk cache;
 * before a step that calls a warmer's kernels, `Precompile.wait` blocks until that warmer has
-  finished; the step then loads the kernels from the cache instead of compiling them.
+  finished; the step then loads the kernels from the cache instead of compiling them;
+* a ``quick`` warmer (about a second of compile) stays in this process: `Precompile.wait`
+  runs it while it would otherwise sit idle waiting for the background.
 
 The machine code is the same either way, and so are the results. `Precompile` starts nothing
 (every `wait` returns at once) where it cannot help: when every warmer's kernels are already
@@ -28,6 +30,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import select
 import subprocess
 import sys
 import time
@@ -42,14 +45,17 @@ ENV_SWITCH = "ROBUSTLMI_PRECOMPILE"
 """Environment variable: ``0`` turns background compilation off."""
 
 
-def warmer(*kernels) -> Callable:
+def warmer(*kernels, quick: bool = False) -> Callable:
     """Mark a function as a warmer of the numba ``kernels`` it compiles (their dispatchers).
 
     The kernels tell `Precompile` whether the warmer is needed: it is skipped when every
-    one of them already has an entry in numba's disk cache.
+    one of them already has an entry in numba's disk cache. A ``quick`` warmer (about a
+    second of compile) is not given to the background process: `Precompile.wait` runs it in
+    this process while a stage would otherwise sit idle waiting for the background.
     """
     def mark(fn: Callable) -> Callable:
         fn.kernels = tuple(kernels)
+        fn.quick = bool(quick)
         return fn
     return mark
 
@@ -109,10 +115,15 @@ class Precompile:
     ----------
     started : tuple of str
         The warmers given to the background process (empty: nothing to do, or no spare core).
+    here : list of str
+        The ``quick`` warmers still to run in this process while a `wait` would block (the
+        stages compile them themselves if no wait ever blocks).
+    ran_here : list of str
+        The quick warmers that ran here, in order.
     waited : float
-        Seconds this process has spent in `wait` so far.
+        Seconds this process has spent in `wait` so far (the quick warmers included).
     failed : dict
-        Warmers that failed in the background: ``{name: message}``.
+        Warmers that failed, here or in the background: ``{name: message}``.
 
     Use it as a context manager: leaving the block ends the background process if it is
     still running (an interrupted run leaves no compiler behind).
@@ -120,33 +131,42 @@ class Precompile:
 
     def __init__(self, warmers: Sequence[str]) -> None:
         needed = [w for w in warmers if not all(in_disk_cache(k) for k in resolve(w).kernels)]
-        self.started: tuple[str, ...] = tuple(needed) if needed and _spare_core() else ()
+        spare = bool(needed) and _spare_core()
+        self.started: tuple[str, ...] = tuple(
+            w for w in needed if spare and not resolve(w).quick)
+        self.here: list[str] = [w for w in needed if spare and resolve(w).quick]
+        self.ran_here: list[str] = []
         self.waited = 0.0
         self.failed: dict[str, str] = {}
         self._done: set[str] = set()
+        self._buffer = b""
         self._proc: subprocess.Popen | None = None
         if self.started:
             self._proc = subprocess.Popen(
                 [sys.executable, "-m", "robustlmi.precompile", *self.started],
                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
-                text=True)
+                bufsize=0)
 
     def wait(self, names: Sequence[str]) -> float:
         """Block until each of the warmers ``names`` has finished (or failed); seconds waited.
 
-        Names that were not started (cached already, or no background process) return at
-        once, as do all of them once the background process has ended.
+        Names that were not started (cached already, quick, or no background process)
+        return at once, as do all of them once the background process has ended. While the
+        background has not reported them, the quick warmers run here, one at a time.
         """
         pending = [n for n in names if n in self.started and n not in self._done]
         if not pending or self._proc is None:
             return 0.0
         t0 = time.perf_counter()
         while any(n not in self._done for n in pending):
-            line = self._proc.stdout.readline()
-            if not line:  # the process ended: whatever it did not report is not done
+            if self.here and not self._line_ready():
+                self._run_here(self.here.pop(0))
+                continue
+            line = self._read_line()
+            if line is None:  # the process ended: whatever it did not report is not done
                 self._done.update(self.started)
                 break
-            word, _, rest = line.rstrip("\n").partition(" ")
+            word, _, rest = line.partition(" ")
             name, _, message = rest.partition(" ")
             self._done.add(name)
             if word == "failed":
@@ -154,6 +174,34 @@ class Precompile:
         seconds = time.perf_counter() - t0
         self.waited += seconds
         return seconds
+
+    def _run_here(self, name: str) -> None:
+        """Run the quick warmer ``name`` in this process (a failure is recorded, not raised)."""
+        try:
+            resolve(name)()
+        except Exception as exc:  # the stage then compiles the kernels itself
+            self.failed[name] = f"{type(exc).__name__}: {exc}"
+        self.ran_here.append(name)
+
+    def _line_ready(self) -> bool:
+        """Whether a report line can be read without blocking (True where it cannot be told,
+        e.g. pipes on Windows: then `wait` just blocks)."""
+        if b"\n" in self._buffer:
+            return True
+        try:
+            return bool(select.select([self._proc.stdout], [], [], 0)[0])
+        except (OSError, ValueError):
+            return True
+
+    def _read_line(self) -> str | None:
+        """The next report line of the background process; None when it has ended."""
+        while b"\n" not in self._buffer:
+            chunk = os.read(self._proc.stdout.fileno(), 4096)
+            if not chunk:
+                return None
+            self._buffer += chunk
+        line, _, self._buffer = self._buffer.partition(b"\n")
+        return line.decode("utf-8", "replace")
 
     def close(self) -> None:
         """End the background process (if still running) and release its pipe."""
@@ -206,7 +254,7 @@ def _classify():
     return (classify,)
 
 
-@warmer(*_classify())
+@warmer(*_classify(), quick=True)
 def definiteness() -> None:
     """The Monte Carlo's sign test (`robustlmi.definiteness.classify`): two samples."""
     from .definiteness import negative_definite
@@ -221,7 +269,7 @@ def _interp():
     return ENTRY_KERNELS
 
 
-@warmer(*_interp())
+@warmer(*_interp(), quick=True)
 def interpolation() -> None:
     """Scattered-grid LPV interpolation (`robustlmi.lpv.interpolation`): one controller
     evaluated inside and outside a triangle of points."""

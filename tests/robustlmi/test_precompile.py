@@ -18,6 +18,7 @@ import pytest
 from robustlmi import precompile as pc
 from robustlmi.errors import InputError
 
+_resolve = pc.resolve
 WARMERS = ("robustlmi.precompile:ellipsoid", "robustlmi.precompile:definiteness",
            "robustlmi.precompile:interpolation")
 
@@ -105,22 +106,64 @@ def test_switched_off_or_cached_starts_nothing(monkeypatch):
     assert pc.Precompile(WARMERS).started == ()
 
 
-def test_wait_reads_done_and_failed_lines_and_the_end(tmp_path, monkeypatch):
-    """`wait` returns when its warmers are reported, records failures, and does not hang
-    when the process ends without reporting the rest."""
+def _fake_background(monkeypatch, script):
+    """`Precompile` with every warmer uncompiled, a spare core, and ``script`` (real Python)
+    in place of the background compiler."""
     monkeypatch.setattr(pc, "in_disk_cache", lambda kernel: False)
     monkeypatch.setattr(pc, "_spare_core", lambda: True)
-    script = ("import time; print('failed robustlmi.precompile:ellipsoid Boom: no', flush=True);"
-              "print('done robustlmi.precompile:definiteness 0.1', flush=True); time.sleep(0.5)")
     real_popen = subprocess.Popen
     monkeypatch.setattr(pc.subprocess, "Popen", lambda args, **kw: real_popen(
         [sys.executable, "-c", script], **kw))
+
+
+def test_quick_warmers_stay_here_and_run_while_the_background_is_busy(monkeypatch):
+    """The quick warmers are not given to the background; they run here while the awaited
+    warmer is still being compiled, then `wait` reads its line."""
+    _fake_background(monkeypatch, "import time; time.sleep(1.0); "
+                     "print('done robustlmi.precompile:ellipsoid 1.0', flush=True)")
     with pc.Precompile(WARMERS) as background:
-        assert background.started == WARMERS
-        assert background.wait(WARMERS[:2]) >= 0.0
+        assert background.started == WARMERS[:1]
+        assert background.here == list(WARMERS[1:])
+        assert background.wait(WARMERS[:1]) > 0.0
+        assert background.ran_here == list(WARMERS[1:]) and background.here == []
+        assert background.failed == {}
+        assert background.wait(WARMERS) == 0.0  # all done or here: nothing to wait for
+
+
+def test_quick_warmers_are_left_alone_when_the_background_has_answered(monkeypatch):
+    _fake_background(monkeypatch, "print('done robustlmi.precompile:ellipsoid 0.1', "
+                     "flush=True); import time; time.sleep(0.5)")
+    with pc.Precompile(WARMERS) as background:
+        time.sleep(0.3)  # the line is in the pipe before the stage asks
+        background.wait(WARMERS[:1])
+        assert background.ran_here == [] and background.here == list(WARMERS[1:])
+
+
+def test_wait_records_a_failure_and_does_not_hang_when_the_process_ends(monkeypatch):
+    monkeypatch.setattr(pc, "ENV_SWITCH", "UNUSED_SWITCH")
+    _fake_background(monkeypatch, "print('failed robustlmi.precompile:ellipsoid Boom: no', "
+                     "flush=True)")
+    with pc.Precompile(WARMERS[:1]) as background:
+        assert background.started == WARMERS[:1] and background.here == []
+        background.wait(WARMERS[:1])
         assert background.failed == {WARMERS[0]: "Boom: no"}
-        background.wait(WARMERS[2:])  # never reported: returns when the process ends
+        assert background.wait(WARMERS[:1]) == 0.0
     assert background._proc is None
+
+
+def test_a_failing_quick_warmer_is_recorded_not_raised(monkeypatch):
+    def broken():
+        raise RuntimeError("no compiler")
+
+    broken.kernels, broken.quick = (None,), True  # a kernel that is never in the cache
+    monkeypatch.setattr(pc, "resolve", lambda name: broken if name == "x:broken"
+                        else _resolve(name))
+    _fake_background(monkeypatch, "import time; time.sleep(0.5); "
+                     "print('done robustlmi.precompile:ellipsoid 0.5', flush=True)")
+    with pc.Precompile(["robustlmi.precompile:ellipsoid", "x:broken"]) as background:
+        background.wait(["robustlmi.precompile:ellipsoid"])
+        assert background.failed == {"x:broken": "RuntimeError: no compiler"}
+        assert background.ran_here == ["x:broken"]
 
 
 def test_close_ends_a_running_compile(tmp_path, monkeypatch):
