@@ -130,11 +130,12 @@ class Precompile:
     """
 
     def __init__(self, warmers: Sequence[str]) -> None:
-        needed = [w for w in warmers if not all(in_disk_cache(k) for k in resolve(w).kernels)]
-        spare = bool(needed) and _spare_core()
-        self.started: tuple[str, ...] = tuple(
-            w for w in needed if spare and not resolve(w).quick)
-        self.here: list[str] = [w for w in needed if spare and resolve(w).quick]
+        fns = {w: resolve(w) for w in warmers}
+        needed = [w for w, fn in fns.items() if not all(in_disk_cache(k) for k in fn.kernels)]
+        if not (needed and _spare_core()):
+            needed = []
+        self.started: tuple[str, ...] = tuple(w for w in needed if not fns[w].quick)
+        self.here: list[str] = [w for w in needed if fns[w].quick]
         self.ran_here: list[str] = []
         self.waited = 0.0
         self.failed: dict[str, str] = {}

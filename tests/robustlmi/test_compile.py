@@ -139,15 +139,20 @@ def test_derived_parameter_states_a_nonaffine_uncertainty():
     np.testing.assert_allclose(F, A_true.T + A_true)
 
 
-@given(st.integers(0, 10_000), st.floats(-3.0, 3.0))
-def test_sign_test_equals_eigenvalues(make_random_problem, seed, shift):
-    """feasible() (Schur complement on the Δ-dependent directions) agrees with eigvalsh."""
+def _point_and_samples(make_random_problem, seed, shift):
+    """A random problem compiled, a point shifted by ``shift`` in X, and 300 samples."""
     rng = np.random.default_rng(seed)
     problem, (X, y), _ = make_random_problem(rng)
     aff = problem.compile()
     M = rng.standard_normal((3, 3))
     x = aff.pack({X: -(M @ M.T) - shift * np.eye(3), y: rng.standard_normal(2)})
-    deltas = aff.uncertainty.sample(300, rng)
+    return aff, x, aff.uncertainty.sample(300, rng)
+
+
+@given(st.integers(0, 10_000), st.floats(-3.0, 3.0))
+def test_sign_test_equals_eigenvalues(make_random_problem, seed, shift):
+    """feasible() (Schur complement on the Δ-dependent directions) agrees with eigvalsh."""
+    aff, x, deltas = _point_and_samples(make_random_problem, seed, shift)
     lam = aff.max_eigenvalue(x, deltas).lam
     clear = np.abs(lam) > 1e-9  # away from the boundary both tests are exact
     np.testing.assert_array_equal(aff.feasible(x, deltas)[clear], (lam < 0)[clear])
@@ -156,12 +161,7 @@ def test_sign_test_equals_eigenvalues(make_random_problem, seed, shift):
 @given(st.integers(0, 10_000), st.floats(-3.0, 3.0), st.floats(-2.0, 2.0))
 def test_block_sign_test_equals_block_eigenvalues(make_random_problem, seed, shift, below):
     """block_feasible(x, Δ, below) is block_max_eigenvalues < below, block by block."""
-    rng = np.random.default_rng(seed)
-    problem, (X, y), _ = make_random_problem(rng)
-    aff = problem.compile()
-    M = rng.standard_normal((3, 3))
-    x = aff.pack({X: -(M @ M.T) - shift * np.eye(3), y: rng.standard_normal(2)})
-    deltas = aff.uncertainty.sample(300, rng)
+    aff, x, deltas = _point_and_samples(make_random_problem, seed, shift)
     lam = aff.block_max_eigenvalues(x, deltas)
     ok = aff.block_feasible(x, deltas, below=below)
     clear = np.abs(lam - below) > 1e-9
