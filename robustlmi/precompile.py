@@ -37,9 +37,18 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import cvxpy as cp
 import numpy as np
+from numba.core import config as numba_config
 
+from . import kernels
+from .definiteness import classify, negative_definite
+from .ellipsoid import ellipsoid as run_ellipsoid
 from .errors import InputError
+from .lpv import interpolation as lpv_interpolation
+from .lpv.controller import LPVController
+from .problem import RobustLMI
+from .uncertainty import Uniform
 
 ENV_SWITCH = "ROBUSTLMI_PRECOMPILE"
 """Environment variable: ``0`` turns background compilation off."""
@@ -97,9 +106,7 @@ def _spare_core() -> bool:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not on Linux
         cores = os.cpu_count() or 1
-    from numba.core import config
-
-    return cores > 1 and not config.DISABLE_JIT and os.environ.get(ENV_SWITCH, "1") != "0"
+    return cores > 1 and not numba_config.DISABLE_JIT and os.environ.get(ENV_SWITCH, "1") != "0"
 
 
 class Precompile:
@@ -224,58 +231,30 @@ class Precompile:
 
 def _tiny_problem():
     """A 2-variable, 2-block robust LMI in one uncertain scalar, compiled (CVXPY)."""
-    import cvxpy as cp
-
-    from .problem import RobustLMI
-    from .uncertainty import Uniform
-
     x, d = cp.Variable(2, name="x"), cp.Parameter(name="d")
     blocks = [cp.bmat([[x[0] - 1.0 + 0.1 * d, 0.0], [0.0, x[1] - 1.0]]) << 0,
               cp.bmat([[-x[0] - 2.0, 0.1 * d], [0.1 * d, -x[1] - 2.0]]) << 0]
     return RobustLMI(blocks, {d: Uniform(-1.0, 1.0)}).compile()
 
 
-def _kernels():
-    from . import kernels
-
-    return kernels.fill_h, kernels.run_batch
-
-
-@warmer(*_kernels())
+@warmer(kernels.fill_h, kernels.run_batch)
 def ellipsoid() -> None:
     """Algorithm 1's kernels (`robustlmi.kernels.run_batch`, `fill_h`): a few iterations."""
-    from .ellipsoid import ellipsoid as run
-
-    run(_tiny_problem(), np.zeros(2), 10.0, eps=0.5, delta=0.5, mu=1.0, rng=0, max_iter=20)
-
-
-def _classify():
-    from .definiteness import classify
-
-    return (classify,)
+    run_ellipsoid(_tiny_problem(), np.zeros(2), 10.0, eps=0.5, delta=0.5, mu=1.0, rng=0,
+                  max_iter=20)
 
 
-@warmer(*_classify(), quick=True)
+@warmer(classify, quick=True)
 def definiteness() -> None:
     """The Monte Carlo's sign test (`robustlmi.definiteness.classify`): two samples."""
-    from .definiteness import negative_definite
-
     H = np.stack([-np.eye(2), 0.1 * np.eye(2)])
     negative_definite(np.array([[1.0, 0.5], [1.0, -0.5]]), H, np.ones(2, dtype=bool))
 
 
-def _interp():
-    from .lpv.interpolation import ENTRY_KERNELS
-
-    return ENTRY_KERNELS
-
-
-@warmer(*_interp(), quick=True)
+@warmer(*lpv_interpolation.ENTRY_KERNELS, quick=True)
 def interpolation() -> None:
     """Scattered-grid LPV interpolation (`robustlmi.lpv.interpolation`): one controller
     evaluated inside and outside a triangle of points."""
-    from .lpv.controller import LPVController
-
     k = LPVController([[0.0, 0.0], [1.0, 0.0], [0.3, 1.0]], -np.ones((3, 1, 1)),
                       np.zeros((3, 1, 1)), np.zeros((3, 1, 1)))
     k.evaluate_batch(np.array([[0.4, 0.3], [2.0, 2.0]]), clip=True)
