@@ -5,8 +5,10 @@ cache (``cache=True``), so a run with an empty cache (the first after install, a
 ``NUMBA_CACHE_DIR``) pays every compile inside the step that first calls the kernel. Where a
 core is spare, `Precompile` takes that work off the critical path:
 
-* it starts one more Python process (``python -m robustlmi.precompile WARMER ...``) that runs
-  each *warmer* in the order the run will need them, and reports each one as it finishes;
+* it starts one more process that runs each *warmer* in the order the run will need them,
+  and reports each one as it finishes: on Linux a fork of this one (`os.fork`: nothing to
+  import again, so it starts compiling at once), elsewhere a fresh interpreter
+  (``python -m robustlmi.precompile WARMER ...``);
 * a warmer is a tiny workload through the same public functions as the real work (a few
   ellipsoid iterations, one interpolation, ...), so numba compiles the same type
   specialisations and writes them to the disk cache;
@@ -31,9 +33,11 @@ from __future__ import annotations
 import importlib
 import os
 import select
+import signal
 import subprocess
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -148,12 +152,9 @@ class Precompile:
         self.failed: dict[str, str] = {}
         self._done: set[str] = set()
         self._buffer = b""
-        self._proc: subprocess.Popen | None = None
+        self._proc: subprocess.Popen | Forked | None = None
         if self.started:
-            self._proc = subprocess.Popen(
-                [sys.executable, "-m", "robustlmi.precompile", *self.started],
-                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
-                bufsize=0)
+            self._proc = _launch(self.started)
 
     def wait(self, names: Sequence[str]) -> float:
         """Block until each of the warmers ``names`` has finished (or failed); seconds waited.
@@ -227,6 +228,79 @@ class Precompile:
         self.close()
 
 
+def _launch(names: Sequence[str]) -> subprocess.Popen | Forked:
+    """The background process running the warmers ``names`` (`main`), its report lines on
+    its ``stdout``: a fork of this process on Linux, a fresh interpreter elsewhere (fork is
+    not safe on macOS, and absent on Windows)."""
+    if sys.platform.startswith("linux"):
+        return Forked(names)
+    return subprocess.Popen([sys.executable, "-m", "robustlmi.precompile", *names],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            stdin=subprocess.DEVNULL, bufsize=0)
+
+
+class Forked:
+    """A fork of this process that runs `main` on ``names`` and exits; the parent's handle,
+    with the `subprocess.Popen` methods `Precompile` uses (``stdout``, ``poll``,
+    ``terminate``, ``wait``).
+
+    The child has this process's modules and kernels already imported, so it compiles at
+    once instead of importing the package again (about 2 s). It writes its report lines to a
+    pipe, has its standard streams on ``os.devnull``, takes SIGINT and SIGTERM as a plain
+    process does (it ends), and leaves by `os._exit`: no buffer, ``atexit`` hook or ``finally``
+    block of the parent runs twice. The only other threads at the fork are BLAS's idle
+    workers, which OpenBLAS re-creates in the child (its own fork handler); Python 3.12's
+    warning about forking with threads is silenced for that reason.
+    """
+
+    def __init__(self, names: Sequence[str]) -> None:
+        read_fd, write_fd = os.pipe()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            pid = os.fork()
+        if pid == 0:  # pragma: no cover - the child (its lines are what the tests read)
+            os.close(read_fd)
+            self._child(names, write_fd)
+        os.close(write_fd)
+        self.pid = pid
+        self.stdout = os.fdopen(read_fd, "rb", buffering=0)
+        self.returncode: int | None = None
+
+    @staticmethod
+    def _child(names: Sequence[str], write_fd: int) -> None:  # pragma: no cover - child
+        """Run the warmers and exit, never returning into the parent's code."""
+        code = 1
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            null = os.open(os.devnull, os.O_RDWR)
+            for fd in (0, 1, 2):
+                os.dup2(null, fd)
+            with os.fdopen(write_fd, "w", buffering=1) as stream:
+                code = main(names, stream)
+        finally:
+            os._exit(code)
+
+    def poll(self) -> int | None:
+        """The exit status once the child has ended, else None."""
+        if self.returncode is None:
+            pid, status = os.waitpid(self.pid, os.WNOHANG)
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+        return self.returncode
+
+    def terminate(self) -> None:
+        """Send SIGTERM (the child ends at once)."""
+        if self.poll() is None:
+            os.kill(self.pid, signal.SIGTERM)
+
+    def wait(self) -> int:
+        """Reap the child; its exit status."""
+        if self.returncode is None:
+            self.returncode = os.waitstatus_to_exitcode(os.waitpid(self.pid, 0)[1])
+        return self.returncode
+
+
 # ---- this package's warmers: tiny workloads through the public functions
 
 def _tiny_problem():
@@ -260,10 +334,11 @@ def interpolation() -> None:
     k.evaluate_batch(np.array([[0.4, 0.3], [2.0, 2.0]]), clip=True)
 
 
-def main(argv: Sequence[str]) -> int:
+def main(argv: Sequence[str], stream=None) -> int:
     """Run the warmers ``argv`` in order; print ``done NAME SECONDS`` or ``failed NAME WHY``
-    for each as soon as it ends (the protocol `Precompile.wait` reads). Stops when the
-    process that reads the lines has gone (its pipe is closed)."""
+    for each to ``stream`` (default: standard output) as soon as it ends (the protocol
+    `Precompile.wait` reads). Stops when the process that reads the lines has gone (its
+    pipe is closed)."""
     for name in argv:
         t0 = time.perf_counter()
         try:
@@ -273,7 +348,7 @@ def main(argv: Sequence[str]) -> int:
         else:
             line = f"done {name} {time.perf_counter() - t0:.3f}"
         try:
-            print(line, flush=True)
+            print(line, file=stream or sys.stdout, flush=True)
         except BrokenPipeError:
             return 0
     return 0

@@ -12,7 +12,6 @@ import sys
 import textwrap
 import time
 
-import numpy as np
 import pytest
 
 from robustlmi import precompile as pc
@@ -67,6 +66,26 @@ def test_warmers_compile_what_real_work_then_loads(tmp_path):
     assert result["started"] == []
 
 
+FORKED = textwrap.dedent("""
+    import sys
+    from robustlmi import precompile
+    child = precompile.Forked(%r)
+    lines = child.stdout.read().decode().splitlines()
+    print(repr([ln.split(" ")[:2] for ln in lines]), child.wait(), file=sys.stderr)
+""")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the fork path is Linux's")
+def test_a_forked_background_compiles_what_its_parent_then_loads(tmp_path):
+    """The Linux path: a fork of the process runs the warmers and exits 0 after its report
+    lines; the parent (which imported everything before the fork) then runs the real work
+    and compiles none of the kernels, loading them from the cache the child wrote."""
+    out = _python(FORKED % (list(WARMERS),) + REAL_WORK % ((),), tmp_path)
+    assert out.stderr.strip().splitlines()[-1] == f"{[['done', w] for w in WARMERS]!r} 0"
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert result["misses"] == {"fill_h": 0, "run_batch": 0, "classify": 0, "_scattered": 0}
+
+
 def test_without_warmers_the_same_work_compiles(tmp_path):
     """The check above can fail: on a fresh cache, the real work compiles every kernel."""
     out = _python(REAL_WORK % ((),), tmp_path)
@@ -111,9 +130,9 @@ def _fake_background(monkeypatch, script):
     in place of the background compiler."""
     monkeypatch.setattr(pc, "in_disk_cache", lambda kernel: False)
     monkeypatch.setattr(pc, "_spare_core", lambda: True)
-    real_popen = subprocess.Popen
-    monkeypatch.setattr(pc.subprocess, "Popen", lambda args, **kw: real_popen(
-        [sys.executable, "-c", script], **kw))
+    monkeypatch.setattr(pc, "_launch", lambda names: subprocess.Popen(
+        [sys.executable, "-c", script], stdout=subprocess.PIPE, stdin=subprocess.DEVNULL,
+        bufsize=0))
 
 
 def test_quick_warmers_stay_here_and_run_while_the_background_is_busy(monkeypatch):
@@ -166,15 +185,23 @@ def test_a_failing_quick_warmer_is_recorded_not_raised(monkeypatch):
         assert background.ran_here == ["x:broken"]
 
 
-def test_close_ends_a_running_compile(tmp_path, monkeypatch):
-    """Leaving the block ends a background compile that is still running (a real one, on a
-    fresh cache), at once."""
-    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-    monkeypatch.setattr(pc, "in_disk_cache", lambda kernel: False)
-    monkeypatch.setattr(pc, "_spare_core", lambda: True)
+CLOSE = textwrap.dedent("""
+    import json, time
+    from robustlmi import precompile as pc
+    pc._spare_core = lambda: True
     with pc.Precompile(["robustlmi.precompile:ellipsoid"]) as background:
         proc = background._proc
-        assert proc.poll() is None
-    t0 = time.perf_counter()
-    assert proc.poll() is not None and time.perf_counter() - t0 < 5.0
-    assert not np.isnan(background.waited)
+        running = proc.poll() is None
+        t0 = time.perf_counter()
+    print(json.dumps({"kind": type(proc).__name__, "running": running,
+                      "ended": proc.poll() is not None, "seconds": time.perf_counter() - t0}))
+""")
+
+
+def test_close_ends_a_running_compile(tmp_path):
+    """Leaving the block ends a background compile that is still running (a real one, on a
+    fresh cache, in a process of its own), at once: a fork on Linux."""
+    result = json.loads(_python(CLOSE, tmp_path).stdout.strip().splitlines()[-1])
+    linux = sys.platform.startswith("linux")
+    assert result["kind"] == ("Forked" if linux else "Popen")
+    assert result["running"] and result["ended"] and result["seconds"] < 5.0, result
