@@ -42,6 +42,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import cvxpy as cp
+import numba
 import numpy as np
 from numba.core import config as numba_config
 
@@ -239,6 +240,13 @@ def _launch(names: Sequence[str]) -> subprocess.Popen | Forked:
                             stdin=subprocess.DEVNULL, bufsize=0)
 
 
+def _first_compile() -> None:
+    """Compile a one-line function (not cached): numba sets up its typing and target
+    contexts and LLVM on a process's first compile (about 0.5 s), so a fork made after this
+    does not repeat it, and this process's own first real compile is that much shorter."""
+    numba.njit(lambda x: x + 1.0)(1.0)
+
+
 class Forked:
     """A fork of this process that runs `main` on ``names`` and exits; the parent's handle,
     with the `subprocess.Popen` methods `Precompile` uses (``stdout``, ``poll``,
@@ -248,12 +256,14 @@ class Forked:
     once instead of importing the package again (about 2 s). It writes its report lines to a
     pipe, has its standard streams on ``os.devnull``, takes SIGINT and SIGTERM as a plain
     process does (it ends), and leaves by `os._exit`: no buffer, ``atexit`` hook or ``finally``
-    block of the parent runs twice. The only other threads at the fork are BLAS's idle
-    workers, which OpenBLAS re-creates in the child (its own fork handler); Python 3.12's
-    warning about forking with threads is silenced for that reason.
+    block of the parent runs twice. Numba's compiler is set up (`_first_compile`) before the
+    fork, so that the child does not set it up again. The only other threads at the fork are
+    BLAS's idle workers, which OpenBLAS re-creates in the child (its own fork handler);
+    Python 3.12's warning about forking with threads is silenced for that reason.
     """
 
     def __init__(self, names: Sequence[str]) -> None:
+        _first_compile()
         read_fd, write_fd = os.pipe()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DeprecationWarning)

@@ -285,7 +285,10 @@ def _output_block(q0, idx, C, D, n, b, wl, yl, u, acc, cz, dy):  # pragma: no co
             u[q0 + s, o] = cz[s] + dy[s]
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+# The two stage functions are compiled on their own, their helpers inlined into them at
+# numba IR level: inlining the stages too into their passes took about 8 % more compile
+# time (numba's inliner copies a callee block by block, each copy with the whole scope).
+@numba.njit(cache=True, error_model="numpy")
 def _solve_stage(idx, w, A, B, C, D, n, y, r, hg, z, u):  # pragma: no cover - compiled
     """For every row q, with M(w) = Σ_c w[q, c] M[idx[q, c]] (M = A, B, C, D flattened):
 
@@ -381,7 +384,7 @@ def _rhs_block(q0, idx, w, A, B, n, zk, y, fz, wl, yl, zl, acc, fa, fb):  # prag
             fz[q0 + s, i] = fa[s] + fb[s]
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def _rhs_stage(idx, w, A, B, C, D, n, zk, y, fz, u):  # pragma: no cover - compiled
     """fz[q] = A(w) zk[q] + B(w) y[q] and u[q] = C(w) zk[q] + D(w) y[q] for every row;
     full blocks of ``_LANES`` rows on the same grid points vectorised over the lanes
