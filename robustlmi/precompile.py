@@ -6,9 +6,9 @@ cache (``cache=True``), so a run with an empty cache (the first after install, a
 core is spare, `Precompile` takes that work off the critical path:
 
 * it starts one more process that runs each *warmer* in the order the run will need them,
-  and reports each one as it finishes: on Linux a fork of this one (`os.fork`: nothing to
-  import again, so it starts compiling at once), elsewhere a fresh interpreter
-  (``python -m robustlmi.precompile WARMER ...``);
+  and reports each one as it finishes: on Linux, with no other Python thread running, a
+  fork of this one (`os.fork`: nothing to import again, so it starts compiling at once),
+  else a fresh interpreter (``python -m robustlmi.precompile WARMER ...``);
 * a warmer is a tiny workload through the same public functions as the real work (a few
   ellipsoid iterations, one interpolation, ...), so numba compiles the same type
   specialisations and writes them to the disk cache;
@@ -36,6 +36,7 @@ import select
 import signal
 import subprocess
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -231,9 +232,10 @@ class Precompile:
 
 def _launch(names: Sequence[str]) -> subprocess.Popen | Forked:
     """The background process running the warmers ``names`` (`main`), its report lines on
-    its ``stdout``: a fork of this process on Linux, a fresh interpreter elsewhere (fork is
-    not safe on macOS, and absent on Windows)."""
-    if sys.platform.startswith("linux"):
+    its ``stdout``: a fork of this process on Linux when no other Python thread runs (a
+    command-line run), else a fresh interpreter (a fork could inherit a lock another thread
+    holds, e.g. in a notebook's kernel; fork is not safe on macOS and absent on Windows)."""
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
         return Forked(names)
     return subprocess.Popen([sys.executable, "-m", "robustlmi.precompile", *names],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,

@@ -10,6 +10,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 
 import pytest
@@ -205,3 +206,20 @@ def test_close_ends_a_running_compile(tmp_path):
     linux = sys.platform.startswith("linux")
     assert result["kind"] == ("Forked" if linux else "Popen")
     assert result["running"] and result["ended"] and result["seconds"] < 5.0, result
+
+
+def test_with_another_thread_running_the_background_is_a_fresh_interpreter(monkeypatch):
+    """No fork while another Python thread runs (it could hold a lock the child needs): the
+    background is then ``python -m robustlmi.precompile``, and its lines arrive as well."""
+    stop = threading.Event()
+    thread = threading.Thread(target=stop.wait)
+    thread.start()
+    try:
+        proc = pc._launch(["robustlmi.precompile:nothing_here"])
+        assert isinstance(proc, subprocess.Popen)
+        line = proc.stdout.read().decode()
+        assert proc.wait() == 0
+    finally:
+        stop.set()
+        thread.join()
+    assert line.startswith("failed robustlmi.precompile:nothing_here InputError:")
