@@ -271,18 +271,19 @@ class Forked:
             warnings.simplefilter("ignore", DeprecationWarning)
             pid = os.fork()
         if pid == 0:  # pragma: no cover - the child (its lines are what the tests read)
-            os.close(read_fd)
-            self._child(names, write_fd)
+            self._child(names, read_fd, write_fd)
         os.close(write_fd)
         self.pid = pid
         self.stdout = os.fdopen(read_fd, "rb", buffering=0)
         self.returncode: int | None = None
 
     @staticmethod
-    def _child(names: Sequence[str], write_fd: int) -> None:  # pragma: no cover - child
-        """Run the warmers and exit, never returning into the parent's code."""
+    def _child(names: Sequence[str], read_fd: int, write_fd: int) -> None:  # pragma: no cover
+        """Run the warmers and exit, never returning into the parent's code (whatever is
+        raised, a Ctrl-C included)."""
         code = 1
         try:
+            os.close(read_fd)
             signal.signal(signal.SIGINT, signal.SIG_DFL)
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
             null = os.open(os.devnull, os.O_RDWR)
