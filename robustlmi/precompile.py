@@ -41,6 +41,7 @@ import time
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TextIO
 
 import cvxpy as cp
 import numba
@@ -258,7 +259,7 @@ class Forked:
     once instead of importing the package again (about 2 s). It writes its report lines to a
     pipe, has its standard streams on ``os.devnull``, takes SIGINT and SIGTERM as a plain
     process does (it ends), and leaves by `os._exit`: no buffer, ``atexit`` hook or ``finally``
-    block of the parent runs twice. Numba's compiler is set up (`_first_compile`) before the
+    block of the parent runs twice. numba's compiler is set up (`_first_compile`) before the
     fork, so that the child does not set it up again. The only other threads at the fork are
     BLAS's idle workers, which OpenBLAS re-creates in the child (its own fork handler);
     Python 3.12's warning about forking with threads is silenced for that reason.
@@ -347,7 +348,7 @@ def interpolation() -> None:
     k.evaluate_batch(np.array([[0.4, 0.3], [2.0, 2.0]]), clip=True)
 
 
-def main(argv: Sequence[str], stream=None) -> int:
+def main(argv: Sequence[str], stream: TextIO | None = None) -> int:
     """Run the warmers ``argv`` in order; print ``done NAME SECONDS`` or ``failed NAME WHY``
     for each to ``stream`` (default: standard output) as soon as it ends (the protocol
     `Precompile.wait` reads). Stops when the process that reads the lines has gone (its
