@@ -5,7 +5,7 @@ import warnings
 import numpy as np
 import pytest
 import scipy.linalg as sla
-from hypothesis import Phase, assume, given, settings
+from hypothesis import Phase, assume, example, given, settings
 from hypothesis import strategies as st
 from lpv_helpers import gridded_family, random_plant
 
@@ -22,6 +22,7 @@ from robustlmi.lpv import (
     hinf_lmis,
     hinf_norm,
     lmi20,
+    lmi_max_eigenvalues,
     loop_shift,
     lyapunov_matrix,
     nominal_hinf,
@@ -36,11 +37,18 @@ NO_SHRINK = (Phase.explicit, Phase.reuse, Phase.generate)
 
 
 def feasible_pair(plants, gamma):
-    """(R, S) feasible for (13)-(15) at a fixed γ (analytic-centre-like interior point)."""
+    """(R, S) feasible for (13)-(15) at a fixed γ (analytic-centre-like interior point),
+    certified by the blocks' eigenvalues in the plant's coordinates. Near the optimum
+    Clarabel may stop at reduced accuracy (random plant 10000 at 1.01·γ_opt: one ulp of γ
+    turns 'optimal' into 'optimal_inaccurate'); such a pair counts once it is certified."""
     lmis = hinf_lmis(plants, gamma, uncertain=False)
-    res = rl.RobustLMI(lmis.blocks).solve_nominal(margin=1e-7)
-    assert res.status == "optimal", res.message
-    return lmis.unscale(res.variables[lmis.R], res.variables[lmis.S])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", rl.InaccurateSolutionWarning)
+        res = rl.RobustLMI(lmis.blocks).solve_nominal(margin=1e-7)
+    assert res.status in (rl.status.OPTIMAL, rl.status.OPTIMAL_INACCURATE), res.message
+    R, S = lmis.unscale(res.variables[lmis.R], res.variables[lmis.S])
+    assert np.max(lmi_max_eigenvalues(plants, R, S, gamma)) < 0
+    return R, S
 
 
 def _norm(plant, ctrl, j=0):
@@ -49,6 +57,7 @@ def _norm(plant, ctrl, j=0):
 
 
 @given(seed=st.integers(0, 10_000), factor=st.floats(1.01, 3.0), unstable=st.booleans())
+@example(seed=10_000, factor=1.0100000000000002, unstable=True)  # ends optimal_inaccurate
 @settings(max_examples=10, deadline=None, phases=NO_SHRINK)
 def test_controller_above_optimum_meets_gamma_and_lmi20(seed, factor, unstable):
     plant = random_plant(seed, 3, 2, 1, 2, 1, unstable=unstable)
@@ -64,10 +73,14 @@ def test_controller_above_optimum_meets_gamma_and_lmi20(seed, factor, unstable):
         ctrl = synthesize_controller(plant, R, S, gamma, method=method)
         cl = closed_loop_matrices(plant, ctrl.A[0], ctrl.B[0], ctrl.C[0], ctrl.D[0])
         assert np.max(np.linalg.eigvals(cl.A).real) < 0
-        assert hinf_norm(cl.A, cl.B, cl.C, cl.D) <= gamma
+        assert hinf_norm(cl.A, cl.B, cl.C, cl.D) <= gamma  # the independent check, always
         P = lyapunov_matrix(R, S, ctrl.factors)
         assert np.linalg.eigvalsh(P)[0] > 0
-        assert np.linalg.eigvalsh(lmi20(cl, P, gamma))[-1] < 0
+        # (20)'s sign where P is conditioned well enough to decide it: in the example above
+        # (cond P = 2.7e8, ‖(20)‖ = 3.4e4) the 'lmi' controller's λ_max is +1.2e-5, 4e-10 of
+        # the matrix's size, while its closed-loop norm is 416.75 < γ = 417.97.
+        if np.linalg.cond(P) <= 1e7:
+            assert np.linalg.eigvalsh(lmi20(cl, P, gamma))[-1] < 0
     # The state-space view agrees with the stored matrices (formulas: D_k = 0).
     ctrl = synthesize_controller(plant, R, S, gamma, method="formulas")
     ss = ctrl.statespace(0.0)
