@@ -77,7 +77,7 @@ def test_controller_above_optimum_meets_gamma_and_lmi20(seed, factor, unstable):
         P = lyapunov_matrix(R, S, ctrl.factors)
         assert np.linalg.eigvalsh(P)[0] > 0
         # (20)'s sign where P is conditioned well enough to decide it: in the example above
-        # (cond P = 2.7e8, ‖(20)‖ = 3.4e4) the 'lmi' controller's λ_max is +1.2e-5, 4e-10 of
+        # (cond P = 2.7e8, ‖(20)‖ = 3.4e4) the 'lmi' controller's λ_max is +1.0e-5, 3e-10 of
         # the matrix's size, while its closed-loop norm is 416.75 < γ = 417.97.
         if np.linalg.cond(P) <= 1e7:
             assert np.linalg.eigvalsh(lmi20(cl, P, gamma))[-1] < 0
