@@ -315,36 +315,68 @@ COMMANDS = {"reproduce": _run_reproduce, "study": _run_study}
 """Subcommand name -> function taking the parsed arguments and returning the exit status."""
 
 
+SIGNALLED: list[int] = []
+"""The interrupt signals this process has received (`_interrupt` appends them)."""
+
+
 def _interrupt(signum, frame) -> None:
-    """SIGTERM as Ctrl-C: the run stops its worker processes and keeps its finished stages."""
+    """SIGTERM and SIGINT as Ctrl-C: the run stops its worker processes and keeps its finished
+    stages. The signal is remembered in `SIGNALLED`: a KeyboardInterrupt raised inside a
+    library's C callback can be swallowed there and surface later as another error (numba's
+    compiler, interrupted in its object-cache callback, then fails with a RuntimeError), and
+    the run still ends as interrupted."""
+    SIGNALLED.append(signum)
     raise KeyboardInterrupt
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the process exit status (SIGTERM is handled as an interrupt)."""
+    """Entry point; returns the process exit status (SIGTERM and SIGINT are handled as an
+    interrupt while it runs; the previous handlers are restored when it returns)."""
+    SIGNALLED.clear()
+    previous = {}
     with contextlib.suppress(ValueError):  # only the main thread may set a handler
-        signal.signal(signal.SIGTERM, _interrupt)
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            previous[sig] = signal.signal(sig, _interrupt)
+    try:
+        return _run(argv)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _run(argv: list[str] | None) -> int:
+    """Parse ``argv``, run its command, and turn what it raises into an exit status."""
     try:
         args = build_parser().parse_args(argv)
         return COMMANDS[args.command](args)
     except SystemExit as exc:  # --help and --version
         return int(exc.code or 0)
-    except CommandError as exc:
+    except KeyboardInterrupt:
+        return _interrupted()
+    except Exception as exc:
+        return _interrupted() if SIGNALLED else _failed(exc)
+
+
+def _interrupted() -> int:
+    print("f16-robust: interrupted; finished stages are saved, rerun with --resume",
+          file=sys.stderr)
+    return EXIT_INTERRUPTED
+
+
+def _failed(exc: Exception) -> int:
+    """The exit status and one line for the errors the CLI reports; any other is raised."""
+    if isinstance(exc, CommandError):
         print(_one_line(str(exc)), file=sys.stderr)
         return exc.status
-    except KeyboardInterrupt:
-        print("f16-robust: interrupted; finished stages are saved, rerun with --resume",
-              file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except (RobustLMIError, TrimError) as exc:
+    if isinstance(exc, RobustLMIError | TrimError):
         print(_one_line(f"f16-robust: error: {type(exc).__name__}: {exc}"), file=sys.stderr)
-        return EXIT_FAILED
-    except MemoryError:
+    elif isinstance(exc, MemoryError):
         print("f16-robust: error: out of memory", file=sys.stderr)
-        return EXIT_FAILED
-    except OSError as exc:
+    elif isinstance(exc, OSError):
         print(_one_line(f"f16-robust: error: {exc}"), file=sys.stderr)
-        return EXIT_FAILED
+    else:
+        raise exc
+    return EXIT_FAILED
 
 
 def _one_line(text: str) -> str:

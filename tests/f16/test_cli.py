@@ -12,6 +12,7 @@ import inspect
 import os
 import subprocess
 import sys
+import time
 from importlib import metadata
 from pathlib import Path
 
@@ -292,3 +293,31 @@ def test_a_real_process_prints_one_line_and_no_traceback(tmp_path, argv):
     assert proc.returncode == cli.EXIT_USAGE and proc.stdout == ""
     assert_one_line(proc.stderr, "error")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
+def test_an_interrupt_a_library_swallowed_still_ends_as_an_interrupt(monkeypatch, capsys):
+    """A KeyboardInterrupt raised inside a C callback is swallowed there (ctypes does) and the
+    library fails later with another error (numba's compiler: a RuntimeError): the run still
+    ends as interrupted, with its one line. Without a signal the same error is not hidden,
+    and the process's own signal handlers are back once `main` returns."""
+    import signal
+
+    def swallowed(args):
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)  # the real signal, through the handler
+            time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
+        raise RuntimeError("no compiled object yet for <Library 'assemble'>")
+
+    def failing(args):
+        raise RuntimeError("a plain bug")
+
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    monkeypatch.setitem(cli.COMMANDS, "reproduce", swallowed)
+    assert cli.main(["reproduce", "--quick"]) == cli.EXIT_INTERRUPTED
+    assert capsys.readouterr().err.startswith("f16-robust: interrupted;")
+    monkeypatch.setitem(cli.COMMANDS, "reproduce", failing)
+    with pytest.raises(RuntimeError, match="a plain bug"):
+        cli.main(["reproduce", "--quick"])
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
